@@ -1,0 +1,42 @@
+"""cogmap_env: multi-robot exploration with sonar and odometry, and cognitive map merging.
+
+A PettingZoo parallel environment on Pymunk physics (`parallel_env`, `env`, `raw_env`),
+Gymnasium ids ``cogmap_env/CogMap-v0`` (one robot) and ``cogmap_env/CogMapTeam-v0`` (team),
+and the PettingZoo registry id ``cogmap_env/cogmap-v0``.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+import pettingzoo
+
+from cogmap_env.cogmap_v0 import env, parallel_env, raw_env
+from cogmap_env.env import CogMapEnv
+from cogmap_env.world import World, WorldError
+from cogmap_env.world_catalog import load_world, world_names
+
+__all__ = [
+    "CogMapEnv",
+    "World",
+    "WorldError",
+    "env",
+    "load_world",
+    "parallel_env",
+    "raw_env",
+    "world_names",
+]
+__version__ = "0.1.0"
+
+
+def _register() -> None:
+    # The plain ids serve gymnasium.make("cogmap_env:CogMap-v0"), which imports this module.
+    for prefix in ("cogmap_env/", ""):
+        if f"{prefix}CogMap-v0" not in gymnasium.registry:
+            gymnasium.register(f"{prefix}CogMap-v0", "cogmap_env.gym_env:CogMapGymEnv")
+            gymnasium.register(f"{prefix}CogMapTeam-v0", "cogmap_env.gym_env:CogMapTeamGymEnv")
+    if "cogmap_env/cogmap-v0" not in pettingzoo.parallel_registry:
+        pettingzoo.register("parallel", "cogmap_env/cogmap-v0", "cogmap_env.cogmap_v0:parallel_env")
+        pettingzoo.register("aec", "cogmap_env/cogmap-v0", "cogmap_env.cogmap_v0:env")
+
+
+_register()

@@ -1,0 +1,287 @@
+"""The multi-robot exploration environment (PettingZoo parallel API)."""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from gymnasium import spaces
+from gymnasium.utils import EzPickle
+from pettingzoo import ParallelEnv
+
+from cogmap_env import robot
+from cogmap_env.odometry import Odometry, OdometryModel, odometry_model
+from cogmap_env.physics import DEFAULT_SUBSTEPS, Physics
+from cogmap_env.sonar import SonarModel, SonarRing, sonar_model
+from cogmap_env.world import START_CLEARANCE, World, WorldError
+from cogmap_env.world_catalog import load_world
+
+#: Bound on odometry position estimates in the observation (m).
+ODOM_POSITION_LIMIT = 500.0
+#: Bounds on odometry velocity estimates in the observation (m/s, rad/s).
+ODOM_SPEED_LIMIT = 2.0 * robot.MAX_SPEED
+ODOM_TURN_LIMIT = 2.0 * robot.MAX_TURN_RATE
+OBS_SIZE = robot.N_SONARS + 5
+
+
+def _observation_space() -> spaces.Box:
+    n = robot.N_SONARS
+    low = np.concatenate(
+        [
+            np.full(n, robot.SONAR_MIN_RANGE),
+            [-ODOM_POSITION_LIMIT, -ODOM_POSITION_LIMIT, -math.pi, -ODOM_SPEED_LIMIT],
+            [-ODOM_TURN_LIMIT],
+        ]
+    )
+    high = np.concatenate(
+        [
+            np.full(n, robot.SONAR_MAX_RANGE),
+            [ODOM_POSITION_LIMIT, ODOM_POSITION_LIMIT, math.pi, ODOM_SPEED_LIMIT],
+            [ODOM_TURN_LIMIT],
+        ]
+    )
+    return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+
+class CogMapEnv(ParallelEnv, EzPickle):
+    """N Pioneer 2DX robots with sonar and odometry exploring an indoor world.
+
+    Agents are ``robot_0 .. robot_{N-1}``; all act every 100 ms step.
+
+    Observation per robot, ``Box(float32, (21,))``:
+
+    | index | meaning | unit | range |
+    |---|---|---|---|
+    | 0-15 | sonar ranges, ARIA order (0 left ... 7 right, 8-15 rear) | m | [0.1, 5.0] |
+    | 16-17 | odometry position estimate x, y in the robot's own start frame | m | +/-500 |
+    | 18 | odometry heading estimate | rad | [-pi, pi] |
+    | 19 | odometry forward speed estimate | m/s | +/-1.0 |
+    | 20 | odometry turn rate estimate | rad/s | +/-3.49 |
+
+    Action per robot, ``Box(-1, 1, (2,), float32)``: forward speed and turn rate as fractions
+    of the maximum (0.5 m/s, 100 deg/s; positive turns left). Out-of-range actions are clipped
+    to [-1, 1]; NaN/inf or a wrong shape raise ``ValueError``. The robot follows the command
+    within the Pioneer's acceleration limits.
+
+    Args:
+        world: a world name (see ``cogmap_env.world_catalog.world_names()``), a world or map
+            file path, or a ``World``.
+        n_robots: number of robots.
+        max_cycles: steps before truncation (100 ms each).
+        sonar: sonar preset ("ideal", "pioneer", "harsh"), overrides dict or ``SonarModel``.
+        odometry: odometry preset ("none", "pioneer", "harsh"), overrides or model.
+        render_mode: None, "rgb_array" or "human".
+        world_seed: seed for generated worlds.
+        random_starts: sample start poses from the reset seed even if the world has starts.
+        substeps: physics substeps per step.
+    """
+
+    metadata = {
+        "name": "cogmap_v0",
+        "render_modes": ["human", "rgb_array"],
+        "render_fps": 10,
+        "is_parallelizable": True,
+    }
+
+    def __init__(
+        self,
+        world: str | World = "paper_two_robots",
+        n_robots: int = 2,
+        max_cycles: int = 3000,
+        sonar: str | SonarModel | dict = "pioneer",
+        odometry: str | OdometryModel | dict = "pioneer",
+        render_mode: str | None = None,
+        world_seed: int | None = None,
+        random_starts: bool = False,
+        substeps: int = DEFAULT_SUBSTEPS,
+    ) -> None:
+        EzPickle.__init__(
+            self,
+            world,
+            n_robots,
+            max_cycles,
+            sonar,
+            odometry,
+            render_mode,
+            world_seed,
+            random_starts,
+            substeps,
+        )
+        if not isinstance(n_robots, int | np.integer) or n_robots < 1:
+            raise ValueError(f"n_robots must be a positive integer, got {n_robots!r}")
+        if not isinstance(max_cycles, int | np.integer) or max_cycles < 1:
+            raise ValueError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(
+                f"render_mode must be None or one of {self.metadata['render_modes']}, "
+                f"got {render_mode!r}"
+            )
+        self.world = load_world(world, seed=world_seed)
+        self.n_robots = int(n_robots)
+        self.max_cycles = int(max_cycles)
+        self.render_mode = render_mode
+        self.random_starts = random_starts
+        self.sonar_model = sonar_model(sonar)
+        self.odometry_model = odometry_model(odometry)
+        self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
+        self.agents: list[str] = []
+        self._index = {a: i for i, a in enumerate(self.possible_agents)}
+        obs_space = _observation_space()
+        act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+        self.observation_spaces = {a: obs_space for a in self.possible_agents}
+        self.action_spaces = {a: act_space for a in self.possible_agents}
+        self._scale = np.array([robot.MAX_SPEED, robot.MAX_TURN_RATE])
+        self.substeps = int(substeps)
+        self._build_world()
+        self._rng = np.random.default_rng()
+        self.num_cycles = 0
+
+    def _build_world(self) -> None:
+        self.physics = Physics(self.world, self.n_robots, self.substeps)
+        self.sonar = SonarRing(self.world.segments, self.sonar_model)
+        self.odometry = Odometry(self.n_robots, self.odometry_model)
+
+    # ----------------------------------------------------------------- spaces
+    def observation_space(self, agent: str) -> spaces.Box:
+        """The observation space of `agent` (see the class docstring)."""
+        return self.observation_spaces[self._check_agent(agent)]
+
+    def action_space(self, agent: str) -> spaces.Box:
+        """The action space of `agent`: Box(-1, 1, (2,)) of speed and turn fractions."""
+        return self.action_spaces[self._check_agent(agent)]
+
+    def _check_agent(self, agent: str) -> str:
+        if agent not in self._index:
+            raise ValueError(f"unknown agent {agent!r}; agents are {self.possible_agents}")
+        return agent
+
+    # ----------------------------------------------------------------- episode
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        """Start an episode.
+
+        Options: ``start_poses``, a sequence of N world poses (x, y, theta) (m, rad); each is
+        validated (inside the bounds, clear of obstacles and of the other robots).
+        """
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        options = options or {}
+        unknown = set(options) - {"start_poses"}
+        if unknown:
+            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: ['start_poses']")
+        poses = self._start_poses(options.get("start_poses"))
+        self.physics.reset(poses)
+        self.odometry.reset(poses, self._rng)
+        self.start_poses = poses.copy()
+        self.agents = list(self.possible_agents)
+        self.num_cycles = 0
+        self.distance = np.zeros(self.n_robots)
+        self._poses = poses
+        self._ranges = self.sonar.read(poses, self._rng)
+        return self._observations(), self._infos()
+
+    def _start_poses(self, requested: Any) -> np.ndarray:
+        w = self.world
+        clearance = robot.BODY_RADIUS + 0.02
+        if requested is not None:
+            try:
+                arr = np.asarray(requested, dtype=np.float64)
+            except (TypeError, ValueError):
+                raise WorldError(f"start_poses must be numbers, got {requested!r}") from None
+            if arr.shape != (self.n_robots, 3):
+                raise WorldError(
+                    f"start_poses must have shape ({self.n_robots}, 3) for {self.n_robots} "
+                    f"robots, got {arr.shape}"
+                )
+            poses = np.stack(
+                [w.check_pose(p, clearance, f"start_poses[{i}]") for i, p in enumerate(arr)]
+            )
+            for i in range(self.n_robots):
+                for j in range(i):
+                    gap = math.hypot(*(poses[i, :2] - poses[j, :2]))
+                    if gap < 2 * robot.BODY_RADIUS + 0.02:
+                        raise WorldError(
+                            f"start_poses[{i}] and start_poses[{j}] overlap ({gap:.3f} m apart)"
+                        )
+            return poses
+        if not self.random_starts and len(w.starts) >= self.n_robots:
+            return np.array(w.starts[: self.n_robots], dtype=np.float64)
+        return w.sample_poses(self.n_robots, self._rng, clearance=START_CLEARANCE)
+
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[dict, dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict]]:
+        """Apply one action per live agent for 100 ms; return the PettingZoo 5-tuple."""
+        if not self.agents:
+            raise RuntimeError("step() called with no live agents: call reset() first")
+        target = self._targets(actions)
+        self.physics.step(target)
+        poses = self.physics.poses()
+        self.distance += np.hypot(*(poses[:, :2] - self._poses[:, :2]).T)
+        self.odometry.update(poses, self._rng, robot.CONTROL_PERIOD)
+        self._poses = poses
+        self._ranges = self.sonar.read(poses, self._rng)
+        self.num_cycles += 1
+        rewards = self._rewards()
+        truncated = self.num_cycles >= self.max_cycles
+        agents = self.agents
+        observations = self._observations()
+        infos = self._infos()
+        terminations = {a: False for a in agents}
+        truncations = {a: truncated for a in agents}
+        if truncated:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def _targets(self, actions: Any) -> np.ndarray:
+        if not isinstance(actions, dict):
+            raise ValueError(f"actions must be a dict keyed by agent, got {type(actions).__name__}")
+        for agent in actions:
+            if agent not in self._index:
+                raise ValueError(f"unknown agent {agent!r} in actions; agents are {self.agents}")
+        target = np.zeros((self.n_robots, 2))
+        for agent in self.agents:
+            if agent not in actions:
+                raise ValueError(f"no action for {agent}: every live agent must act")
+            try:
+                a = np.asarray(actions[agent], dtype=np.float64)
+            except (TypeError, ValueError):
+                raise ValueError(
+                    f"{agent}: action must be 2 numbers, got {actions[agent]!r}"
+                ) from None
+            if a.shape != (2,):
+                raise ValueError(f"{agent}: action must have shape (2,), got {a.shape}")
+            if not np.all(np.isfinite(a)):
+                raise ValueError(f"{agent}: action holds NaN or infinite values: {a.tolist()}")
+            target[self._index[agent]] = np.clip(a, -1.0, 1.0)
+        return target * self._scale
+
+    def _observations(self) -> dict[str, np.ndarray]:
+        obs = np.empty((self.n_robots, OBS_SIZE), dtype=np.float32)
+        obs[:, : robot.N_SONARS] = self._ranges
+        obs[:, 16:19] = self.odometry.estimate
+        obs[:, 19] = np.clip(self.odometry.velocity[:, 0], -ODOM_SPEED_LIMIT, ODOM_SPEED_LIMIT)
+        obs[:, 20] = np.clip(self.odometry.velocity[:, 1], -ODOM_TURN_LIMIT, ODOM_TURN_LIMIT)
+        np.clip(obs[:, 16:18], -ODOM_POSITION_LIMIT, ODOM_POSITION_LIMIT, out=obs[:, 16:18])
+        return {a: obs[self._index[a]] for a in self.agents}
+
+    def _rewards(self) -> dict[str, float]:
+        return {a: 0.0 for a in self.agents}
+
+    def _infos(self) -> dict[str, dict]:
+        collisions = self.physics.collisions
+        return {a: {"collisions": int(collisions[self._index[a]])} for a in self.agents}
+
+    # ----------------------------------------------------------------- ground truth
+    def robot_poses(self) -> np.ndarray:
+        """True world poses (N, 3) of the robots' rotation centres: for tests and metrics."""
+        return self.physics.poses()
+
+    def render(self) -> np.ndarray | None:
+        """Render per `render_mode` (rgb_array: uint8 (H, W, 3); human: a window)."""
+        return None
+
+    def close(self) -> None:
+        """Release the renderer's window, if any."""

@@ -1,0 +1,338 @@
+"""Image maps as worlds: ROS map_server (PGM/PNG + YAML), Stage-style bitmaps, and export.
+
+An image map is turned into a solid mask [iy, ix] (row 0 at the bottom, y up), thin walls
+are thickened (`thicken`), and the solid pixels are merged greedily into a small set of
+axis-aligned rectangles (`merge_rectangles`), never one body per pixel. The world's bounds
+are the image extent; default start poses are found in the largest free region
+(`cogmap_env.starts.find_starts`).
+
+map_server semantics (trinary and scale): p = (255 - v) / 255 (or v / 255 with negate),
+occupied if p > occupied_thresh, free if p < free_thresh, otherwise unknown; raw mode reads
+v as the occupancy in percent (0..100, anything else unknown). Unknown is solid. Colour
+images are averaged to grey first; transparent pixels are unknown (map_server does the same
+in trinary mode).
+
+Origin yaw: multiples of 90 degrees rotate the map exactly; any other yaw is ignored with a
+warning (the world stays in the image frame), as many ROS nodes do.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from pathlib import Path
+from typing import Any
+
+import numba
+import numpy as np
+import yaml
+from PIL import Image, UnidentifiedImageError
+from scipy import ndimage
+
+from cogmap_env.world import World, WorldError
+
+#: Solid structures thinner than this (m) are thickened, so that no wall can vanish between
+#: the 0.1 m ground-truth raster's cell centres and nothing tunnels through it.
+THIN_WALL = 0.1
+#: Values that `to_map_server` writes (map_saver's convention).
+FREE_VALUE, OCCUPIED_VALUE = 254, 0
+
+
+# ---------------------------------------------------------------------- mask -> rectangles
+@numba.njit(cache=True)
+def _merge_kernel(solid: np.ndarray) -> np.ndarray:
+    h, w = solid.shape
+    used = np.zeros((h, w), dtype=np.bool_)
+    out = np.empty((64, 4), dtype=np.int64)
+    n = 0
+    for iy in range(h):
+        ix = 0
+        while ix < w:
+            if not solid[iy, ix] or used[iy, ix]:
+                ix += 1
+                continue
+            x1 = ix
+            while x1 < w and solid[iy, x1] and not used[iy, x1]:
+                x1 += 1
+            y1 = iy + 1
+            while y1 < h:
+                ok = True
+                for k in range(ix, x1):
+                    if not solid[y1, k] or used[y1, k]:
+                        ok = False
+                        break
+                if not ok:
+                    break
+                y1 += 1
+            used[iy:y1, ix:x1] = True
+            if n == out.shape[0]:
+                grown = np.empty((2 * n, 4), dtype=np.int64)
+                grown[:n] = out
+                out = grown
+            out[n, 0], out[n, 1], out[n, 2], out[n, 3] = ix, iy, x1, y1
+            n += 1
+            ix = x1
+    return out[:n]
+
+
+def merge_rectangles(solid: np.ndarray) -> np.ndarray:
+    """Greedy cover of a boolean mask [iy, ix] by disjoint maximal rectangles.
+
+    Scans rows bottom-up; each uncovered solid pixel starts a rectangle that takes the
+    longest run to the right, then grows upward while the whole run stays solid. Returns
+    (K, 4) int pixel rectangles ix0, iy0, ix1, iy1 (end-exclusive) whose union is the mask.
+    """
+    return _merge_kernel(np.ascontiguousarray(solid, dtype=np.bool_))
+
+
+def thicken(solid: np.ndarray, resolution: float, thin: float = THIN_WALL) -> np.ndarray:
+    """Thicken the parts of a solid mask thinner than `thin` metres; thick parts stay.
+
+    A pixel is thin when no k x k all-solid square holds it (k pixels > `thin` m); thin
+    pixels are dilated by r pixels each way so that a 1-pixel wall becomes 2r + 1 >= k
+    pixels thick. `resolution` is the pixel size (m).
+    """
+    k = math.floor(thin / resolution + 1e-9) + 1
+    if k <= 1:
+        return solid.copy()
+    r = math.ceil((k - 1) / 2)
+    thick = ndimage.binary_opening(solid, structure=np.ones((k, k), bool), border_value=1)
+    thin_px = solid & ~thick
+    grown = ndimage.binary_dilation(thin_px, structure=np.ones((2 * r + 1, 2 * r + 1), bool))
+    return solid | grown
+
+
+def world_from_mask(
+    solid: np.ndarray,
+    origin: tuple[float, float],
+    resolution: tuple[float, float],
+    name: str,
+    source: str,
+    starts: Any = None,
+) -> World:
+    """A World from a solid mask [iy, ix] (row 0 at the bottom) with pixel size (rx, ry) m.
+
+    The bounds are the mask's extent from `origin` (x, y of the lower-left corner). With
+    `starts` None, four default starts are found in the largest free region.
+    """
+    from cogmap_env.starts import find_starts
+
+    ny, nx = solid.shape
+    if solid.all():
+        raise WorldError(f"{source}: the map has no free space")
+    rx, ry = resolution
+    ox, oy = origin
+    pix = merge_rectangles(solid).astype(np.float64)
+    rects = np.column_stack(
+        [ox + pix[:, 0] * rx, oy + pix[:, 1] * ry, ox + pix[:, 2] * rx, oy + pix[:, 3] * ry]
+    )
+    bounds = (float(ox), float(oy), float(ox + nx * rx), float(oy + ny * ry))
+    world = World(name=name, bounds=bounds, rectangles=rects, source=source)
+    if starts is None:
+        return world.with_starts(find_starts(world, 4))
+    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
+    for i, pose in enumerate(starts):
+        world.check_pose(pose, clearance=0.0, what=f"{source}: starts[{i}]")
+    return world.with_starts(starts)
+
+
+# ---------------------------------------------------------------------- images
+def _read_grey(path: Path, what: str) -> tuple[np.ndarray, np.ndarray | None]:
+    """Grey values (float, 0..255) [row, col] of an image, row 0 at the top, and its alpha."""
+    try:
+        with Image.open(path) as img:
+            img.load()
+            alpha = np.asarray(img.getchannel("A"), dtype=np.float64) if "A" in img.mode else None
+            if img.mode in {"L", "LA", "P", "PA", "1", "RGB", "RGBA"}:
+                rgb = np.asarray(img.convert("RGB"), dtype=np.float64)
+                grey = rgb.mean(axis=2)
+            else:
+                grey = np.asarray(img.convert("F"), dtype=np.float64)
+                if img.mode.startswith("I;16") or img.mode == "I":
+                    grey = grey / 257.0
+    except FileNotFoundError:
+        raise WorldError(f"{path}: {what} not found") from None
+    except (OSError, UnidentifiedImageError, SyntaxError, ValueError) as exc:
+        raise WorldError(f"{path}: cannot read {what}: {exc}") from None
+    if grey.ndim != 2 or grey.size == 0:
+        raise WorldError(f"{path}: {what} is empty")
+    return grey, alpha
+
+
+def _number(data: dict, key: str, source: str, default: float | None = None) -> float:
+    if key not in data:
+        if default is None:
+            raise WorldError(f"{source}: missing field '{key}'")
+        return default
+    try:
+        value = float(data[key])
+    except (TypeError, ValueError):
+        raise WorldError(f"{source}: '{key}' must be a number, got {data[key]!r}") from None
+    if not math.isfinite(value):
+        raise WorldError(f"{source}: '{key}' must be finite, got {value}")
+    return value
+
+
+def _rotate_quarter_turns(
+    solid: np.ndarray, origin: tuple[float, float], res: float, yaw: float, source: str
+) -> tuple[np.ndarray, tuple[float, float]]:
+    """Rotate a y-up mask by `yaw` about the lower-left corner `origin` (quarter turns only)."""
+    turns = yaw / (math.pi / 2)
+    k = round(turns) % 4
+    if abs(turns - round(turns)) > 1e-6:
+        warnings.warn(
+            f"{source}: origin yaw {yaw} rad is not a multiple of 90 degrees; ignored",
+            stacklevel=3,
+        )
+        return solid, origin
+    ny, nx = solid.shape
+    ox, oy = origin
+    # Counter-clockwise by k quarter turns in a y-up array is np.rot90 with -k.
+    rotated = np.rot90(solid, -k)
+    w, h = nx * res, ny * res
+    corner = {0: (ox, oy), 1: (ox - h, oy), 2: (ox - w, oy - h), 3: (ox, oy - w)}[k]
+    return np.ascontiguousarray(rotated), corner
+
+
+def read_map_server(
+    yaml_path: str | Path, starts: Any = None, thin: float = THIN_WALL, name: str | None = None
+) -> World:
+    """A World from a ROS map_server YAML and its image (see the module docstring).
+
+    Unknown pixels are solid; structures thinner than `thin` m are thickened (0 disables).
+    `starts` (S, 3) overrides the automatically found start poses.
+    """
+    path = Path(yaml_path)
+    source = str(path)
+    try:
+        data = yaml.safe_load(path.read_text())
+    except FileNotFoundError:
+        raise WorldError(f"{source}: map YAML not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise WorldError(f"{source}: cannot read map YAML: {exc}") from None
+    except yaml.YAMLError as exc:
+        raise WorldError(f"{source}: not valid YAML: {exc}") from None
+    if not isinstance(data, dict):
+        raise WorldError(f"{source}: a map YAML must be a mapping, got {type(data).__name__}")
+    if not isinstance(data.get("image"), str) or not data["image"]:
+        raise WorldError(f"{source}: missing field 'image' (the image file name)")
+    res = _number(data, "resolution", source)
+    if res <= 0:
+        raise WorldError(f"{source}: 'resolution' must be positive, got {res}")
+    origin = data.get("origin", [0.0, 0.0, 0.0])
+    try:
+        ox, oy, yaw = (float(v) for v in (list(origin) + [0.0])[:3])
+    except (TypeError, ValueError):
+        raise WorldError(f"{source}: 'origin' must be [x, y, yaw], got {origin!r}") from None
+    if not all(math.isfinite(v) for v in (ox, oy, yaw)):
+        raise WorldError(f"{source}: 'origin' must be finite, got {origin!r}")
+    negate = bool(int(_number(data, "negate", source, 0.0)))
+    occ_t = _number(data, "occupied_thresh", source, 0.65)
+    free_t = _number(data, "free_thresh", source, 0.196)
+    if not 0.0 <= free_t <= occ_t <= 1.0:
+        raise WorldError(
+            f"{source}: need 0 <= free_thresh <= occupied_thresh <= 1, got {free_t}, {occ_t}"
+        )
+    mode = str(data.get("mode", "trinary"))
+    if mode not in {"trinary", "scale", "raw"}:
+        raise WorldError(f"{source}: 'mode' must be trinary, scale or raw, got {mode!r}")
+
+    image = Path(data["image"])
+    image = image if image.is_absolute() else path.parent / image
+    grey, alpha = _read_grey(image, "map image")
+    if mode == "raw":
+        free = grey < free_t * 100.0
+        known = grey <= 100.0
+    else:
+        p = grey / 255.0 if negate else (255.0 - grey) / 255.0
+        free = p < free_t
+        known = free | (p > occ_t)
+        if alpha is not None:
+            known &= alpha > 0
+            free &= alpha > 0
+    solid = np.flipud(~(free & known))
+    if thin > 0:
+        solid = thicken(solid, res, thin)
+    solid, corner = _rotate_quarter_turns(solid, (ox, oy), res, yaw, source)
+    return world_from_mask(solid, corner, (res, res), name or path.stem, source, starts)
+
+
+def read_bitmap(
+    image_path: str | Path,
+    resolution: float | None = None,
+    size: tuple[float, float] | None = None,
+    origin: tuple[float, float] = (0.0, 0.0),
+    threshold: float = 128.0,
+    starts: Any = None,
+    thin: float = THIN_WALL,
+) -> World:
+    """A World from a Stage-style bitmap: pixels darker than `threshold` (0..255) are solid.
+
+    Give either `resolution` (m per pixel) or `size` (width, height) in metres of the whole
+    image; `origin` is the world position of the image's lower-left corner. Transparent
+    pixels are free. Thin walls are thickened as in `read_map_server`.
+    """
+    path = Path(image_path)
+    source = str(path)
+    if (resolution is None) == (size is None):
+        raise WorldError(f"{source}: give exactly one of resolution or size")
+    grey, alpha = _read_grey(path, "bitmap")
+    ny, nx = grey.shape
+    if size is not None:
+        try:
+            w, h = (float(v) for v in size)
+        except (TypeError, ValueError):
+            raise WorldError(f"{source}: size must be (width, height) in metres") from None
+        if not (w > 0 and h > 0 and math.isfinite(w) and math.isfinite(h)):
+            raise WorldError(f"{source}: size must be positive, got {size}")
+        rx, ry = w / nx, h / ny
+    else:
+        if not (resolution > 0 and math.isfinite(resolution)):
+            raise WorldError(f"{source}: resolution must be positive, got {resolution}")
+        rx = ry = float(resolution)
+    dark = grey < threshold
+    if alpha is not None:
+        dark &= alpha > 0
+    solid = np.flipud(dark)
+    if thin > 0:
+        solid = thicken(solid, min(rx, ry), thin)
+    return world_from_mask(solid, origin, (rx, ry), path.stem, source, starts)
+
+
+# ---------------------------------------------------------------------- export
+def solid_mask(world: World, resolution: float) -> np.ndarray:
+    """Solid mask [iy, ix] of `world` sampled at pixel centres, from the lower-left bound.
+
+    Pixels beyond the bounds (when the size is not a multiple of `resolution`) are solid.
+    """
+    return world.raster(resolution).labels == 1
+
+
+def write_map_server(world: World, yaml_path: str | Path, resolution: float = 0.05) -> Path:
+    """Write `world` as a map_server map: `<stem>.pgm` (trinary, no unknown) next to the YAML.
+
+    Returns the YAML path. Reading it back with `read_map_server` gives the same rectangles'
+    raster when the world's solids are aligned to `resolution` and at least `THIN_WALL` thick.
+    """
+    if not resolution > 0:
+        raise WorldError(f"{world.name}: export resolution must be positive, got {resolution}")
+    path = Path(yaml_path)
+    image = path.with_suffix(".pgm")
+    solid = solid_mask(world, resolution)
+    pixels = np.where(np.flipud(solid), OCCUPIED_VALUE, FREE_VALUE).astype(np.uint8)
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        Image.fromarray(pixels, mode="L").save(image)
+        meta = {
+            "image": image.name,
+            "mode": "trinary",
+            "resolution": float(resolution),
+            "origin": [float(world.bounds[0]), float(world.bounds[1]), 0.0],
+            "negate": 0,
+            "occupied_thresh": 0.65,
+            "free_thresh": 0.196,
+        }
+        path.write_text(yaml.safe_dump(meta, sort_keys=False))
+    except OSError as exc:
+        raise WorldError(f"{path}: cannot write map: {exc.strerror}") from None
+    return path

@@ -1,0 +1,77 @@
+"""Rigid 2D transforms (x, y, theta) and the least-squares fit between point sets.
+
+A transform ``(x, y, theta)`` maps a point ``p`` of frame B into frame A as
+``R(theta) @ p + (x, y)``; metres and radians.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+Transform = tuple[float, float, float]
+
+
+def wrap(angle):
+    """Wrap an angle (rad), scalar or array, to [-pi, pi)."""
+    wrapped = (np.asarray(angle, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
+    return float(wrapped) if wrapped.ndim == 0 else wrapped
+
+
+def rotation(theta: float) -> np.ndarray:
+    """The 2 x 2 rotation matrix of angle ``theta`` (rad)."""
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def apply(transform: Transform, points: np.ndarray) -> np.ndarray:
+    """Map (K, 2) points (m) through ``transform``."""
+    x, y, theta = transform
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    return pts @ rotation(theta).T + (x, y)
+
+
+def compose(t_ab: Transform, t_bc: Transform) -> Transform:
+    """The transform C -> A of ``t_ab`` (B -> A) after ``t_bc`` (C -> B)."""
+    x, y = apply(t_ab, np.array([t_bc[:2]]))[0]
+    return (float(x), float(y), float(wrap(t_ab[2] + t_bc[2])))
+
+
+def invert(t_ab: Transform) -> Transform:
+    """The transform A -> B of ``t_ab`` (B -> A)."""
+    x, y, theta = t_ab
+    bx, by = -(rotation(-theta) @ (x, y))
+    return (float(bx), float(by), float(wrap(-theta)))
+
+
+def fit_rigid(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) -> Transform:
+    """Least-squares rigid transform taking ``src`` (K, 2) onto ``dst`` (K, 2) (Kabsch in 2D).
+
+    Needs K >= 2 distinct points; with K == 1 the rotation is 0 and only the shift is fitted.
+    """
+    src = np.asarray(src, dtype=float).reshape(-1, 2)
+    dst = np.asarray(dst, dtype=float).reshape(-1, 2)
+    w = np.ones(len(src)) if weights is None else np.asarray(weights, dtype=float)
+    w = w / w.sum()
+    cs, cd = w @ src, w @ dst
+    s, d = src - cs, dst - cd
+    num = np.sum(w * (s[:, 0] * d[:, 1] - s[:, 1] * d[:, 0]))
+    den = np.sum(w * (s[:, 0] * d[:, 0] + s[:, 1] * d[:, 1]))
+    theta = float(np.arctan2(num, den)) if len(src) > 1 else 0.0
+    tx, ty = cd - rotation(theta) @ cs
+    return (float(tx), float(ty), theta)
+
+
+def fit_shift(src: np.ndarray, dst: np.ndarray, theta: float) -> Transform:
+    """Least-squares shift taking ``src`` onto ``dst`` for a fixed rotation ``theta`` (rad)."""
+    src = np.asarray(src, dtype=float).reshape(-1, 2)
+    dst = np.asarray(dst, dtype=float).reshape(-1, 2)
+    tx, ty = (dst - src @ rotation(theta).T).mean(axis=0)
+    return (float(tx), float(ty), float(wrap(theta)))
+
+
+def transform_error(estimate: Transform, truth: Transform) -> tuple[float, float]:
+    """Translation (m) and absolute rotation (rad) difference between two transforms."""
+    return (
+        float(np.hypot(estimate[0] - truth[0], estimate[1] - truth[1])),
+        float(abs(wrap(estimate[2] - truth[2]))),
+    )

@@ -1,0 +1,347 @@
+"""Corner-graph matching by hypothesis growing (Huang & Beevers 2005), the paper's section 3.
+
+For each candidate rotation ``phi`` between the two frames:
+
+* seeds are pairs of directed boundary edges (one per map) whose end corners have the same
+  type, whose lengths agree (``|la - lb| <= length_abs_tol + length_rel_tol * max(la, lb)``)
+  and whose directions agree once B's edge is rotated by ``phi`` (``angle_tol``); a corner at
+  the open end of a partly seen boundary (degree <= 1) may be of either type, since it is
+  often not a real corner;
+* a hypothesis grows breadth-first from its seed along both boundaries while the next edges
+  agree in length and direction (so turn directions agree); edges that disagree (a boundary
+  seen only partly has shorter end edges) are simply not matched;
+* maximal hypotheses are kept (a seed already inside a hypothesis of the same rotation is
+  skipped) and get a least-squares rigid transform (:func:`fit_rigid`);
+* single corner pairs vote for a shift under ``phi`` too, so that isolated corners (a room
+  corner between two partly seen walls) can still propose a transform.
+
+Candidate rotations: with both graphs rectified (``graph["theta"]`` set) the four right angles
+``theta_a - theta_b + k pi/2``; otherwise the strongest modes of the direction differences of
+length-compatible edge pairs (``max_rotations`` at most).
+
+Hypotheses are clustered greedily by transform (largest first, ``cluster_trans_tol``,
+``cluster_rot_tol``); each cluster's transform is refitted on the union of its matches and
+scored by its support: the corners of B that land within ``match_dist`` of an A corner of the
+same type. Clusters come back best supported first.
+
+Work, for N corners and E edges per map and R rotations: seeding O(R E^2) vectorised, growth
+O(R * max_seeds * max_hypothesis_size * d^2) for corner degree d (<= 2 on boundaries), voting
+O(R N^2) vectorised, clustering O(H) hash look-ups for H hypotheses, scoring
+O(max_clusters * N log N). ``max_seeds``, ``max_hypothesis_size`` and ``max_clusters`` cap it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+from scipy.spatial import cKDTree
+
+from cogmap_env.merging.geometry import Transform, fit_rigid, fit_shift, rotation, wrap
+
+_KINDS = {"convex": 0, "concave": 1}
+
+
+@dataclass
+class GrowingOptions:
+    """Tolerances (m, rad) and work caps of hypothesis growing."""
+
+    length_rel_tol: float = 0.1
+    length_abs_tol: float = 0.15
+    angle_tol: float = np.deg2rad(6.0)
+    match_dist: float = 0.3
+    cluster_trans_tol: float = 0.4
+    cluster_rot_tol: float = np.deg2rad(5.0)
+    rectified: bool | None = None
+    max_rotations: int = 8
+    max_seeds: int = 4000
+    max_hypothesis_size: int = 200
+    max_clusters: int = 40
+    votes_per_rotation: int = 6
+
+
+@dataclass
+class Candidate:
+    """A cluster of hypotheses: transform B -> A, corner matches (node_a, node_b), support."""
+
+    transform: Transform
+    matches: list[tuple[int, int]]
+    support: int
+    hypotheses: int
+    residual: float = 0.0
+    grown: list[list[tuple[int, int]]] = field(default_factory=list)
+
+
+class _Graph:
+    """Array view of a corner graph: positions, types, degrees and directed edges."""
+
+    def __init__(self, graph: nx.Graph, both_directions: bool) -> None:
+        self.nodes = list(graph.nodes)
+        self.index = {n: i for i, n in enumerate(self.nodes)}
+        data = graph.nodes
+        self.pos = np.array([data[n]["pos"] for n in self.nodes], dtype=float).reshape(-1, 2)
+        self.kind = np.array([_KINDS.get(data[n].get("kind"), 2) for n in self.nodes], dtype=int)
+        self.degree = np.array([graph.degree[n] for n in self.nodes], dtype=int)
+        self.loose = self.degree <= 1
+        self.theta = graph.graph.get("theta")
+        src, dst, length = [], [], []
+        for u, v, attrs in graph.edges(data=True):
+            iu, iv = self.index[u], self.index[v]
+            ell = attrs.get("length")
+            if ell is None:
+                ell = float(np.hypot(*(self.pos[iv] - self.pos[iu])))
+            pairs = ((iu, iv), (iv, iu)) if both_directions else ((iu, iv),)
+            for a, b in pairs:
+                src.append(a)
+                dst.append(b)
+                length.append(ell)
+        self.src = np.array(src, dtype=int)
+        self.dst = np.array(dst, dtype=int)
+        self.length = np.array(length, dtype=float)
+        vec = self.pos[self.dst] - self.pos[self.src] if len(src) else np.zeros((0, 2))
+        self.angle = np.arctan2(vec[:, 1], vec[:, 0])
+        self.adj = [[] for _ in self.nodes]
+        for u, v, attrs in graph.edges(data=True):
+            iu, iv = self.index[u], self.index[v]
+            ell = attrs.get("length", float(np.hypot(*(self.pos[iv] - self.pos[iu]))))
+            self.adj[iu].append((iv, ell))
+            self.adj[iv].append((iu, ell))
+
+
+def _kinds_agree(ga: _Graph, ia: np.ndarray, gb: _Graph, ib: np.ndarray) -> np.ndarray:
+    return (ga.kind[ia] == gb.kind[ib]) | ga.loose[ia] | gb.loose[ib]
+
+
+def _lengths_agree(la: np.ndarray, lb: np.ndarray, opt: GrowingOptions) -> np.ndarray:
+    return np.abs(la - lb) <= opt.length_abs_tol + opt.length_rel_tol * np.maximum(la, lb)
+
+
+def _edge_pairs(ga: _Graph, gb: _Graph, opt: GrowingOptions) -> tuple[np.ndarray, np.ndarray]:
+    """Index pairs (edge of A, edge of B) with agreeing end types and lengths."""
+    ea, eb = np.meshgrid(np.arange(len(ga.src)), np.arange(len(gb.src)), indexing="ij")
+    ea, eb = ea.ravel(), eb.ravel()
+    ok = (
+        _lengths_agree(ga.length[ea], gb.length[eb], opt)
+        & _kinds_agree(ga, ga.src[ea], gb, gb.src[eb])
+        & _kinds_agree(ga, ga.dst[ea], gb, gb.dst[eb])
+    )
+    return ea[ok], eb[ok]
+
+
+def candidate_rotations(ga: _Graph, gb: _Graph, opt: GrowingOptions) -> list[float]:
+    """Rotations (rad) B -> A worth trying: right angles between rectified frames, or modes."""
+    rectified = opt.rectified
+    if rectified is None:
+        rectified = ga.theta is not None and gb.theta is not None
+    if rectified:
+        base = float(ga.theta) - float(gb.theta)
+        return [float(wrap(base + k * np.pi / 2.0)) for k in range(4)]
+    ea, eb = _edge_pairs(ga, gb, opt)
+    if len(ea) == 0:
+        return []
+    diffs = wrap(ga.angle[ea] - gb.angle[eb])
+    width = opt.angle_tol
+    nbins = max(int(np.ceil(2.0 * np.pi / width)), 1)
+    bins = ((diffs + np.pi) / (2.0 * np.pi) * nbins).astype(int) % nbins
+    counts = np.bincount(bins, minlength=nbins).astype(float)
+    smooth = counts + np.roll(counts, 1) + np.roll(counts, -1)
+    rotations: list[float] = []
+    for b in np.argsort(-smooth, kind="stable"):
+        if smooth[b] <= 0 or len(rotations) >= opt.max_rotations:
+            break
+        centre = -np.pi + (b + 0.5) * 2.0 * np.pi / nbins
+        if any(abs(wrap(centre - r)) < 2.0 * width for r in rotations):
+            continue
+        near = np.abs(wrap(diffs - centre)) < 1.5 * width
+        rotations.append(float(np.angle(np.exp(1j * diffs[near]).mean())))
+    return rotations
+
+
+def _grow(
+    ga: _Graph, gb: _Graph, seed: list[tuple[int, int]], phi: float, opt: GrowingOptions
+) -> list[tuple[int, int]]:
+    """Breadth-first growth of a hypothesis (index pairs) from matched seed pairs."""
+    rot = rotation(phi)
+    a_of_b = {b: a for a, b in seed}
+    b_of_a = {a: b for a, b in seed}
+    queue = list(seed)
+    head = 0
+    while head < len(queue) and len(b_of_a) < opt.max_hypothesis_size:
+        xa, xb = queue[head]
+        head += 1
+        for ya, la in ga.adj[xa]:
+            if ya in b_of_a:
+                continue
+            da = ga.pos[ya] - ga.pos[xa]
+            best, best_err = None, np.inf
+            for yb, lb in gb.adj[xb]:
+                if yb in a_of_b:
+                    continue
+                if not _lengths_agree(np.array(la), np.array(lb), opt):
+                    continue
+                if not ((ga.kind[ya] == gb.kind[yb]) or ga.loose[ya] or gb.loose[yb]):
+                    continue
+                db = rot @ (gb.pos[yb] - gb.pos[xb])
+                dang = abs(wrap(np.arctan2(da[1], da[0]) - np.arctan2(db[1], db[0])))
+                if dang < opt.angle_tol and abs(la - lb) < best_err:
+                    best, best_err = yb, abs(la - lb)
+            if best is not None:
+                b_of_a[ya] = best
+                a_of_b[best] = ya
+                queue.append((ya, best))
+    return list(b_of_a.items())
+
+
+def _hypotheses(ga: _Graph, gb: _Graph, phi: float, opt: GrowingOptions) -> list[list]:
+    """Maximal grown hypotheses (lists of index pairs) under rotation ``phi``."""
+    ea, eb = _edge_pairs(ga, gb, opt)
+    if len(ea) == 0:
+        return []
+    ok = np.abs(wrap(ga.angle[ea] - gb.angle[eb] - phi)) < opt.angle_tol
+    ea, eb = ea[ok], eb[ok]
+    order = np.argsort(-ga.length[ea], kind="stable")[: opt.max_seeds]
+    covered: set[tuple[int, int]] = set()
+    found = []
+    for k in order:
+        s = [(ga.src[ea[k]], gb.src[eb[k]]), (ga.dst[ea[k]], gb.dst[eb[k]])]
+        if s[0] in covered and s[1] in covered:
+            continue
+        hyp = _grow(ga, gb, s, phi, opt)
+        covered.update(hyp)
+        found.append(hyp)
+    return found
+
+
+def _votes(ga: _Graph, gb: _Graph, phi: float, opt: GrowingOptions) -> list[Transform]:
+    """Shifts under ``phi`` on which several single same-type corner pairs agree."""
+    ia, ib = np.meshgrid(np.arange(len(ga.nodes)), np.arange(len(gb.nodes)), indexing="ij")
+    ia, ib = ia.ravel(), ib.ravel()
+    ok = _kinds_agree(ga, ia, gb, ib) & ~ga.loose[ia] & ~gb.loose[ib]
+    ia, ib = ia[ok], ib[ok]
+    if len(ia) < 2:
+        return []
+    shifts = ga.pos[ia] - gb.pos[ib] @ rotation(phi).T
+    cells = np.floor(shifts / opt.cluster_trans_tol).astype(np.int64)
+    keys, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.ravel()
+    out = []
+    for k in np.argsort(-counts, kind="stable")[: opt.votes_per_rotation]:
+        if counts[k] < 2:
+            break
+        tx, ty = shifts[inverse == k].mean(axis=0)
+        out.append((float(tx), float(ty), phi))
+    return out
+
+
+def _support(
+    ga: _Graph, gb: _Graph, tree: cKDTree, transform: Transform, opt: GrowingOptions
+) -> tuple[list[tuple[int, int]], float]:
+    """Mutually nearest same-type corner pairs within ``match_dist`` under ``transform``."""
+    if len(gb.nodes) == 0 or len(ga.nodes) == 0:
+        return [], 0.0
+    moved = gb.pos @ rotation(transform[2]).T + transform[:2]
+    dist, near = tree.query(moved, distance_upper_bound=opt.match_dist)
+    best: dict[int, tuple[float, int]] = {}
+    for ib in np.nonzero(np.isfinite(dist))[0]:
+        ia = int(near[ib])
+        if not _kinds_agree(ga, np.array(ia), gb, np.array(ib)):
+            continue
+        if ia not in best or dist[ib] < best[ia][0]:
+            best[ia] = (float(dist[ib]), int(ib))
+    pairs = [(ia, ib) for ia, (_, ib) in best.items()]
+    residual = float(np.sqrt(np.mean([d * d for d, _ in best.values()]))) if best else 0.0
+    return pairs, residual
+
+
+def _refit(ga: _Graph, gb: _Graph, pairs: list[tuple[int, int]], phi: float) -> Transform:
+    ia = np.array([p[0] for p in pairs])
+    ib = np.array([p[1] for p in pairs])
+    if len(pairs) >= 2:
+        return fit_rigid(gb.pos[ib], ga.pos[ia])
+    return fit_shift(gb.pos[ib], ga.pos[ia], phi)
+
+
+def match_corner_graphs(
+    graph_a: nx.Graph, graph_b: nx.Graph, options: GrowingOptions | None = None
+) -> list[Candidate]:
+    """Candidate transforms B -> A from corner-graph matching, best supported first."""
+    opt = options or GrowingOptions()
+    ga, gb = _Graph(graph_a, True), _Graph(graph_b, False)
+    if len(ga.nodes) == 0 or len(gb.nodes) == 0:
+        return []
+    proposals: list[tuple[Transform, list, float]] = []
+    for phi in candidate_rotations(ga, gb, opt):
+        for hyp in _hypotheses(ga, gb, phi, opt):
+            proposals.append((_refit(ga, gb, hyp, phi), hyp, phi))
+        for t in _votes(ga, gb, phi, opt):
+            proposals.append((t, [], phi))
+    proposals.sort(key=lambda p: -len(p[1]))
+
+    clusters: list[dict] = []
+    buckets: dict[tuple[int, int, int], list[int]] = {}
+    tt, rt = opt.cluster_trans_tol, opt.cluster_rot_tol
+    for t, hyp, phi in proposals:
+        key = (int(np.floor(t[0] / tt)), int(np.floor(t[1] / tt)), int(np.floor(t[2] / rt)))
+        home = None
+        for dx in (-1, 0, 1):
+            for dy in (-1, 0, 1):
+                for dr in (-1, 0, 1):
+                    for c in buckets.get((key[0] + dx, key[1] + dy, key[2] + dr), ()):
+                        r = clusters[c]["transform"]
+                        if (
+                            abs(r[0] - t[0]) < tt
+                            and abs(r[1] - t[1]) < tt
+                            and abs(wrap(r[2] - t[2])) < rt
+                        ):
+                            home = c
+                            break
+        if home is None:
+            if len(clusters) >= opt.max_clusters:
+                continue
+            home = len(clusters)
+            clusters.append({"transform": t, "phi": phi, "hyps": []})
+            buckets.setdefault(key, []).append(home)
+        clusters[home]["hyps"].append(hyp)
+
+    tree = cKDTree(ga.pos)
+    out = []
+    for c in clusters:
+        a_used, b_used, union = set(), set(), []
+        for hyp in c["hyps"]:
+            for ia, ib in hyp:
+                if ia not in a_used and ib not in b_used:
+                    a_used.add(ia)
+                    b_used.add(ib)
+                    union.append((ia, ib))
+        transform = _refit(ga, gb, union, c["phi"]) if union else c["transform"]
+        pairs, residual = _support(ga, gb, tree, transform, opt)
+        for _ in range(2):
+            if not pairs:
+                break
+            transform = _refit(ga, gb, pairs, c["phi"])
+            pairs, residual = _support(ga, gb, tree, transform, opt)
+        out.append(
+            Candidate(
+                transform=transform,
+                matches=sorted((ga.nodes[a], gb.nodes[b]) for a, b in pairs),
+                support=len(pairs),
+                hypotheses=len(c["hyps"]),
+                residual=residual,
+                grown=[[(ga.nodes[a], gb.nodes[b]) for a, b in h] for h in c["hyps"] if h],
+            )
+        )
+    out.sort(key=lambda c: (-c.support, c.residual))
+    return out
+
+
+def corner_matches(
+    graph_a: nx.Graph, graph_b: nx.Graph, transform: Transform, match_dist: float = 0.3
+) -> list[tuple[int, int]]:
+    """Corner pairs (node_a, node_b) of the same type that coincide under ``transform``."""
+    ga, gb = _Graph(graph_a, True), _Graph(graph_b, False)
+    if len(ga.nodes) == 0 or len(gb.nodes) == 0:
+        return []
+    opt = GrowingOptions(match_dist=match_dist)
+    pairs, _ = _support(ga, gb, cKDTree(ga.pos), transform, opt)
+    return sorted((ga.nodes[a], gb.nodes[b]) for a, b in pairs)

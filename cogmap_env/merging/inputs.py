@@ -1,0 +1,110 @@
+"""What a merge consumes (:class:`MergeInput`) and returns (:class:`MergeResult`).
+
+A corner graph is a ``networkx.Graph``: int nodes with ``pos`` (x, y) in metres in the robot's
+own frame, ``kind`` ("convex" or "concave", seen from free space) and ``obstacle`` (id of the
+boundary the corner lies on); edges join consecutive corners of one boundary, attr ``length``
+(m); ``graph.graph["theta"]`` is the map's dominant orientation (rad), absent when unknown.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+
+from cogmap_env.merging.geometry import Transform
+
+
+@dataclass
+class MergeInput:
+    """One robot's map for merging; every coordinate in metres in that robot's frame.
+
+    ``occupied`` (K, 2) and ``free`` (F, 2) are the centres of occupied and free grid cells of
+    size ``resolution`` (m). ``free`` is optional but makes verification much stronger.
+    """
+
+    corner_graph: nx.Graph
+    occupied: np.ndarray
+    free: np.ndarray | None = None
+    resolution: float = 0.1
+
+    def __post_init__(self) -> None:
+        self.occupied = np.asarray(self.occupied, dtype=float).reshape(-1, 2)
+        if self.free is not None:
+            self.free = np.asarray(self.free, dtype=float).reshape(-1, 2)
+        self.resolution = float(self.resolution)
+
+
+@dataclass
+class MergeResult:
+    """The outcome of merging map B into map A.
+
+    ``transform`` (x, y, theta) takes B's frame into A's (None when no hypothesis was found);
+    ``matches`` lists corresponding corners (node_a, node_b); ``score`` is the confidence used
+    to join many robots (agreeing overlap cells times the acceptance index); ``overlap`` is the
+    share of the smaller map's known cells that the other map also knows; ``acceptance_index``
+    is agr / (agr + dis) over that overlap (Birk & Carpin). ``accepted`` False means "no merge",
+    ``reason`` says why.
+    """
+
+    transform: Transform | None
+    matches: list[tuple[int, int]] = field(default_factory=list)
+    score: float = 0.0
+    accepted: bool = False
+    reason: str = ""
+    overlap: float = 0.0
+    acceptance_index: float = 0.0
+    details: dict = field(default_factory=dict)
+
+
+def points_from_labels(
+    labels: np.ndarray,
+    origin: tuple[float, float],
+    resolution: float,
+    occupied_values: tuple[int, ...] = (1,),
+    free_values: tuple[int, ...] = (0,),
+) -> tuple[np.ndarray, np.ndarray]:
+    """Centres (m) of the occupied and free cells of a label raster indexed [iy, ix]."""
+    labels = np.asarray(labels)
+
+    def centres(mask: np.ndarray) -> np.ndarray:
+        iy, ix = np.nonzero(mask)
+        return np.column_stack(
+            [origin[0] + (ix + 0.5) * resolution, origin[1] + (iy + 0.5) * resolution]
+        )
+
+    return centres(np.isin(labels, occupied_values)), centres(np.isin(labels, free_values))
+
+
+def as_merge_input(obj: object) -> MergeInput:
+    """Adapt a map object to a :class:`MergeInput` by duck typing.
+
+    Accepted: a ``MergeInput``; a dict with its field names; an object with ``corner_graph()``
+    and ``occupied_points()`` methods (and optionally ``free_points()`` and a ``resolution``
+    attribute), e.g. the paper agent's CognitiveMap; an object with ``labels()`` plus ``origin``,
+    ``resolution`` and ``corner_graph()`` (an occupancy grid carrying its corners). The label
+    values used are ``obj.OCCUPIED_VALUES`` / ``obj.FREE_VALUES`` when present, else 1 / 0.
+    """
+    if isinstance(obj, MergeInput):
+        return obj
+    if isinstance(obj, dict):
+        return MergeInput(**obj)
+    resolution = float(getattr(obj, "resolution", 0.1))
+    if hasattr(obj, "corner_graph") and hasattr(obj, "occupied_points"):
+        free = obj.free_points() if hasattr(obj, "free_points") else None
+        return MergeInput(obj.corner_graph(), obj.occupied_points(), free, resolution)
+    if hasattr(obj, "labels") and hasattr(obj, "corner_graph"):
+        # Hook for occupancy grids (cogmap_env/occupancy.py): label raster -> cell centres.
+        occupied, free = points_from_labels(
+            obj.labels(),
+            tuple(obj.origin),
+            resolution,
+            tuple(getattr(obj, "OCCUPIED_VALUES", (1,))),
+            tuple(getattr(obj, "FREE_VALUES", (0,))),
+        )
+        return MergeInput(obj.corner_graph(), occupied, free, resolution)
+    raise TypeError(
+        f"cannot merge a {type(obj).__name__}: need a MergeInput, or corner_graph() with "
+        "occupied_points() or labels()"
+    )

@@ -1,0 +1,155 @@
+"""Check a transform B -> A by how well the two maps agree where they overlap.
+
+B's occupied and free cell centres are mapped into A's grid. Over the cells both maps know:
+
+* agreement: B occupied on A occupied (A's occupied cells grown by one cell, for the
+  discretisation), B free on A free;
+* disagreement: B occupied on A free, B free on A occupied (B's free cells next to its own
+  walls are skipped, they straddle walls once rotated).
+
+``acceptance_index`` = agr / (agr + dis) (Birk & Carpin 2006). Free cells dominate that count
+and agree even for many wrong transforms, so the same index over the cells where at least one
+map has a wall, ``occupied_index``, must pass too. ``overlap`` is the share of the smaller
+map's known cells that land on known cells of the other. Without free cells (either map) only
+walls are compared: B walls within ``known_radius`` of A walls are in the overlap, and agree
+when within 1.5 cells of one. A merge that fails any threshold is refused.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.ndimage import binary_dilation
+from scipy.spatial import cKDTree
+
+from cogmap_env.merging.geometry import Transform, apply
+from cogmap_env.merging.inputs import MergeInput
+
+UNKNOWN, FREE, OCCUPIED = 0, 1, 2
+
+
+@dataclass
+class VerifyOptions:
+    """Acceptance thresholds (shares in [0, 1], counts in cells, distances in m)."""
+
+    min_acceptance: float = 0.9
+    min_occupied_index: float = 0.7
+    min_overlap: float = 0.05
+    min_overlap_cells: int = 100
+    known_radius: float = 1.0
+
+
+@dataclass
+class Verification:
+    """Verdict on a transform with the counts it rests on."""
+
+    accepted: bool
+    reason: str
+    acceptance_index: float
+    occupied_index: float
+    overlap: float
+    wall_agree: int
+    agree: int
+    disagree: int
+    overlap_cells: int
+
+
+class Raster:
+    """A map's cells on its own grid: UNKNOWN / FREE / OCCUPIED, plus walls grown by one cell."""
+
+    def __init__(self, m: MergeInput) -> None:
+        self.resolution = res = m.resolution
+        pts = [m.occupied] + ([m.free] if m.free is not None else [])
+        allp = np.vstack(pts) if sum(len(p) for p in pts) else np.zeros((1, 2))
+        self.origin = allp.min(axis=0) - res
+        shape = (np.floor((allp.max(axis=0) - self.origin) / res).astype(int) + 2)[::-1]
+        self.labels = np.zeros(shape, dtype=np.uint8)
+        if m.free is not None and len(m.free):
+            iy, ix = self.cells(m.free)
+            self.labels[iy, ix] = FREE
+        if len(m.occupied):
+            iy, ix = self.cells(m.occupied)
+            self.labels[iy, ix] = OCCUPIED
+        self.wall_band = binary_dilation(self.labels == OCCUPIED, np.ones((3, 3), bool))
+        self.known = int((self.labels != UNKNOWN).sum())
+        self.tree = cKDTree(m.occupied) if len(m.occupied) else None
+        self.has_free = m.free is not None and len(m.free) > 0
+
+    def cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """[iy, ix] indices of points (m), unclipped."""
+        idx = np.floor((points - self.origin) / self.resolution).astype(np.int64)
+        return idx[:, 1], idx[:, 0]
+
+    def lookup(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Labels and wall-band flags of the cells under points (UNKNOWN outside the grid)."""
+        iy, ix = self.cells(points)
+        inside = (iy >= 0) & (ix >= 0) & (iy < self.labels.shape[0]) & (ix < self.labels.shape[1])
+        lab = np.zeros(len(points), dtype=np.uint8)
+        band = np.zeros(len(points), dtype=bool)
+        lab[inside] = self.labels[iy[inside], ix[inside]]
+        band[inside] = self.wall_band[iy[inside], ix[inside]]
+        return lab, band
+
+
+def _interior_free(m: MergeInput, raster: Raster) -> np.ndarray:
+    """B's free cells that are not next to one of its own walls."""
+    _, band = raster.lookup(m.free)
+    return m.free[~band]
+
+
+def verify(
+    map_a: MergeInput,
+    map_b: MergeInput,
+    transform: Transform,
+    options: VerifyOptions | None = None,
+    raster_a: Raster | None = None,
+    raster_b: Raster | None = None,
+) -> Verification:
+    """Accept or refuse ``transform`` (B -> A) from the maps' agreement on their overlap."""
+    opt = options or VerifyOptions()
+    ra = raster_a or Raster(map_a)
+    rb = raster_b or Raster(map_b)
+    occ_b = apply(transform, map_b.occupied)
+    if ra.has_free and rb.has_free:
+        lab_o, band_o = ra.lookup(occ_b)
+        free_b = apply(transform, _interior_free(map_b, rb))
+        lab_f, _ = ra.lookup(free_b)
+        occ_agree = int(band_o.sum())
+        occ_dis = int(((lab_o == FREE) & ~band_o).sum()) + int((lab_f == OCCUPIED).sum())
+        free_agree = int((lab_f == FREE).sum())
+        overlap_cells = int((lab_o != UNKNOWN).sum() + (lab_f != UNKNOWN).sum())
+        agree, disagree = occ_agree + free_agree, occ_dis
+        smaller = min(ra.known, rb.known)
+    else:
+        if ra.tree is None or len(occ_b) == 0:
+            return Verification(False, "no occupied cells to compare", 0.0, 0.0, 0.0, 0, 0, 0, 0)
+        dist, _ = ra.tree.query(occ_b, distance_upper_bound=opt.known_radius)
+        seen = np.isfinite(dist)
+        occ_agree = int((dist <= 1.5 * ra.resolution).sum())
+        occ_dis = int(seen.sum()) - occ_agree
+        agree, disagree, overlap_cells = occ_agree, occ_dis, int(seen.sum())
+        smaller = min(len(map_a.occupied), len(map_b.occupied))
+    total = agree + disagree
+    acceptance = agree / total if total else 0.0
+    occ_total = occ_agree + occ_dis
+    occupied_index = occ_agree / occ_total if occ_total else 0.0
+    overlap = overlap_cells / smaller if smaller else 0.0
+    reason = "accepted"
+    if overlap_cells < opt.min_overlap_cells or overlap < opt.min_overlap:
+        reason = f"overlap too small ({overlap:.1%}, {overlap_cells} cells)"
+    elif acceptance < opt.min_acceptance:
+        reason = f"acceptance index {acceptance:.3f} < {opt.min_acceptance}"
+    elif occupied_index < opt.min_occupied_index:
+        reason = f"wall agreement {occupied_index:.3f} < {opt.min_occupied_index}"
+    return Verification(
+        reason == "accepted",
+        reason,
+        acceptance,
+        occupied_index,
+        overlap,
+        occ_agree,
+        agree,
+        disagree,
+        overlap_cells,
+    )

@@ -1,0 +1,589 @@
+"""Log-odds occupancy grids and inverse sonar sensor models.
+
+An `OccupancyGrid` holds log-odds L = log(p / (1 - p)) of each 0.1 m cell being occupied,
+float32 [iy, ix], in some frame (a robot's odometry frame or the world). Cell (ix, iy) covers
+x in [ox + ix*res, ox + (ix+1)*res), y likewise, with `origin` = (ox, oy) in that frame.
+Growable grids extend themselves by chunks when a sensor footprint leaves them; cells keep
+their positions in the frame.
+
+Labels (`labels()`): FREE_LABEL (0) where L < FREE_LOGODDS (p < 0.3), OCCUPIED_LABEL (1)
+where L > OCCUPIED_LOGODDS (p > 0.7), UNKNOWN_LABEL (-1) otherwise.
+
+The default inverse sensor model `ConeModel` is the Moravec & Elfes sonar cone: for a reading
+r, cells inside the 30 deg cone nearer than r - band get `l_free`, cells within +/- band of r
+get `l_occ` (unless the reading is at maximum range: then the cone up to r is only cleared),
+and log-odds stay within +/- `clamp`. All 16 sonars of a robot are applied in one compiled
+call. Other models (the paper's network) plug in through `SensorModel.increments`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from typing import Protocol
+
+import numba
+import numpy as np
+
+from cogmap_env.robot import SONAR_CONE, SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR_POSES
+
+UNKNOWN_LABEL = -1
+FREE_LABEL = 0
+OCCUPIED_LABEL = 1
+#: Label thresholds on log-odds: p < 0.3 is free, p > 0.7 is occupied.
+FREE_LOGODDS = float(math.log(0.3 / 0.7))
+OCCUPIED_LOGODDS = float(math.log(0.7 / 0.3))
+#: A reading at or above SONAR_MAX_RANGE - MAX_RANGE_EPS (m) means "no echo".
+MAX_RANGE_EPS = 1e-3
+#: Cells added on a side when a growable grid grows: at least this many, or half its size.
+GROW_CHUNK = 64
+
+# Truth-raster label of reachable free cells (cogmap_env.world.FREE); kept numeric here so the
+# kernels need no import.
+_TRUTH_FREE = 0
+
+
+# --------------------------------------------------------------------------- grid
+class OccupancyGrid:
+    """Log-odds occupancy grid [iy, ix] (float32) with `origin` (m) and `resolution` (m/cell).
+
+    Args:
+        shape: (ny, nx) cells.
+        origin: (x, y) of the lower-left corner of cell [0, 0] in the grid's frame (m).
+        resolution: cell size (m).
+        growable: whether `ensure` may enlarge the grid (a fixed grid clips updates instead).
+        frame: free-form name of the frame ("odom:0", "world"), for humans.
+    """
+
+    def __init__(
+        self,
+        shape: tuple[int, int] = (GROW_CHUNK, GROW_CHUNK),
+        origin: tuple[float, float] = (0.0, 0.0),
+        resolution: float = 0.1,
+        growable: bool = True,
+        frame: str = "",
+    ) -> None:
+        if resolution <= 0:
+            raise ValueError(f"resolution must be positive, got {resolution}")
+        self.logodds = np.zeros(shape, dtype=np.float32)
+        self.origin = (float(origin[0]), float(origin[1]))
+        self.resolution = float(resolution)
+        self.growable = growable
+        self.frame = frame
+
+    @classmethod
+    def centred(cls, centre: tuple[float, float], half_size: float, resolution: float = 0.1,
+                frame: str = "") -> OccupancyGrid:
+        """A growable grid covering centre +/- half_size (m), cell-aligned to the frame's origin."""
+        n = int(math.ceil(half_size / resolution))
+        cx = math.floor(centre[0] / resolution)
+        cy = math.floor(centre[1] / resolution)
+        origin = ((cx - n) * resolution, (cy - n) * resolution)
+        return cls((2 * n + 1, 2 * n + 1), origin, resolution, True, frame)
+
+    @classmethod
+    def like(cls, truth) -> OccupancyGrid:  # noqa: ANN001 - GroundTruth, avoids an import cycle
+        """An empty fixed grid aligned cell for cell with a ground-truth raster."""
+        return cls(truth.labels.shape, truth.origin, truth.resolution, False, "world")
+
+    # ------------------------------------------------------------------ geometry
+    @property
+    def shape(self) -> tuple[int, int]:
+        """(ny, nx) cells."""
+        return self.logodds.shape  # type: ignore[return-value]
+
+    @property
+    def extent(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) covered by the grid (m)."""
+        ny, nx = self.shape
+        ox, oy = self.origin
+        return ox, oy, ox + nx * self.resolution, oy + ny * self.resolution
+
+    def world_to_cell(self, xy: np.ndarray) -> np.ndarray:
+        """Integer (ix, iy) of the cells holding points xy (..., 2) in the grid's frame."""
+        xy = np.asarray(xy, dtype=np.float64)
+        return np.floor((xy - self.origin) / self.resolution).astype(np.int64)
+
+    def cell_centres(self, cells: np.ndarray | None = None) -> np.ndarray:
+        """Centres (..., 2) of cells (..., 2) given as (ix, iy); all cells [iy, ix, 2] if None."""
+        if cells is None:
+            ny, nx = self.shape
+            gx, gy = np.meshgrid(np.arange(nx), np.arange(ny))
+            cells = np.stack([gx, gy], axis=-1)
+        return (np.asarray(cells) + 0.5) * self.resolution + self.origin
+
+    def ensure(self, xmin: float, ymin: float, xmax: float, ymax: float) -> None:
+        """Grow (if growable) so that the box (m) lies inside; amortised by chunks."""
+        gx0, gy0, gx1, gy1 = self.extent
+        if xmin >= gx0 and ymin >= gy0 and xmax <= gx1 and ymax <= gy1:
+            return
+        if not self.growable:
+            return
+        ny, nx = self.shape
+        res = self.resolution
+        pad_x, pad_y = max(GROW_CHUNK, nx // 2), max(GROW_CHUNK, ny // 2)
+        left = pad_x + math.ceil((gx0 - xmin) / res) if xmin < gx0 else 0
+        right = pad_x + math.ceil((xmax - gx1) / res) if xmax > gx1 else 0
+        down = pad_y + math.ceil((gy0 - ymin) / res) if ymin < gy0 else 0
+        up = pad_y + math.ceil((ymax - gy1) / res) if ymax > gy1 else 0
+        grown = np.zeros((ny + down + up, nx + left + right), dtype=np.float32)
+        grown[down : down + ny, left : left + nx] = self.logodds
+        self.logodds = grown
+        self.origin = (self.origin[0] - left * res, self.origin[1] - down * res)
+
+    # ------------------------------------------------------------------ reading
+    def probabilities(self) -> np.ndarray:
+        """P(occupied) per cell, float32 [iy, ix]."""
+        return (1.0 / (1.0 + np.exp(-self.logodds))).astype(np.float32)
+
+    def labels(self) -> np.ndarray:
+        """int8 [iy, ix]: -1 unknown, 0 free (p < 0.3), 1 occupied (p > 0.7)."""
+        return labels_of(self.logodds)
+
+    def occupied_points(self) -> np.ndarray:
+        """Centres (K, 2) of the cells labelled occupied, in the grid's frame (m)."""
+        iy, ix = np.nonzero(self.logodds > OCCUPIED_LOGODDS)
+        return self.cell_centres(np.column_stack([ix, iy]))
+
+    def free_points(self) -> np.ndarray:
+        """Centres (K, 2) of the cells labelled free, in the grid's frame (m)."""
+        iy, ix = np.nonzero(self.logodds < FREE_LOGODDS)
+        return self.cell_centres(np.column_stack([ix, iy]))
+
+    def copy(self) -> OccupancyGrid:
+        """An independent copy."""
+        out = OccupancyGrid((1, 1), self.origin, self.resolution, self.growable, self.frame)
+        out.logodds = self.logodds.copy()
+        return out
+
+    def resampled(
+        self,
+        transform: tuple[float, float, float],
+        into: OccupancyGrid | None = None,
+        clamp: float | None = None,
+    ) -> OccupancyGrid:
+        """Place this grid into another frame and fuse it there by log-odds addition.
+
+        `transform` (x, y, theta) is this grid's frame expressed in the target frame (a point
+        p here is R(theta) p + (x, y) there). Each known cell of `into` takes the nearest
+        cell of this grid (pull sampling, no holes). `into` grows to hold the placed grid if
+        growable; without `into`, a new growable grid is made. Sums are clamped to +/- `clamp`
+        when given. Returns `into`.
+        """
+        x, y, th = (float(v) for v in transform)
+        if into is None:
+            into = OccupancyGrid((1, 1), (0.0, 0.0), self.resolution, True, "")
+            into.logodds[:] = 0.0
+            first = True
+        else:
+            first = False
+        xmin, ymin, xmax, ymax = self.extent
+        corners = np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]])
+        c, s = math.cos(th), math.sin(th)
+        placed = corners @ np.array([[c, s], [-s, c]]) + (x, y)
+        lo, hi = placed.min(axis=0), placed.max(axis=0)
+        if first:
+            res = into.resolution
+            into.origin = (math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res)
+            into.logodds = np.zeros(
+                (int(math.ceil((hi[1] - into.origin[1]) / res)) + 1,
+                 int(math.ceil((hi[0] - into.origin[0]) / res)) + 1),
+                dtype=np.float32,
+            )
+        else:
+            into.ensure(lo[0], lo[1], hi[0], hi[1])
+        _resample_add(
+            self.logodds, self.origin[0], self.origin[1], self.resolution,
+            into.logodds, into.origin[0], into.origin[1], into.resolution,
+            x, y, th, np.inf if clamp is None else float(clamp),
+        )
+        return into
+
+
+def labels_of(logodds: np.ndarray) -> np.ndarray:
+    """int8 labels (-1 unknown, 0 free, 1 occupied) of a log-odds array (thresholds above)."""
+    out = np.full(logodds.shape, UNKNOWN_LABEL, dtype=np.int8)
+    out[logodds < FREE_LOGODDS] = FREE_LABEL
+    out[logodds > OCCUPIED_LOGODDS] = OCCUPIED_LABEL
+    return out
+
+
+@numba.njit(cache=True)
+def _resample_add(src, sox, soy, sres, dst, dox, doy, dres, tx, ty, th, clamp):
+    """dst += src placed by (tx, ty, th), nearest source cell per destination cell."""
+    c, s = math.cos(th), math.sin(th)
+    sny, snx = src.shape
+    dny, dnx = dst.shape
+    for iy in range(dny):
+        py = doy + (iy + 0.5) * dres - ty
+        for ix in range(dnx):
+            px = dox + (ix + 0.5) * dres - tx
+            # inverse rotation: target -> source frame
+            qx = c * px + s * py
+            qy = -s * px + c * py
+            jx = int(math.floor((qx - sox) / sres))
+            jy = int(math.floor((qy - soy) / sres))
+            if 0 <= jx < snx and 0 <= jy < sny:
+                v = src[jy, jx]
+                if v != 0.0:
+                    w = dst[iy, ix] + v
+                    if w > clamp:
+                        w = clamp
+                    elif w < -clamp:
+                        w = -clamp
+                    dst[iy, ix] = w
+
+
+# --------------------------------------------------------------------------- cone kernels
+@numba.njit(cache=True, inline="always")
+def _sensor_pose(x, y, th, sp):
+    c, s = math.cos(th), math.sin(th)
+    return x + c * sp[0] - s * sp[1], y + s * sp[0] + c * sp[1], th + sp[2]
+
+
+@numba.njit(cache=True, inline="always")
+def _row_span(sx, sy, edges, reach, cy, ox, res, nx):
+    """ix range [a, b) of the cells of row centre y = cy whose centres lie in the sector.
+
+    The sector (apex (sx, sy), radius reach, wedge between the unit edge vectors
+    edges = (e1x, e1y, e2x, e2y), counter-clockwise, angle < 180 deg) meets a horizontal
+    line in one interval: the disc's chord cut by the wedge's two half-planes
+    cross(e1, p) >= 0 and cross(p, e2) >= 0, p = (dx, dy).
+    """
+    dy = cy - sy
+    if abs(dy) > reach:
+        return 0, 0
+    w = math.sqrt(reach * reach - dy * dy)
+    lo, hi = sx - w, sx + w
+    for k in range(2):
+        sign = 1.0 if k == 0 else -1.0
+        ex, ey = edges[2 * k], edges[2 * k + 1]
+        # sign * (ex*dy - ey*dx) >= 0  <=>  sign*ey*dx <= sign*ex*dy
+        c = sign * ey
+        rhs = sign * ex * dy
+        if c > 1e-12:
+            hi = min(hi, sx + rhs / c)
+        elif c < -1e-12:
+            lo = max(lo, sx + rhs / c)
+        elif rhs < 0.0:
+            return 0, 0
+    if hi < lo:
+        return 0, 0
+    a = int(math.ceil((lo - ox) / res - 0.5))
+    b = int(math.floor((hi - ox) / res - 0.5)) + 1
+    return max(a, 0), min(b, nx)
+
+
+@numba.njit(cache=True, inline="always")
+def _edges(sth, half):
+    return (math.cos(sth - half), math.sin(sth - half), math.cos(sth + half), math.sin(sth + half))
+
+
+@numba.njit(cache=True)
+def _cone_update(
+    L, ox, oy, res, pose, ranges, sonar_poses,
+    l_free, l_occ, band, half, max_range, min_range, clamp,
+    truth, explored, mark_explored,
+):
+    """Apply all sonar cones of one robot to log-odds L; return the tracked counts.
+
+    With `truth` of L's shape (else an empty array), returns the net change in the number
+    of truth-FREE cells labelled free, and (if mark_explored) marks cone free regions in
+    `explored` (uint8, L's shape) and returns how many truth-FREE cells were newly marked.
+    """
+    ny, nx = L.shape
+    track = truth.shape[0] == ny and truth.shape[1] == nx
+    gain = 0
+    new_explored = 0
+    for k in range(sonar_poses.shape[0]):
+        sx, sy, sth = _sensor_pose(pose[0], pose[1], pose[2], sonar_poses[k])
+        r = ranges[k]
+        if not (r == r):
+            continue
+        hit = r < max_range - MAX_RANGE_EPS
+        r = min(max(r, min_range), max_range)
+        if hit:
+            reach = r + band
+            free_lim = r - band
+        else:
+            reach = r
+            free_lim = r
+        edges = _edges(sth, half)
+        iy0 = max(int(math.floor((sy - reach - oy) / res)), 0)
+        iy1 = min(int(math.floor((sy + reach - oy) / res)) + 1, ny)
+        free2 = free_lim * free_lim
+        for iy in range(iy0, iy1):
+            cy = oy + (iy + 0.5) * res
+            dy = cy - sy
+            a, b = _row_span(sx, sy, edges, reach, cy, ox, res, nx)
+            for ix in range(a, b):
+                dx = ox + (ix + 0.5) * res - sx
+                d2 = dx * dx + dy * dy
+                if d2 < free2:
+                    delta = l_free
+                    if mark_explored and explored[iy, ix] == 0:
+                        explored[iy, ix] = 1
+                        if track and truth[iy, ix] == _TRUTH_FREE:
+                            new_explored += 1
+                elif hit:
+                    delta = l_occ
+                else:
+                    continue
+                before = L[iy, ix]
+                after = before + delta
+                if after > clamp:
+                    after = clamp
+                elif after < -clamp:
+                    after = -clamp
+                L[iy, ix] = after
+                if track and truth[iy, ix] == _TRUTH_FREE:
+                    was = before < FREE_LOGODDS
+                    now = after < FREE_LOGODDS
+                    if now and not was:
+                        gain += 1
+                    elif was and not now:
+                        gain -= 1
+    return gain, new_explored
+
+
+@numba.njit(cache=True)
+def _mark_free_region(
+    explored, ox, oy, res, pose, ranges, sonar_poses, band, half, max_range, min_range, truth
+):
+    """Mark the cones' free regions in `explored`; return newly marked truth-FREE cells."""
+    ny, nx = explored.shape
+    count = 0
+    for k in range(sonar_poses.shape[0]):
+        sx, sy, sth = _sensor_pose(pose[0], pose[1], pose[2], sonar_poses[k])
+        r = ranges[k]
+        if not (r == r):
+            continue
+        hit = r < max_range - MAX_RANGE_EPS
+        r = min(max(r, min_range), max_range)
+        free_lim = r - band if hit else r
+        if free_lim <= 0.0:
+            continue
+        edges = _edges(sth, half)
+        iy0 = max(int(math.floor((sy - free_lim - oy) / res)), 0)
+        iy1 = min(int(math.floor((sy + free_lim - oy) / res)) + 1, ny)
+        free2 = free_lim * free_lim
+        for iy in range(iy0, iy1):
+            cy = oy + (iy + 0.5) * res
+            dy = cy - sy
+            a, b = _row_span(sx, sy, edges, free_lim, cy, ox, res, nx)
+            for ix in range(a, b):
+                if explored[iy, ix] != 0:
+                    continue
+                dx = ox + (ix + 0.5) * res - sx
+                if dx * dx + dy * dy >= free2:
+                    continue
+                explored[iy, ix] = 1
+                if truth[iy, ix] == _TRUTH_FREE:
+                    count += 1
+    return count
+
+
+@numba.njit(cache=True)
+def _apply_increments(L, iy, ix, dl, clamp, truth):
+    """L[iy, ix] += dl (clamped); returns the net change of truth-FREE cells labelled free."""
+    ny, nx = L.shape
+    track = truth.shape[0] == ny and truth.shape[1] == nx
+    gain = 0
+    for k in range(iy.shape[0]):
+        j, i = iy[k], ix[k]
+        if not (0 <= j < ny and 0 <= i < nx):
+            continue
+        before = L[j, i]
+        after = min(max(before + dl[k], -clamp), clamp)
+        L[j, i] = after
+        if track and truth[j, i] == _TRUTH_FREE:
+            gain += int(after < FREE_LOGODDS) - int(before < FREE_LOGODDS)
+    return gain
+
+
+_NO_TRUTH = np.zeros((0, 0), dtype=np.uint8)
+
+
+# --------------------------------------------------------------------------- sensor models
+class SensorModel(Protocol):
+    """An inverse sensor model: sonar readings at a pose -> log-odds changes of grid cells.
+
+    `reach` is the farthest a reading can touch (m, from the robot's rotation centre), used
+    to grow grids before an update. `update` applies the 16 readings `ranges` (m) taken at
+    `pose` (x, y, theta in L's frame) to log-odds L [iy, ix] with origin (ox, oy) and cell
+    size res; with a `truth` label raster of L's shape it returns the net change in the
+    number of truth-FREE cells labelled free (0 otherwise).
+    """
+
+    def reach(self, ranges: np.ndarray) -> float: ...
+
+    def update(
+        self,
+        L: np.ndarray,
+        origin: tuple[float, float],
+        res: float,
+        pose: np.ndarray,
+        ranges: np.ndarray,
+        truth: np.ndarray = _NO_TRUTH,
+    ) -> int: ...
+
+
+class ConeModel:
+    """Moravec & Elfes sonar cone model (compiled; all sonars of a robot in one call).
+
+    Args:
+        l_free: log-odds added to cells of the cone nearer than r - band (negative).
+        l_occ: log-odds added to cells within +/- band of the reading r (positive).
+        band: half-width (m) of the occupied band; default 0.75 cell of 0.1 m.
+        clamp: log-odds are kept within +/- clamp.
+        cone: full cone angle (rad).
+        sonar_poses: (S, 3) sonar poses in the robot frame (x, y, heading).
+    """
+
+    def __init__(
+        self,
+        l_free: float = -0.45,
+        l_occ: float = 0.9,
+        band: float = 0.075,
+        clamp: float = 5.0,
+        cone: float = SONAR_CONE,
+        max_range: float = SONAR_MAX_RANGE,
+        min_range: float = SONAR_MIN_RANGE,
+        sonar_poses: np.ndarray = SONAR_POSES,
+    ) -> None:
+        self.l_free, self.l_occ, self.band, self.clamp = l_free, l_occ, band, clamp
+        self.half = cone / 2.0
+        self.max_range, self.min_range = max_range, min_range
+        self.sonar_poses = np.ascontiguousarray(sonar_poses, dtype=np.float64)
+        self._mount = float(np.max(np.hypot(self.sonar_poses[:, 0], self.sonar_poses[:, 1])))
+
+    def reach(self, ranges: np.ndarray) -> float:
+        """Farthest distance (m) from the robot centre that `ranges` can touch."""
+        return min(float(np.max(ranges)), self.max_range) + self.band + self._mount
+
+    def update(
+        self,
+        L: np.ndarray,
+        origin: tuple[float, float],
+        res: float,
+        pose: np.ndarray,
+        ranges: np.ndarray,
+        truth: np.ndarray = _NO_TRUTH,
+    ) -> int:
+        """Apply the readings to L (see SensorModel); returns the tracked free-label gain."""
+        gain, _ = _cone_update(
+            L, origin[0], origin[1], res, np.asarray(pose, np.float64),
+            np.asarray(ranges, np.float64), self.sonar_poses,
+            self.l_free, self.l_occ, self.band, self.half, self.max_range, self.min_range,
+            self.clamp, truth, _NO_TRUTH, False,
+        )
+        return gain
+
+
+class FunctionModel:
+    """Generic inverse model from a callable P(occupied | s1, s2, theta, d) (slower path).
+
+    `predict` takes a (K, 4) float array of (s1, s2, theta, d) and returns K probabilities:
+    s1, s2 are the two readings (m) whose sonar headings are closest to the cell's bearing
+    theta (rad, robot frame), d the cell's distance (m) from the robot centre; the paper's
+    network input (DESIGN.md section 5.1). Every cell whose centre lies within `radius` (m)
+    of the robot gets log-odds log(P / (1 - P)) * `weight`, clamped to +/- `clamp`.
+    """
+
+    def __init__(
+        self,
+        predict: Callable[[np.ndarray], np.ndarray],
+        radius: float = 3.0,
+        weight: float = 1.0,
+        clamp: float = 5.0,
+        sonar_poses: np.ndarray = SONAR_POSES,
+    ) -> None:
+        self.predict, self.radius, self.weight, self.clamp = predict, radius, weight, clamp
+        self.headings = np.asarray(sonar_poses, np.float64)[:, 2]
+
+    def reach(self, ranges: np.ndarray) -> float:
+        """Farthest distance (m) from the robot centre that an update touches."""
+        return self.radius
+
+    def increments(self, origin: tuple[float, float], res: float, pose: np.ndarray,
+                   ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Cells (iy, ix) and their log-odds increments for one reading set."""
+        x, y, th = (float(v) for v in pose)
+        n = int(math.ceil(self.radius / res)) + 1
+        cx, cy = math.floor((x - origin[0]) / res), math.floor((y - origin[1]) / res)
+        ix, iy = np.meshgrid(np.arange(cx - n, cx + n + 1), np.arange(cy - n, cy + n + 1))
+        ix, iy = ix.ravel(), iy.ravel()
+        dx = origin[0] + (ix + 0.5) * res - x
+        dy = origin[1] + (iy + 0.5) * res - y
+        d = np.hypot(dx, dy)
+        keep = d <= self.radius
+        ix, iy, dx, dy, d = ix[keep], iy[keep], dx[keep], dy[keep], d[keep]
+        bearing = np.arctan2(dy, dx) - th
+        bearing = (bearing + np.pi) % (2 * np.pi) - np.pi
+        diff = np.abs((bearing[:, None] - self.headings[None, :] + np.pi) % (2 * np.pi) - np.pi)
+        order = np.argsort(diff, axis=1)[:, :2]
+        ranges = np.asarray(ranges, np.float64)
+        feats = np.column_stack([ranges[order[:, 0]], ranges[order[:, 1]], bearing, d])
+        p = np.clip(np.asarray(self.predict(feats), np.float64).reshape(-1), 1e-6, 1 - 1e-6)
+        return iy, ix, (np.log(p / (1 - p)) * self.weight).astype(np.float32)
+
+    def update(
+        self,
+        L: np.ndarray,
+        origin: tuple[float, float],
+        res: float,
+        pose: np.ndarray,
+        ranges: np.ndarray,
+        truth: np.ndarray = _NO_TRUTH,
+    ) -> int:
+        """Apply the readings to L (see SensorModel); returns the tracked free-label gain."""
+        iy, ix, dl = self.increments(origin, res, pose, ranges)
+        return int(_apply_increments(L, iy, ix, dl, np.float32(self.clamp), truth))
+
+
+def update_grid(grid: OccupancyGrid, pose: np.ndarray, ranges: np.ndarray,
+                model: SensorModel | None = None) -> None:
+    """Apply one robot's readings `ranges` (m) taken at `pose` (grid frame) to `grid`."""
+    model = model or DEFAULT_MODEL
+    reach = model.reach(ranges)
+    grid.ensure(pose[0] - reach, pose[1] - reach, pose[0] + reach, pose[1] + reach)
+    model.update(grid.logodds, grid.origin, grid.resolution, pose, ranges)
+
+
+DEFAULT_MODEL = ConeModel()
+
+
+# --------------------------------------------------------------------------- observations
+@numba.njit(cache=True)
+def _crop(L, ox, oy, res, x, y, th, size, out):
+    c, s = math.cos(th), math.sin(th)
+    ny, nx = L.shape
+    half = size / 2.0
+    for row in range(size):
+        fwd = (half - row - 0.5) * res
+        for col in range(size):
+            left = (half - col - 0.5) * res
+            px = x + c * fwd - s * left
+            py = y + s * fwd + c * left
+            jx = int(math.floor((px - ox) / res))
+            jy = int(math.floor((py - oy) / res))
+            v = 127
+            if 0 <= jx < nx and 0 <= jy < ny:
+                lv = L[jy, jx]
+                if lv < FREE_LOGODDS:
+                    v = 255
+                elif lv > OCCUPIED_LOGODDS:
+                    v = 0
+            out[row, col] = v
+
+
+def egocentric_crop(grid: OccupancyGrid, pose: np.ndarray, size: int = 64) -> np.ndarray:
+    """Robot-centred, heading-up crop (size, size) uint8 of `grid` at its own resolution.
+
+    Row 0 is ahead of the robot, column 0 to its left; the robot sits at the centre. Values:
+    0 occupied, 127 unknown (also outside the grid), 255 free. `pose` is in the grid's frame.
+    """
+    out = np.empty((size, size), dtype=np.uint8)
+    _crop(grid.logodds, grid.origin[0], grid.origin[1], grid.resolution,
+          float(pose[0]), float(pose[1]), float(pose[2]), size, out)
+    return out

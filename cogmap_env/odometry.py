@@ -1,0 +1,133 @@
+"""Wheel odometry: each robot's dead-reckoned pose estimate in its own start frame.
+
+Error model: the odometry motion model of Probabilistic Robotics (Thrun, Burgard, Fox,
+table 5.6) applied to every 100 ms motion increment (rot1, trans, rot2), plus a constant
+per-robot scale bias drawn at reset (Stage: +/-1.5 % on translation, +/-2.5 % on rotation).
+The estimate starts at (0, 0, 0); the true start pose is unknown to the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numba
+import numpy as np
+
+
+@dataclass(frozen=True)
+class OdometryModel:
+    """Odometry noise parameters.
+
+    Attributes:
+        alpha1: rotation noise from rotation (rad^2/rad^2).
+        alpha2: rotation noise from translation (rad^2/m^2).
+        alpha3: translation noise from translation (m^2/m^2).
+        alpha4: translation noise from rotation (m^2/rad^2).
+        scale_translation: bound of the uniform per-robot translation scale bias (fraction).
+        scale_rotation: bound of the uniform per-robot rotation scale bias (fraction).
+    """
+
+    alpha1: float = 0.0
+    alpha2: float = 0.0
+    alpha3: float = 0.0
+    alpha4: float = 0.0
+    scale_translation: float = 0.0
+    scale_rotation: float = 0.0
+
+
+ODOMETRY_PRESETS: dict[str, OdometryModel] = {
+    "none": OdometryModel(),
+    "pioneer": OdometryModel(0.002, 0.0005, 0.002, 0.0005, 0.015, 0.025),
+    "harsh": OdometryModel(0.01, 0.002, 0.01, 0.002, 0.04, 0.06),
+}
+
+
+def odometry_model(spec: str | OdometryModel | dict) -> OdometryModel:
+    """An OdometryModel from a preset name, a dict of overrides of "pioneer", or a model."""
+    if isinstance(spec, OdometryModel):
+        return spec
+    if isinstance(spec, dict):
+        return replace(ODOMETRY_PRESETS["pioneer"], **spec)
+    if spec not in ODOMETRY_PRESETS:
+        raise ValueError(
+            f"unknown odometry preset {spec!r}; choose one of {sorted(ODOMETRY_PRESETS)}"
+        )
+    return ODOMETRY_PRESETS[spec]
+
+
+@numba.njit(cache=True, inline="always")
+def _wrap(angle):
+    """Angle wrapped to [-pi, pi]."""
+    return angle - math.tau * math.floor((angle + math.pi) / math.tau)
+
+
+@numba.njit(cache=True)
+def _integrate(estimate, previous, current, scale, alphas, noise, dt, velocity):
+    """Advance estimates (N, 3) by the noisy increments between true poses; fill velocity."""
+    for r in range(estimate.shape[0]):
+        dx = current[r, 0] - previous[r, 0]
+        dy = current[r, 1] - previous[r, 1]
+        trans = math.sqrt(dx * dx + dy * dy)
+        dtheta = _wrap(current[r, 2] - previous[r, 2])
+        if trans < 1e-9:
+            rot1 = 0.0
+        else:
+            rot1 = _wrap(math.atan2(dy, dx) - previous[r, 2])
+            if abs(rot1) > math.pi / 2:  # driving backwards
+                rot1 = _wrap(rot1 - math.pi)
+                trans = -trans
+        rot2 = _wrap(dtheta - rot1)
+        a1, a2, a3, a4 = alphas[0], alphas[1], alphas[2], alphas[3]
+        sd_rot1 = math.sqrt(a1 * rot1 * rot1 + a2 * trans * trans)
+        sd_trans = math.sqrt(a3 * trans * trans + a4 * (rot1 * rot1 + rot2 * rot2))
+        sd_rot2 = math.sqrt(a1 * rot2 * rot2 + a2 * trans * trans)
+        h_rot1 = (rot1 + sd_rot1 * noise[r, 0]) * scale[r, 1]
+        h_trans = (trans + sd_trans * noise[r, 1]) * scale[r, 0]
+        h_rot2 = (rot2 + sd_rot2 * noise[r, 2]) * scale[r, 1]
+        heading = estimate[r, 2] + h_rot1
+        estimate[r, 0] += h_trans * math.cos(heading)
+        estimate[r, 1] += h_trans * math.sin(heading)
+        estimate[r, 2] = _wrap(heading + h_rot2)
+        velocity[r, 0] = h_trans / dt
+        velocity[r, 1] = (h_rot1 + h_rot2) / dt
+
+
+class Odometry:
+    """Odometry of N robots: pose estimates (N, 3) and velocity estimates (N, 2)."""
+
+    def __init__(self, n_robots: int, model: OdometryModel) -> None:
+        self.model = model
+        self.estimate = np.zeros((n_robots, 3))
+        self.velocity = np.zeros((n_robots, 2))
+        self._alphas = np.array([model.alpha1, model.alpha2, model.alpha3, model.alpha4])
+        self._scale = np.ones((n_robots, 2))
+        self._previous = np.zeros((n_robots, 3))
+        self._noisy = bool(self._alphas.any())
+
+    def reset(self, true_poses: np.ndarray, rng: np.random.Generator) -> None:
+        """Zero the estimates and draw each robot's scale bias."""
+        n = len(true_poses)
+        m = self.model
+        self.estimate[:] = 0.0
+        self.velocity[:] = 0.0
+        self._previous = np.array(true_poses, dtype=np.float64)
+        bounds = np.array([m.scale_translation, m.scale_rotation])
+        self._scale = 1.0 + rng.uniform(-1.0, 1.0, size=(n, 2)) * bounds
+
+    def update(self, true_poses: np.ndarray, rng: np.random.Generator, dt: float) -> None:
+        """Integrate the motion from the previous true poses to `true_poses` (N, 3)."""
+        n = len(true_poses)
+        noise = rng.standard_normal((n, 3)) if self._noisy else np.zeros((n, 3))
+        current = np.ascontiguousarray(true_poses, dtype=np.float64)
+        _integrate(
+            self.estimate,
+            self._previous,
+            current,
+            self._scale,
+            self._alphas,
+            noise,
+            dt,
+            self.velocity,
+        )
+        self._previous = current.copy()

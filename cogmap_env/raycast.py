@@ -1,0 +1,149 @@
+"""Compiled raycasting against wall segments held in a uniform grid, plus moving robots.
+
+The grid (1 m cells by default) stores, per cell, the segments whose bounding box overlaps
+it (CSR layout). A ray walks the cells it crosses (Amanatides-Woo) and stops as soon as its
+nearest hit lies before the current cell's exit, so the cost is flat in the number of walls.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba
+import numpy as np
+
+
+@dataclass(frozen=True)
+class SegmentGrid:
+    """Uniform grid of segments: `cell_start[c]:cell_start[c+1]` index `cell_items`."""
+
+    segments: np.ndarray  # (W, 4) float64
+    origin: np.ndarray  # (2,) lower-left corner (m)
+    cell: float  # cell size (m)
+    shape: tuple[int, int]  # (nx, ny)
+    cell_start: np.ndarray  # (nx*ny + 1,) int64
+    cell_items: np.ndarray  # (M,) int64
+
+    @classmethod
+    def build(cls, segments: np.ndarray, cell: float = 1.0, margin: float = 0.5) -> SegmentGrid:
+        """Index (W, 4) segments x0, y0, x1, y1 (m) in cells of `cell` metres."""
+        segs = np.ascontiguousarray(segments, dtype=np.float64)
+        lo = np.minimum(segs[:, :2], segs[:, 2:]).min(0) - margin
+        hi = np.maximum(segs[:, :2], segs[:, 2:]).max(0) + margin
+        nx, ny = (int(v) for v in np.ceil((hi - lo) / cell))
+        c0 = np.floor((np.minimum(segs[:, :2], segs[:, 2:]) - lo) / cell).astype(np.int64)
+        c1 = np.floor((np.maximum(segs[:, :2], segs[:, 2:]) - lo) / cell).astype(np.int64)
+        cells, items = [], []
+        for k in range(len(segs)):
+            xs = np.arange(c0[k, 0], c1[k, 0] + 1)
+            ys = np.arange(c0[k, 1], c1[k, 1] + 1)
+            cc = (ys[:, None] * nx + xs[None, :]).ravel()
+            cells.append(cc)
+            items.append(np.full(len(cc), k))
+        cells_arr = np.concatenate(cells)
+        items_arr = np.concatenate(items)
+        order = np.argsort(cells_arr, kind="stable")
+        counts = np.bincount(cells_arr, minlength=nx * ny)
+        start = np.zeros(nx * ny + 1, dtype=np.int64)
+        np.cumsum(counts, out=start[1:])
+        return cls(segs, lo.astype(np.float64), float(cell), (nx, ny), start, items_arr[order])
+
+
+@numba.njit(cache=True, inline="always")
+def _hit_segment(ox, oy, dx, dy, x0, y0, x1, y1):
+    """Ray parameter t of the hit with a segment and |cos| of the incidence; t=inf if none."""
+    ex = x1 - x0
+    ey = y1 - y0
+    denom = dx * ey - dy * ex
+    if abs(denom) < 1e-12:
+        return math.inf, 0.0
+    px = x0 - ox
+    py = y0 - oy
+    t = (px * ey - py * ex) / denom
+    s = (px * dy - py * dx) / denom
+    if t < 0.0 or s < 0.0 or s > 1.0:
+        return math.inf, 0.0
+    length = math.sqrt(ex * ex + ey * ey)
+    cos_inc = abs(dx * ey - dy * ex) / length
+    return t, cos_inc
+
+
+@numba.njit(cache=True)
+def cast_ray(ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items):
+    """Nearest hit (t, |cos incidence|) of a unit ray against the grid's segments."""
+    best_t = math.inf
+    best_cos = 0.0
+    fx = (ox - gx0) / cell
+    fy = (oy - gy0) / cell
+    ix = int(math.floor(fx))
+    iy = int(math.floor(fy))
+    step_x = 1 if dx > 0 else -1
+    step_y = 1 if dy > 0 else -1
+    if dx != 0.0:
+        next_x = ((ix + (1 if dx > 0 else 0)) - fx) * cell / dx
+        delta_x = cell / abs(dx)
+    else:
+        next_x = math.inf
+        delta_x = math.inf
+    if dy != 0.0:
+        next_y = ((iy + (1 if dy > 0 else 0)) - fy) * cell / dy
+        delta_y = cell / abs(dy)
+    else:
+        next_y = math.inf
+        delta_y = math.inf
+    while True:
+        if 0 <= ix < nx and 0 <= iy < ny:
+            c = iy * nx + ix
+            for k in range(cell_start[c], cell_start[c + 1]):
+                j = cell_items[k]
+                t, cos_inc = _hit_segment(
+                    ox, oy, dx, dy, segs[j, 0], segs[j, 1], segs[j, 2], segs[j, 3]
+                )
+                if t < best_t:
+                    best_t = t
+                    best_cos = cos_inc
+        t_exit = min(next_x, next_y)
+        if best_t <= t_exit or t_exit > max_range:
+            break
+        if next_x < next_y:
+            ix += step_x
+            next_x += delta_x
+        else:
+            iy += step_y
+            next_y += delta_y
+        if (ix < 0 and step_x < 0) or (ix >= nx and step_x > 0):
+            break
+        if (iy < 0 and step_y < 0) or (iy >= ny and step_y > 0):
+            break
+    return best_t, best_cos
+
+
+@numba.njit(cache=True)
+def cast_ray_robots(ox, oy, dx, dy, poses, footprint, skip):
+    """Nearest hit (t, |cos incidence|) of a unit ray against other robots' footprints."""
+    best_t = math.inf
+    best_cos = 0.0
+    m = footprint.shape[0]
+    for r in range(poses.shape[0]):
+        if r == skip:
+            continue
+        c = math.cos(poses[r, 2])
+        s = math.sin(poses[r, 2])
+        # cheap reject: distance from the ray to the robot centre
+        rx = poses[r, 0] - ox
+        ry = poses[r, 1] - oy
+        along = rx * dx + ry * dy
+        if along < -0.5 or abs(rx * dy - ry * dx) > 0.5:
+            continue
+        for k in range(m):
+            ax = poses[r, 0] + c * footprint[k, 0] - s * footprint[k, 1]
+            ay = poses[r, 1] + s * footprint[k, 0] + c * footprint[k, 1]
+            q = (k + 1) % m
+            bx = poses[r, 0] + c * footprint[q, 0] - s * footprint[q, 1]
+            by = poses[r, 1] + s * footprint[q, 0] + c * footprint[q, 1]
+            t, cos_inc = _hit_segment(ox, oy, dx, dy, ax, ay, bx, by)
+            if t < best_t:
+                best_t = t
+                best_cos = cos_inc
+    return best_t, best_cos

@@ -1,0 +1,168 @@
+"""The Pioneer 16-sonar ring: cone raycast and error model (DESIGN.md section 2).
+
+Each transducer's cone is sampled by `rays` rays spread evenly over its width; a ray whose
+incidence on the surface it hits exceeds `specular_angle` from the normal returns no echo;
+the reading is the nearest echo of the cone, plus Gaussian range noise, then clamped to
+[min_range, max_range] (blanking below, "no echo" reads max_range). Other robots block rays.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+
+import numba
+import numpy as np
+
+from cogmap_env import robot
+from cogmap_env.raycast import SegmentGrid, cast_ray, cast_ray_robots
+
+
+@dataclass(frozen=True)
+class SonarModel:
+    """Sonar error model; angles in radians, lengths in metres.
+
+    Attributes:
+        rays: rays per cone (1 = a single ray on the beam axis).
+        cone: full cone width.
+        specular_angle: incidence above this returns no echo; None disables specular loss.
+        noise_base, noise_per_metre: range noise sigma = base + per_metre * range.
+        dropout: probability that a reading is lost (reads max_range).
+        min_range, max_range: blanking distance and maximum range.
+    """
+
+    rays: int = 5
+    cone: float = robot.SONAR_CONE
+    specular_angle: float | None = math.radians(22.5)
+    noise_base: float = 0.01
+    noise_per_metre: float = 0.01
+    dropout: float = 0.0
+    min_range: float = robot.SONAR_MIN_RANGE
+    max_range: float = robot.SONAR_MAX_RANGE
+
+    def __post_init__(self) -> None:
+        if self.rays < 1:
+            raise ValueError(f"sonar rays must be >= 1, got {self.rays}")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"sonar dropout must be in [0, 1), got {self.dropout}")
+        if not 0.0 < self.min_range < self.max_range:
+            raise ValueError("sonar ranges need 0 < min_range < max_range")
+
+    @property
+    def ray_offsets(self) -> np.ndarray:
+        """Angles (rad) of the cone's rays relative to the beam axis."""
+        if self.rays == 1:
+            return np.zeros(1)
+        return np.linspace(-self.cone / 2, self.cone / 2, self.rays)
+
+
+SONAR_PRESETS: dict[str, SonarModel] = {
+    "ideal": SonarModel(rays=1, specular_angle=None, noise_base=0.0, noise_per_metre=0.0),
+    "pioneer": SonarModel(),
+    "harsh": SonarModel(
+        rays=5,
+        specular_angle=math.radians(15.0),
+        noise_base=0.02,
+        noise_per_metre=0.03,
+        dropout=0.05,
+    ),
+}
+
+
+def sonar_model(spec: str | SonarModel | dict) -> SonarModel:
+    """A SonarModel from a preset name, a dict of overrides of "pioneer", or a model."""
+    if isinstance(spec, SonarModel):
+        return spec
+    if isinstance(spec, dict):
+        return replace(SONAR_PRESETS["pioneer"], **spec)
+    if spec not in SONAR_PRESETS:
+        raise ValueError(f"unknown sonar preset {spec!r}; choose one of {sorted(SONAR_PRESETS)}")
+    return SONAR_PRESETS[spec]
+
+
+@numba.njit(cache=True)
+def _scan(
+    poses,
+    sonar_poses,
+    offsets,
+    cos_specular,
+    max_range,
+    footprint,
+    segs,
+    gx0,
+    gy0,
+    cell,
+    nx,
+    ny,
+    cell_start,
+    cell_items,
+):
+    """Nearest echo distance (N, S) per transducer; inf when no ray echoes."""
+    n = poses.shape[0]
+    s_count = sonar_poses.shape[0]
+    out = np.full((n, s_count), np.inf)
+    for r in range(n):
+        c = math.cos(poses[r, 2])
+        s = math.sin(poses[r, 2])
+        for k in range(s_count):
+            ox = poses[r, 0] + c * sonar_poses[k, 0] - s * sonar_poses[k, 1]
+            oy = poses[r, 1] + s * sonar_poses[k, 0] + c * sonar_poses[k, 1]
+            axis = poses[r, 2] + sonar_poses[k, 2]
+            best = np.inf
+            for a in offsets:
+                dx = math.cos(axis + a)
+                dy = math.sin(axis + a)
+                t, ci = cast_ray(
+                    ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items
+                )
+                t2, ci2 = cast_ray_robots(ox, oy, dx, dy, poses, footprint, r)
+                if t2 < t:
+                    t = t2
+                    ci = ci2
+                if t < best and ci >= cos_specular:
+                    best = t
+            out[r, k] = best
+    return out
+
+
+class SonarRing:
+    """The 16-sonar ring of every robot in one world, read in one compiled call."""
+
+    def __init__(self, segments: np.ndarray, model: SonarModel) -> None:
+        self.model = model
+        self.grid = SegmentGrid.build(segments)
+        self._offsets = model.ray_offsets
+        self._cos_specular = (
+            -1.0 if model.specular_angle is None else math.cos(model.specular_angle)
+        )
+
+    def echoes(self, poses: np.ndarray) -> np.ndarray:
+        """Noise-free nearest echo distances (N, 16) from the transducers (m); inf: none."""
+        g = self.grid
+        return _scan(
+            np.ascontiguousarray(poses, dtype=np.float64),
+            robot.SONAR_POSES,
+            self._offsets,
+            self._cos_specular,
+            self.model.max_range,
+            robot.FOOTPRINT,
+            g.segments,
+            g.origin[0],
+            g.origin[1],
+            g.cell,
+            g.shape[0],
+            g.shape[1],
+            g.cell_start,
+            g.cell_items,
+        )
+
+    def read(self, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """Sonar readings (N, 16) in metres, ARIA order, with the model's errors."""
+        m = self.model
+        ranges = self.echoes(poses)
+        if m.noise_base or m.noise_per_metre:
+            sigma = m.noise_base + m.noise_per_metre * np.minimum(ranges, m.max_range)
+            ranges = ranges + sigma * rng.standard_normal(ranges.shape)
+        if m.dropout:
+            ranges[rng.random(ranges.shape) < m.dropout] = np.inf
+        return np.clip(ranges, m.min_range, m.max_range)

@@ -1,0 +1,120 @@
+"""Catalogue of named worlds and `load_world`, which accepts a name, a path or a World.
+
+Other modules add families (generators, bundled maps) with `register_world`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from cogmap_env.world import World, WorldError
+
+
+@dataclass(frozen=True)
+class CatalogEntry:
+    """A named world: `factory(seed)` builds it; `description` is shown by `cogmap worlds`."""
+
+    factory: Callable[[int | None], World]
+    description: str
+
+
+_CATALOG: dict[str, CatalogEntry] = {}
+#: Prefix families such as "generated:rooms": `factory(name_after_prefix, seed)`.
+_FAMILIES: dict[str, Callable[[str, int | None], World]] = {}
+
+
+def register_world(name: str, factory: Callable[[int | None], World], description: str) -> None:
+    """Register a named world built by `factory(seed)`."""
+    _CATALOG[name] = CatalogEntry(factory, description)
+
+
+def register_family(prefix: str, factory: Callable[[str, int | None], World]) -> None:
+    """Register a family of names "prefix:kind" built by `factory(kind, seed)`."""
+    _FAMILIES[prefix] = factory
+
+
+def world_names() -> list[str]:
+    """Names of every registered world."""
+    return sorted(_CATALOG)
+
+
+def describe(name: str) -> str:
+    """One-line description of a registered world."""
+    return _CATALOG[name].description
+
+
+def load_world(spec: str | Path | World, seed: int | None = None) -> World:
+    """A World from a World, a registered name, "family:kind" or a world/map file path."""
+    if isinstance(spec, World):
+        return spec
+    if isinstance(spec, str) and spec in _CATALOG:
+        return _CATALOG[spec].factory(seed)
+    if isinstance(spec, str) and ":" in spec and spec.split(":", 1)[0] in _FAMILIES:
+        prefix, kind = spec.split(":", 1)
+        return _FAMILIES[prefix](kind, seed)
+    if isinstance(spec, str | Path):
+        path = Path(spec)
+        if path.suffix.lower() in {".yaml", ".yml", ".json"} or path.exists():
+            return _load_file(path)
+        raise WorldError(
+            f"unknown world {str(spec)!r}: not a file and not one of {world_names()} "
+            f"or families {sorted(f + ':...' for f in _FAMILIES)}"
+        )
+    raise WorldError(f"a world must be a name, a path or a World, got {type(spec).__name__}")
+
+
+def _load_file(path: Path) -> World:
+    """A world file, or a ROS map_server YAML (it has an 'image' key)."""
+    import yaml
+
+    if path.suffix.lower() in {".yaml", ".yml"} and path.exists():
+        try:
+            head = yaml.safe_load(path.read_text())
+        except (OSError, yaml.YAMLError) as exc:
+            raise WorldError(f"{path}: cannot read: {exc}") from None
+        if isinstance(head, dict) and "image" in head and "map_server" in _FAMILIES:
+            return _FAMILIES["map_server"](str(path), None)
+    return World.from_file(path)
+
+
+def _paper_single(seed: int | None = None) -> World:
+    """A closed 8 x 6 m room with rectangular obstacles, after the paper's figure 4."""
+    return World.from_dict(
+        {
+            "name": "paper_single",
+            "bounds": [0.0, 0.0, 8.0, 6.0],
+            "rectangles": [
+                [2.0, 2.0, 3.5, 3.5],
+                [5.0, 1.0, 6.5, 2.0],
+                [5.0, 4.0, 6.0, 5.0],
+            ],
+            "starts": [[1.0, 1.0, 0.0]],
+        }
+    )
+
+
+def _paper_two_robots(seed: int | None = None) -> World:
+    """Two robots in a 12 x 8 m world of boxes and a partition, after figures 6-10."""
+    return World.from_dict(
+        {
+            "name": "paper_two_robots",
+            "bounds": [0.0, 0.0, 12.0, 8.0],
+            "rectangles": [
+                [2.0, 2.0, 3.5, 3.0],
+                [2.5, 5.0, 4.0, 6.5],
+                [5.5, 3.0, 6.5, 5.0],
+                [8.0, 1.5, 9.5, 2.5],
+                [8.5, 5.0, 10.0, 6.0],
+                [6.0, 7.0, 6.2, 8.0],
+            ],
+            "starts": [[1.0, 1.0, 0.0], [11.0, 7.0, 3.14159265]],
+        }
+    )
+
+
+register_world("paper_single", _paper_single, "one robot, 8 x 6 m room, 3 boxes (paper fig. 4)")
+register_world(
+    "paper_two_robots", _paper_two_robots, "two robots, 12 x 8 m, 6 obstacles (paper figs. 6-10)"
+)
