@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import warnings
 from typing import Any
 
 import numpy as np
@@ -130,6 +131,8 @@ class CogMapEnv(ParallelEnv, EzPickle):
         obs_space = _observation_space()
         act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
+        self._obs_low = obs_space.low.astype(np.float64)
+        self._obs_high = obs_space.high.astype(np.float64)
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self._scale = np.array([robot.MAX_SPEED, robot.MAX_TURN_RATE])
         self.substeps = int(substeps)
@@ -170,7 +173,10 @@ class CogMapEnv(ParallelEnv, EzPickle):
         options = options or {}
         unknown = set(options) - {"start_poses"}
         if unknown:
-            raise ValueError(f"unknown reset option(s) {sorted(unknown)}; known: ['start_poses']")
+            warnings.warn(
+                f"ignoring unknown reset option(s) {sorted(unknown)}; known: ['start_poses']",
+                stacklevel=2,
+            )
         poses = self._start_poses(options.get("start_poses"))
         self.physics.reset(poses)
         self.odometry.reset(poses, self._rng)
@@ -238,33 +244,43 @@ class CogMapEnv(ParallelEnv, EzPickle):
     def _targets(self, actions: Any) -> np.ndarray:
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict keyed by agent, got {type(actions).__name__}")
+        if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
+            self._explain_agents(actions)
+        try:
+            target = np.array([actions[a] for a in self.agents], dtype=np.float64)
+            valid = target.shape == (self.n_robots, 2) and np.isfinite(target).all()
+        except (TypeError, ValueError):
+            valid = False
+        if not valid:
+            for agent in self.agents:
+                self._check_action(agent, actions[agent])
+        np.clip(target, -1.0, 1.0, out=target)
+        return target * self._scale
+
+    def _explain_agents(self, actions: dict) -> None:
         for agent in actions:
             if agent not in self._index:
                 raise ValueError(f"unknown agent {agent!r} in actions; agents are {self.agents}")
-        target = np.zeros((self.n_robots, 2))
         for agent in self.agents:
             if agent not in actions:
                 raise ValueError(f"no action for {agent}: every live agent must act")
-            try:
-                a = np.asarray(actions[agent], dtype=np.float64)
-            except (TypeError, ValueError):
-                raise ValueError(
-                    f"{agent}: action must be 2 numbers, got {actions[agent]!r}"
-                ) from None
-            if a.shape != (2,):
-                raise ValueError(f"{agent}: action must have shape (2,), got {a.shape}")
-            if not np.all(np.isfinite(a)):
-                raise ValueError(f"{agent}: action holds NaN or infinite values: {a.tolist()}")
-            target[self._index[agent]] = np.clip(a, -1.0, 1.0)
-        return target * self._scale
+
+    @staticmethod
+    def _check_action(agent: str, action: Any) -> None:
+        try:
+            a = np.asarray(action, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ValueError(f"{agent}: action must be 2 numbers, got {action!r}") from None
+        if a.shape != (2,):
+            raise ValueError(f"{agent}: action must have shape (2,), got {a.shape}")
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{agent}: action holds NaN or infinite values: {a.tolist()}")
 
     def _observations(self) -> dict[str, np.ndarray]:
-        obs = np.empty((self.n_robots, OBS_SIZE), dtype=np.float32)
-        obs[:, : robot.N_SONARS] = self._ranges
-        obs[:, 16:19] = self.odometry.estimate
-        obs[:, 19] = np.clip(self.odometry.velocity[:, 0], -ODOM_SPEED_LIMIT, ODOM_SPEED_LIMIT)
-        obs[:, 20] = np.clip(self.odometry.velocity[:, 1], -ODOM_TURN_LIMIT, ODOM_TURN_LIMIT)
-        np.clip(obs[:, 16:18], -ODOM_POSITION_LIMIT, ODOM_POSITION_LIMIT, out=obs[:, 16:18])
+        raw = np.concatenate(
+            [self._ranges, self.odometry.estimate, self.odometry.velocity], axis=1
+        )
+        obs = np.minimum(np.maximum(raw, self._obs_low), self._obs_high).astype(np.float32)
         return {a: obs[self._index[a]] for a in self.agents}
 
     def _rewards(self) -> dict[str, float]:

@@ -29,13 +29,18 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 from scipy import ndimage
 
-from cogmap_env.world import World, WorldError
+from cogmap_env.world import START_CLEARANCE, World, WorldError
 
 #: Solid structures thinner than this (m) are thickened, so that no wall can vanish between
 #: the 0.1 m ground-truth raster's cell centres and nothing tunnels through it.
 THIN_WALL = 0.1
 #: Values that `to_map_server` writes (map_saver's convention).
 FREE_VALUE, OCCUPIED_VALUE = 254, 0
+#: Free pockets smaller than this (m^2) are filled: a robot (radius ~0.27 m) cannot fit.
+POCKET_AREA = 0.25
+#: Merged rectangles grow by this (m) so that touching ones overlap: no raster cell centre
+#: can fall into the crack between two of them.
+OVERLAP = 1e-6
 
 
 # ---------------------------------------------------------------------- mask -> rectangles
@@ -85,21 +90,37 @@ def merge_rectangles(solid: np.ndarray) -> np.ndarray:
     return _merge_kernel(np.ascontiguousarray(solid, dtype=np.bool_))
 
 
-def thicken(solid: np.ndarray, resolution: float, thin: float = THIN_WALL) -> np.ndarray:
-    """Thicken the parts of a solid mask thinner than `thin` metres; thick parts stay.
+def thicken(
+    solid: np.ndarray, resolution: float | tuple[float, float], thin: float = THIN_WALL
+) -> np.ndarray:
+    """Thicken the parts of a solid mask [iy, ix] thinner than `thin` metres.
 
-    A pixel is thin when no k x k all-solid square holds it (k pixels > `thin` m); thin
-    pixels are dilated by r pixels each way so that a 1-pixel wall becomes 2r + 1 >= k
-    pixels thick. `resolution` is the pixel size (m).
+    A solid pixel is thin when no k x k all-solid square holds it (k pixels >= `thin`).
+    Every `thin` x `thin` m lattice cell (anchored at the mask's lower-left corner) whose
+    pixels' centres include a thin pixel becomes solid, so a 1-pixel wall grows to at least
+    `thin` m, on one side only, and always covers whole cells of a `thin` m raster.
+    Thick parts stay as they are. `resolution` is the pixel size (m), or (rx, ry).
     """
-    k = math.floor(thin / resolution + 1e-9) + 1
-    if k <= 1:
+    rx, ry = resolution if isinstance(resolution, tuple) else (resolution, resolution)
+    kx, ky = math.ceil(thin / rx - 1e-9), math.ceil(thin / ry - 1e-9)
+    if kx <= 1 and ky <= 1:
         return solid.copy()
-    r = math.ceil((k - 1) / 2)
-    thick = ndimage.binary_opening(solid, structure=np.ones((k, k), bool), border_value=1)
-    thin_px = solid & ~thick
-    grown = ndimage.binary_dilation(thin_px, structure=np.ones((2 * r + 1, 2 * r + 1), bool))
-    return solid | grown
+    square = np.ones((max(ky, 1), max(kx, 1)), bool)
+    thick = ndimage.binary_opening(solid, structure=square, border_value=1)
+    iy, ix = np.nonzero(solid & ~thick)
+    cell_x = ((np.arange(solid.shape[1]) + 0.5) * rx / thin).astype(np.int64)
+    cell_y = ((np.arange(solid.shape[0]) + 0.5) * ry / thin).astype(np.int64)
+    cells = np.zeros((cell_y[-1] + 1, cell_x[-1] + 1), dtype=bool)
+    cells[cell_y[iy], cell_x[ix]] = True
+    return solid | cells[cell_y[:, None], cell_x[None, :]]
+
+
+def fill_pockets(solid: np.ndarray, pixel_area: float, area: float = POCKET_AREA) -> np.ndarray:
+    """Make solid the free regions (4-connected) smaller than `area` m^2: no robot fits."""
+    labels, _ = ndimage.label(~solid)
+    sizes = np.bincount(labels.ravel()) * pixel_area
+    sizes[0] = np.inf
+    return solid | (sizes[labels] < area)
 
 
 def world_from_mask(
@@ -115,7 +136,7 @@ def world_from_mask(
     The bounds are the mask's extent from `origin` (x, y of the lower-left corner). With
     `starts` None, four default starts are found in the largest free region.
     """
-    from cogmap_env.starts import find_starts
+    from cogmap_env.world_generators import N_STARTS, find_starts
 
     ny, nx = solid.shape
     if solid.all():
@@ -125,11 +146,16 @@ def world_from_mask(
     pix = merge_rectangles(solid).astype(np.float64)
     rects = np.column_stack(
         [ox + pix[:, 0] * rx, oy + pix[:, 1] * ry, ox + pix[:, 2] * rx, oy + pix[:, 3] * ry]
-    )
+    ) + [-OVERLAP, -OVERLAP, OVERLAP, OVERLAP]
     bounds = (float(ox), float(oy), float(ox + nx * rx), float(oy + ny * ry))
     world = World(name=name, bounds=bounds, rectangles=rects, source=source)
     if starts is None:
-        return world.with_starts(find_starts(world, 4))
+        for clearance in (START_CLEARANCE, START_CLEARANCE / 2, 0.05):
+            try:
+                return world.with_starts(find_starts(world, N_STARTS, clearance))
+            except WorldError:
+                if clearance == 0.05:
+                    raise
     starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
     for i, pose in enumerate(starts):
         world.check_pose(pose, clearance=0.0, what=f"{source}: starts[{i}]")
@@ -250,10 +276,10 @@ def read_map_server(
         if alpha is not None:
             known &= alpha > 0
             free &= alpha > 0
-    solid = np.flipud(~(free & known))
+    solid, corner = _rotate_quarter_turns(np.flipud(~(free & known)), (ox, oy), res, yaw, source)
     if thin > 0:
         solid = thicken(solid, res, thin)
-    solid, corner = _rotate_quarter_turns(solid, (ox, oy), res, yaw, source)
+    solid = fill_pockets(solid, res * res)
     return world_from_mask(solid, corner, (res, res), name or path.stem, source, starts)
 
 
@@ -295,7 +321,8 @@ def read_bitmap(
         dark &= alpha > 0
     solid = np.flipud(dark)
     if thin > 0:
-        solid = thicken(solid, min(rx, ry), thin)
+        solid = thicken(solid, (rx, ry), thin)
+    solid = fill_pockets(solid, rx * ry)
     return world_from_mask(solid, origin, (rx, ry), path.stem, source, starts)
 
 

@@ -279,106 +279,114 @@ def _edges(sth, half):
     return (math.cos(sth - half), math.sin(sth - half), math.cos(sth + half), math.sin(sth + half))
 
 
+@numba.njit(cache=True, inline="always")
+def _cone_limits(pose, sp, r, band, limits):
+    """Sensor pose, whether r is an echo, and the cone's outer and free radii (m).
+
+    limits = (min_range, max_range, clear_range): readings at max range clear up to
+    clear_range only.
+    """
+    sx, sy, sth = _sensor_pose(pose[0], pose[1], pose[2], sp)
+    hit = r < limits[1] - MAX_RANGE_EPS
+    if hit:
+        r = max(r, limits[0])
+        return sx, sy, sth, hit, r + band, max(r - band, 0.0)
+    r = limits[2]
+    return sx, sy, sth, hit, r, r
+
+
 @numba.njit(cache=True)
 def _cone_update(
     L, ox, oy, res, pose, ranges, sonar_poses,
-    l_free, l_occ, band, half, max_range, min_range, clamp,
-    truth, explored, mark_explored,
+    l_free, l_occ, band, half, limits, clamp,
+    truth, explored, bit,
 ):
     """Apply all sonar cones of one robot to log-odds L; return the tracked counts.
 
+    l_free <= 0 <= l_occ. Per row of a cone, the cells nearer than r - band form one run
+    (free), the cells of the echo band the runs on either side of it (occupied).
     With `truth` of L's shape (else an empty array), returns the net change in the number
-    of truth-FREE cells labelled free, and (if mark_explored) marks cone free regions in
-    `explored` (uint8, L's shape) and returns how many truth-FREE cells were newly marked.
+    of truth-FREE cells labelled free; with `explored` (uint32, L's shape; else empty) ORs
+    `bit` into the cones' free regions and returns how many truth-FREE cells it marked first.
     """
     ny, nx = L.shape
     track = truth.shape[0] == ny and truth.shape[1] == nx
+    mark = explored.shape[0] == ny and explored.shape[1] == nx
     gain = 0
     new_explored = 0
     for k in range(sonar_poses.shape[0]):
-        sx, sy, sth = _sensor_pose(pose[0], pose[1], pose[2], sonar_poses[k])
         r = ranges[k]
         if not (r == r):
             continue
-        hit = r < max_range - MAX_RANGE_EPS
-        r = min(max(r, min_range), max_range)
-        if hit:
-            reach = r + band
-            free_lim = r - band
-        else:
-            reach = r
-            free_lim = r
+        sx, sy, sth, hit, reach, free_lim = _cone_limits(
+            pose, sonar_poses[k], r, band, limits
+        )
         edges = _edges(sth, half)
         iy0 = max(int(math.floor((sy - reach - oy) / res)), 0)
         iy1 = min(int(math.floor((sy + reach - oy) / res)) + 1, ny)
-        free2 = free_lim * free_lim
         for iy in range(iy0, iy1):
             cy = oy + (iy + 0.5) * res
-            dy = cy - sy
-            a, b = _row_span(sx, sy, edges, reach, cy, ox, res, nx)
-            for ix in range(a, b):
-                dx = ox + (ix + 0.5) * res - sx
-                d2 = dx * dx + dy * dy
-                if d2 < free2:
-                    delta = l_free
-                    if mark_explored and explored[iy, ix] == 0:
-                        explored[iy, ix] = 1
-                        if track and truth[iy, ix] == _TRUTH_FREE:
-                            new_explored += 1
-                elif hit:
-                    delta = l_occ
-                else:
-                    continue
+            fa, fb = _row_span(sx, sy, edges, free_lim, cy, ox, res, nx)
+            for ix in range(fa, fb):
                 before = L[iy, ix]
-                after = before + delta
-                if after > clamp:
-                    after = clamp
-                elif after < -clamp:
-                    after = -clamp
+                after = max(before + l_free, -clamp)
                 L[iy, ix] = after
                 if track and truth[iy, ix] == _TRUTH_FREE:
-                    was = before < FREE_LOGODDS
-                    now = after < FREE_LOGODDS
-                    if now and not was:
+                    if after < FREE_LOGODDS and not before < FREE_LOGODDS:
                         gain += 1
-                    elif was and not now:
-                        gain -= 1
+                if mark:
+                    seen = explored[iy, ix]
+                    if seen & bit == 0:
+                        if seen == 0 and track and truth[iy, ix] == _TRUTH_FREE:
+                            new_explored += 1
+                        explored[iy, ix] = seen | bit
+            if not hit:
+                continue
+            a, b = _row_span(sx, sy, edges, reach, cy, ox, res, nx)
+            if fb <= fa:
+                fa, fb = b, b
+            for part in range(2):
+                lo, hi = (a, fa) if part == 0 else (fb, b)
+                for ix in range(lo, hi):
+                    before = L[iy, ix]
+                    after = min(before + l_occ, clamp)
+                    L[iy, ix] = after
+                    if track and truth[iy, ix] == _TRUTH_FREE:
+                        if before < FREE_LOGODDS and not after < FREE_LOGODDS:
+                            gain -= 1
     return gain, new_explored
 
 
 @numba.njit(cache=True)
 def _mark_free_region(
-    explored, ox, oy, res, pose, ranges, sonar_poses, band, half, max_range, min_range, truth
+    explored, ox, oy, res, pose, ranges, sonar_poses, band, half, limits, truth,
+    bit,
 ):
-    """Mark the cones' free regions in `explored`; return newly marked truth-FREE cells."""
+    """OR `bit` into the cones' free regions in `explored` (uint32); return how many
+    truth-FREE cells were marked for the first time."""
     ny, nx = explored.shape
     count = 0
     for k in range(sonar_poses.shape[0]):
-        sx, sy, sth = _sensor_pose(pose[0], pose[1], pose[2], sonar_poses[k])
         r = ranges[k]
         if not (r == r):
             continue
-        hit = r < max_range - MAX_RANGE_EPS
-        r = min(max(r, min_range), max_range)
-        free_lim = r - band if hit else r
+        sx, sy, sth, _, _, free_lim = _cone_limits(
+            pose, sonar_poses[k], r, band, limits
+        )
         if free_lim <= 0.0:
             continue
         edges = _edges(sth, half)
         iy0 = max(int(math.floor((sy - free_lim - oy) / res)), 0)
         iy1 = min(int(math.floor((sy + free_lim - oy) / res)) + 1, ny)
-        free2 = free_lim * free_lim
         for iy in range(iy0, iy1):
             cy = oy + (iy + 0.5) * res
-            dy = cy - sy
             a, b = _row_span(sx, sy, edges, free_lim, cy, ox, res, nx)
             for ix in range(a, b):
-                if explored[iy, ix] != 0:
+                seen = explored[iy, ix]
+                if seen & bit != 0:
                     continue
-                dx = ox + (ix + 0.5) * res - sx
-                if dx * dx + dy * dy >= free2:
-                    continue
-                explored[iy, ix] = 1
-                if truth[iy, ix] == _TRUTH_FREE:
+                explored[iy, ix] = seen | bit
+                if seen == 0 and truth[iy, ix] == _TRUTH_FREE:
                     count += 1
     return count
 
@@ -402,6 +410,7 @@ def _apply_increments(L, iy, ix, dl, clamp, truth):
 
 
 _NO_TRUTH = np.zeros((0, 0), dtype=np.uint8)
+_NO_EXPLORED = np.zeros((0, 0), dtype=np.uint32)
 
 
 # --------------------------------------------------------------------------- sensor models
@@ -437,6 +446,9 @@ class ConeModel:
         band: half-width (m) of the occupied band; default 0.75 cell of 0.1 m.
         clamp: log-odds are kept within +/- clamp.
         cone: full cone angle (rad).
+        max_range, min_range: the sonar's range limits (m); readings >= max_range - 1 mm are
+            "no echo" and only clear.
+        clear_range: how far (m) a no-echo reading clears (default max_range).
         sonar_poses: (S, 3) sonar poses in the robot frame (x, y, heading).
     """
 
@@ -449,11 +461,16 @@ class ConeModel:
         cone: float = SONAR_CONE,
         max_range: float = SONAR_MAX_RANGE,
         min_range: float = SONAR_MIN_RANGE,
+        clear_range: float | None = None,
         sonar_poses: np.ndarray = SONAR_POSES,
     ) -> None:
+        if not l_free <= 0.0 <= l_occ:
+            raise ValueError(f"need l_free <= 0 <= l_occ, got {l_free}, {l_occ}")
         self.l_free, self.l_occ, self.band, self.clamp = l_free, l_occ, band, clamp
         self.half = cone / 2.0
         self.max_range, self.min_range = max_range, min_range
+        self.clear_range = max_range if clear_range is None else min(clear_range, max_range)
+        self.limits = np.array([min_range, max_range, self.clear_range])
         self.sonar_poses = np.ascontiguousarray(sonar_poses, dtype=np.float64)
         self._mount = float(np.max(np.hypot(self.sonar_poses[:, 0], self.sonar_poses[:, 1])))
 
@@ -474,8 +491,8 @@ class ConeModel:
         gain, _ = _cone_update(
             L, origin[0], origin[1], res, np.asarray(pose, np.float64),
             np.asarray(ranges, np.float64), self.sonar_poses,
-            self.l_free, self.l_occ, self.band, self.half, self.max_range, self.min_range,
-            self.clamp, truth, _NO_TRUTH, False,
+            self.l_free, self.l_occ, self.band, self.half, self.limits,
+            self.clamp, truth, _NO_EXPLORED, np.uint32(0),
         )
         return gain
 

@@ -1,9 +1,12 @@
 """Pymunk physics of Pioneer robots in a world: static walls, diff-drive bodies, collisions.
 
-Control is direct velocity control: every substep each robot body gets the commanded
-forward speed along its heading and the commanded turn rate; the contact solver then removes
-whatever would push it into a wall or another robot. Commands follow the Pioneer's
-acceleration limits (DESIGN.md section 2) once per 100 ms control period.
+Control follows Pymunk's top-down tank example: each robot is dragged by a kinematic control
+body through a PivotJoint and a GearJoint with bounded force, so the commanded velocity is
+solved together with the contacts (setting body velocities directly would integrate into the
+walls before the contact solver runs: measured 9 cm of penetration at full speed). Every
+substep the control body gets the commanded forward speed along the robot's heading and the
+commanded turn rate. Commands follow the Pioneer's acceleration limits (DESIGN.md section 2)
+once per 100 ms control period.
 """
 
 from __future__ import annotations
@@ -21,14 +24,16 @@ WALL_TYPE = 1
 ROBOT_TYPE = 2
 #: Default physics substeps per 100 ms control step (25 ms: 12.5 mm at full speed).
 DEFAULT_SUBSTEPS = 4
+#: Force and torque bounds of the drive joints (N, N m): far above what the acceleration
+#: limits need (23 kg * 0.6 m/s^2), low enough that robots cannot crush each other.
+DRIVE_FORCE = 500.0
+DRIVE_TORQUE = 50.0
 
 
-def _ramp(current: np.ndarray, target: np.ndarray, up: float, down: float) -> np.ndarray:
+def _ramp(current: float, target: float, up: float, down: float) -> float:
     """Move `current` toward `target` by at most `up` when speeding up, `down` otherwise."""
-    delta = target - current
-    speeding_up = (np.abs(target) > np.abs(current)) & (target * current >= 0)
-    step = np.where(speeding_up, up, down)
-    return current + np.clip(delta, -step, step)
+    step = up if abs(target) > abs(current) and target * current >= 0.0 else down
+    return current + min(max(target - current, -step), step)
 
 
 class Physics:
@@ -49,14 +54,23 @@ class Physics:
         self._add_walls()
         moment = pymunk.moment_for_poly(robot.MASS, robot.FOOTPRINT.tolist())
         self.bodies: list[pymunk.Body] = []
+        self._controls: list[pymunk.Body] = []
         self._robot_of_shape: dict[pymunk.Shape, int] = {}
         for i in range(n_robots):
             body = pymunk.Body(robot.MASS, moment)
             shape = pymunk.Poly(body, robot.FOOTPRINT.tolist())
             shape.collision_type = ROBOT_TYPE
             shape.friction = 0.0
-            self.space.add(body, shape)
+            control = pymunk.Body(body_type=pymunk.Body.KINEMATIC)
+            pivot = pymunk.PivotJoint(control, body, (0.0, 0.0), (0.0, 0.0))
+            pivot.max_bias = 0.0
+            pivot.max_force = DRIVE_FORCE
+            gear = pymunk.GearJoint(control, body, 0.0, 1.0)
+            gear.max_bias = 0.0
+            gear.max_force = DRIVE_TORQUE
+            self.space.add(body, shape, control, pivot, gear)
             self.bodies.append(body)
+            self._controls.append(control)
             self._robot_of_shape[shape] = i
         self.collisions = np.zeros(n_robots, dtype=np.int64)
         self.space.on_collision(ROBOT_TYPE, WALL_TYPE, begin=self._on_begin)
@@ -86,28 +100,39 @@ class Physics:
 
     def reset(self, poses: np.ndarray) -> None:
         """Place the robots at world poses (N, 3), at rest, with zeroed collision counts."""
-        for body, (x, y, theta) in zip(self.bodies, poses, strict=True):
-            body.position = (float(x), float(y))
-            body.angle = float(theta)
-            body.velocity = (0.0, 0.0)
-            body.angular_velocity = 0.0
+        for body, control, (x, y, theta) in zip(self.bodies, self._controls, poses, strict=True):
+            for b in (body, control):
+                b.position = (float(x), float(y))
+                b.angle = float(theta)
+                b.velocity = (0.0, 0.0)
+                b.angular_velocity = 0.0
             self.space.reindex_shapes_for_body(body)
         self.command[:] = 0.0
         self.collisions[:] = 0
 
     def step(self, target: np.ndarray, dt: float = robot.CONTROL_PERIOD) -> None:
-        """Advance one control period with target (v m/s, omega rad/s) per robot, (N, 2)."""
-        cmd = self.command
-        cmd[:, 0] = _ramp(cmd[:, 0], target[:, 0], robot.ACCELERATION * dt, robot.DECELERATION * dt)
-        a_rot = robot.TURN_ACCELERATION * dt
-        cmd[:, 1] = _ramp(cmd[:, 1], target[:, 1], a_rot, a_rot)
+        """Advance one control period with target (v m/s, omega rad/s) per robot, (N, 2).
+
+        The control bodies move along the chord of each robot's arc (heading at mid-period),
+        which is exact for a constant command.
+        """
+        up, down, turn = (
+            robot.ACCELERATION * dt,
+            robot.DECELERATION * dt,
+            robot.TURN_ACCELERATION * dt,
+        )
+        commands = self.command.tolist()
+        for i, ((v, w), (tv, tw)) in enumerate(zip(commands, target.tolist(), strict=True)):
+            v = _ramp(v, tv, up, down)
+            w = _ramp(w, tw, turn, turn)
+            commands[i] = [v, w]
+            a = self.bodies[i].angle + 0.5 * w * dt
+            control = self._controls[i]
+            control.velocity = (v * math.cos(a), v * math.sin(a))
+            control.angular_velocity = w
+        self.command[:] = commands
         h = dt / self.substeps
-        commands = cmd.tolist()
         for _ in range(self.substeps):
-            for body, (v, w) in zip(self.bodies, commands, strict=True):
-                a = body.angle
-                body.velocity = (v * math.cos(a), v * math.sin(a))
-                body.angular_velocity = w
             self.space.step(h)
 
     def poses(self) -> np.ndarray:

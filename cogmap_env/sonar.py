@@ -160,9 +160,12 @@ class SonarRing:
         """Sonar readings (N, 16) in metres, ARIA order, with the model's errors."""
         m = self.model
         ranges = self.echoes(poses)
+        np.minimum(ranges, m.max_range, out=ranges)
         if m.noise_base or m.noise_per_metre:
-            sigma = m.noise_base + m.noise_per_metre * np.minimum(ranges, m.max_range)
-            ranges = ranges + sigma * rng.standard_normal(ranges.shape)
+            sigma = m.noise_base + m.noise_per_metre * ranges
+            ranges += sigma * rng.standard_normal(ranges.shape)
         if m.dropout:
-            ranges[rng.random(ranges.shape) < m.dropout] = np.inf
-        return np.clip(ranges, m.min_range, m.max_range)
+            ranges[rng.random(ranges.shape) < m.dropout] = m.max_range
+        np.minimum(ranges, m.max_range, out=ranges)
+        np.maximum(ranges, m.min_range, out=ranges)
+        return ranges

@@ -251,8 +251,14 @@ class World:
         px, py = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
         xmin, ymin, xmax, ymax = self.bounds
         solid = (px <= xmin) | (px >= xmax) | (py <= ymin) | (py >= ymax)
-        for x0, y0, x1, y1 in self.rectangles:
-            solid |= (px > x0) & (px < x1) & (py > y0) & (py < y1)
+        r = self.rectangles
+        if px.size * len(r) <= 1 << 20:  # one vectorised test over all rectangles
+            qx, qy = px[..., None], py[..., None]
+            inside = (qx > r[:, 0]) & (qx < r[:, 2]) & (qy > r[:, 1]) & (qy < r[:, 3])
+            solid |= inside.any(axis=-1)
+        else:
+            for x0, y0, x1, y1 in r:
+                solid |= (px > x0) & (px < x1) & (py > y0) & (py < y1)
         for poly in self.polygons:
             solid |= _points_in_polygon(px, py, poly)
         return solid
@@ -310,7 +316,13 @@ class World:
         cx = xmin + (np.arange(nx) + 0.5) * res
         cy = ymin + (np.arange(ny) + 0.5) * res
         gx, gy = np.meshgrid(cx, cy)
-        solid = self.solid_at(gx, gy)
+        solid = World(self.name, self.bounds, polygons=self.polygons).solid_at(gx, gy)
+        # Rectangles painted by index ranges: the cells whose centres lie strictly inside.
+        r = self.rectangles
+        ix0, ix1 = np.searchsorted(cx, r[:, 0], "right"), np.searchsorted(cx, r[:, 2], "left")
+        iy0, iy1 = np.searchsorted(cy, r[:, 1], "right"), np.searchsorted(cy, r[:, 3], "left")
+        for a, b, c, d in zip(ix0, ix1, iy0, iy1, strict=True):
+            solid[c:d, a:b] = True
         labels = np.where(solid, SOLID, UNREACHABLE).astype(np.uint8)
         components, count = ndimage.label(~solid)
         if count:

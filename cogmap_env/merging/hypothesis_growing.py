@@ -11,7 +11,7 @@ For each candidate rotation ``phi`` between the two frames:
   agree in length and direction (so turn directions agree); edges that disagree (a boundary
   seen only partly has shorter end edges) are simply not matched;
 * maximal hypotheses are kept (a seed already inside a hypothesis of the same rotation is
-  skipped) and get a least-squares rigid transform (:func:`fit_rigid`);
+  skipped; see :func:`_hypotheses` for the vectorised growth);
 * single corner pairs vote for a shift under ``phi`` too, so that isolated corners (a room
   corner between two partly seen walls) can still propose a transform.
 
@@ -19,23 +19,28 @@ Candidate rotations: with both graphs rectified (``graph["theta"]`` set) the fou
 ``theta_a - theta_b + k pi/2``; otherwise the strongest modes of the direction differences of
 length-compatible edge pairs (``max_rotations`` at most).
 
-Hypotheses are clustered greedily by transform (largest first, ``cluster_trans_tol``,
-``cluster_rot_tol``); each cluster's transform is refitted on the union of its matches and
-scored by its support: the corners of B that land within ``match_dist`` of an A corner of the
-same type. Clusters come back best supported first.
+Hypotheses (and vote groups) of one rotation are clustered greedily by the shift that maps
+their centroids, largest first, within ``cluster_trans_tol`` (hash buckets, so linear time); the
+``max_clusters`` clusters matching most distinct corners are refitted on the union of their
+matches and scored by their support: the corners of B that land within ``match_dist`` of an A
+corner of the same type (refitted twice on those). Clusters come back best supported first.
 
 Work, for N corners and E edges per map and R rotations: seeding O(R E^2) vectorised, growth
-O(R * max_seeds * max_hypothesis_size * d^2) for corner degree d (<= 2 on boundaries), voting
+O(R * max_seeds) as sparse connected components, plus O(max_seeds * max_hypothesis_size * d^2)
+breadth-first steps (corner degree d <= 2 on boundaries) where partners are ambiguous, voting
 O(R N^2) vectorised, clustering O(H) hash look-ups for H hypotheses, scoring
 O(max_clusters * N log N). ``max_seeds``, ``max_hypothesis_size`` and ``max_clusters`` cap it.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from cogmap_env.merging.geometry import Transform, fit_rigid, fit_shift, rotation, wrap
@@ -52,12 +57,11 @@ class GrowingOptions:
     angle_tol: float = np.deg2rad(6.0)
     match_dist: float = 0.3
     cluster_trans_tol: float = 0.4
-    cluster_rot_tol: float = np.deg2rad(5.0)
     rectified: bool | None = None
     max_rotations: int = 8
     max_seeds: int = 4000
     max_hypothesis_size: int = 200
-    max_clusters: int = 40
+    max_clusters: int = 12
     votes_per_rotation: int = 6
 
 
@@ -84,6 +88,8 @@ class _Graph:
         self.kind = np.array([_KINDS.get(data[n].get("kind"), 2) for n in self.nodes], dtype=int)
         self.degree = np.array([graph.degree[n] for n in self.nodes], dtype=int)
         self.loose = self.degree <= 1
+        self.xy = self.pos.tolist()
+        self.kind_list, self.loose_list = self.kind.tolist(), self.loose.tolist()
         self.theta = graph.graph.get("theta")
         src, dst, length = [], [], []
         for u, v, attrs in graph.edges(data=True):
@@ -129,7 +135,9 @@ def _edge_pairs(ga: _Graph, gb: _Graph, opt: GrowingOptions) -> tuple[np.ndarray
     return ea[ok], eb[ok]
 
 
-def candidate_rotations(ga: _Graph, gb: _Graph, opt: GrowingOptions) -> list[float]:
+def candidate_rotations(
+    ga: _Graph, gb: _Graph, edge_pairs: tuple, opt: GrowingOptions
+) -> list[float]:
     """Rotations (rad) B -> A worth trying: right angles between rectified frames, or modes."""
     rectified = opt.rectified
     if rectified is None:
@@ -137,7 +145,7 @@ def candidate_rotations(ga: _Graph, gb: _Graph, opt: GrowingOptions) -> list[flo
     if rectified:
         base = float(ga.theta) - float(gb.theta)
         return [float(wrap(base + k * np.pi / 2.0)) for k in range(4)]
-    ea, eb = _edge_pairs(ga, gb, opt)
+    ea, eb = edge_pairs
     if len(ea) == 0:
         return []
     diffs = wrap(ga.angle[ea] - gb.angle[eb])
@@ -162,7 +170,9 @@ def _grow(
     ga: _Graph, gb: _Graph, seed: list[tuple[int, int]], phi: float, opt: GrowingOptions
 ) -> list[tuple[int, int]]:
     """Breadth-first growth of a hypothesis (index pairs) from matched seed pairs."""
-    rot = rotation(phi)
+    c, s = math.cos(phi), math.sin(phi)
+    pa, pb = ga.xy, gb.xy
+    ka, kb, lo_a, lo_b = ga.kind_list, gb.kind_list, ga.loose_list, gb.loose_list
     a_of_b = {b: a for a, b in seed}
     b_of_a = {a: b for a, b in seed}
     queue = list(seed)
@@ -173,19 +183,21 @@ def _grow(
         for ya, la in ga.adj[xa]:
             if ya in b_of_a:
                 continue
-            da = ga.pos[ya] - ga.pos[xa]
-            best, best_err = None, np.inf
+            ang_a = math.atan2(pa[ya][1] - pa[xa][1], pa[ya][0] - pa[xa][0])
+            best, best_err = None, math.inf
             for yb, lb in gb.adj[xb]:
                 if yb in a_of_b:
                     continue
-                if not _lengths_agree(np.array(la), np.array(lb), opt):
+                err = abs(la - lb)
+                if err > opt.length_abs_tol + opt.length_rel_tol * max(la, lb):
                     continue
-                if not ((ga.kind[ya] == gb.kind[yb]) or ga.loose[ya] or gb.loose[yb]):
+                if not (ka[ya] == kb[yb] or lo_a[ya] or lo_b[yb]):
                     continue
-                db = rot @ (gb.pos[yb] - gb.pos[xb])
-                dang = abs(wrap(np.arctan2(da[1], da[0]) - np.arctan2(db[1], db[0])))
-                if dang < opt.angle_tol and abs(la - lb) < best_err:
-                    best, best_err = yb, abs(la - lb)
+                dx, dy = pb[yb][0] - pb[xb][0], pb[yb][1] - pb[xb][1]
+                ang_b = math.atan2(s * dx + c * dy, c * dx - s * dy)
+                dang = abs((ang_a - ang_b + math.pi) % (2.0 * math.pi) - math.pi)
+                if dang < opt.angle_tol and err < best_err:
+                    best, best_err = yb, err
             if best is not None:
                 b_of_a[ya] = best
                 a_of_b[best] = ya
@@ -193,45 +205,76 @@ def _grow(
     return list(b_of_a.items())
 
 
-def _hypotheses(ga: _Graph, gb: _Graph, phi: float, opt: GrowingOptions) -> list[list]:
-    """Maximal grown hypotheses (lists of index pairs) under rotation ``phi``."""
-    ea, eb = _edge_pairs(ga, gb, opt)
-    if len(ea) == 0:
-        return []
+def _hypotheses(
+    ga: _Graph, gb: _Graph, edge_pairs: tuple, phi: float, opt: GrowingOptions
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Maximal grown hypotheses under rotation ``phi``: corner index pairs (P, 2), the
+    hypothesis each pair belongs to (P,), and the number of hypotheses.
+
+    Growth follows exactly the seed relation (next edges agreeing in type, length and
+    direction), so a hypothesis grown from any seed is the connected component of the seeds'
+    corner pairs; components are found at once (sparse graph), and only components in which a
+    corner has two candidate partners are grown breadth-first seed by seed (longest first).
+    """
+    ea, eb = edge_pairs
     ok = np.abs(wrap(ga.angle[ea] - gb.angle[eb] - phi)) < opt.angle_tol
     ea, eb = ea[ok], eb[ok]
     order = np.argsort(-ga.length[ea], kind="stable")[: opt.max_seeds]
+    ea, eb = ea[order], eb[order]
+    if len(ea) == 0:
+        return np.zeros((0, 2), dtype=int), np.zeros(0, dtype=int), 0
+    nb = len(gb.nodes)
+    ends = np.concatenate([ga.src[ea] * nb + gb.src[eb], ga.dst[ea] * nb + gb.dst[eb]])
+    ids, inverse = np.unique(ends, return_inverse=True)
+    u, v = inverse[: len(ea)], inverse[len(ea) :]
+    adj = coo_matrix((np.ones(len(u)), (u, v)), shape=(len(ids), len(ids)))
+    n_comp, label = connected_components(adj, directed=False)
+    pa, pb = ids // nb, ids % nb
+    size = np.bincount(label, minlength=n_comp)
+    distinct_a = np.bincount(label[np.unique(label * len(ga.nodes) + pa, return_index=True)[1]],
+                             minlength=n_comp)  # fmt: skip
+    distinct_b = np.bincount(label[np.unique(label * nb + pb, return_index=True)[1]],
+                             minlength=n_comp)  # fmt: skip
+    clean = (distinct_a == size) & (distinct_b == size)
+    keep = clean[label]
+    renumber = np.cumsum(clean) - 1
+    pairs = [np.column_stack([pa[keep], pb[keep]])]
+    owner = [renumber[label[keep]]]
+    n_hyp = int(clean.sum())
     covered: set[tuple[int, int]] = set()
-    found = []
-    for k in order:
-        s = [(ga.src[ea[k]], gb.src[eb[k]]), (ga.dst[ea[k]], gb.dst[eb[k]])]
-        if s[0] in covered and s[1] in covered:
+    for k in np.flatnonzero(~clean[label[u]]):
+        seed = [(int(ga.src[ea[k]]), int(gb.src[eb[k]])), (int(ga.dst[ea[k]]), int(gb.dst[eb[k]]))]
+        if seed[0] in covered and seed[1] in covered:
             continue
-        hyp = _grow(ga, gb, s, phi, opt)
+        hyp = _grow(ga, gb, seed, phi, opt)
         covered.update(hyp)
-        found.append(hyp)
-    return found
+        pairs.append(np.array(hyp, dtype=int).reshape(-1, 2))
+        owner.append(np.full(len(hyp), n_hyp))
+        n_hyp += 1
+    return np.concatenate(pairs), np.concatenate(owner), n_hyp
 
 
-def _votes(ga: _Graph, gb: _Graph, phi: float, opt: GrowingOptions) -> list[Transform]:
-    """Shifts under ``phi`` on which several single same-type corner pairs agree."""
+def _votes(
+    ga: _Graph, gb: _Graph, phi: float, opt: GrowingOptions
+) -> tuple[np.ndarray, np.ndarray, int]:
+    """Groups of single same-type corner pairs that agree on the shift under ``phi``, in the
+    layout of :func:`_hypotheses`."""
     ia, ib = np.meshgrid(np.arange(len(ga.nodes)), np.arange(len(gb.nodes)), indexing="ij")
     ia, ib = ia.ravel(), ib.ravel()
     ok = _kinds_agree(ga, ia, gb, ib) & ~ga.loose[ia] & ~gb.loose[ib]
     ia, ib = ia[ok], ib[ok]
     if len(ia) < 2:
-        return []
+        return np.zeros((0, 2), dtype=int), np.zeros(0, dtype=int), 0
     shifts = ga.pos[ia] - gb.pos[ib] @ rotation(phi).T
     cells = np.floor(shifts / opt.cluster_trans_tol).astype(np.int64)
-    keys, inverse, counts = np.unique(cells, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.ravel()
-    out = []
-    for k in np.argsort(-counts, kind="stable")[: opt.votes_per_rotation]:
-        if counts[k] < 2:
-            break
-        tx, ty = shifts[inverse == k].mean(axis=0)
-        out.append((float(tx), float(ty), phi))
-    return out
+    flat = (cells[:, 0] << 32) + cells[:, 1]
+    _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    top = np.argsort(-counts, kind="stable")[: opt.votes_per_rotation]
+    top = top[counts[top] >= 2]
+    rank = np.full(len(counts), -1)
+    rank[top] = np.arange(len(top))
+    sel = rank[inverse] >= 0
+    return np.column_stack([ia[sel], ib[sel]]), rank[inverse][sel], len(top)
 
 
 def _support(
@@ -270,51 +313,64 @@ def match_corner_graphs(
     ga, gb = _Graph(graph_a, True), _Graph(graph_b, False)
     if len(ga.nodes) == 0 or len(gb.nodes) == 0:
         return []
-    proposals: list[tuple[Transform, list, float]] = []
-    for phi in candidate_rotations(ga, gb, opt):
-        for hyp in _hypotheses(ga, gb, phi, opt):
-            proposals.append((_refit(ga, gb, hyp, phi), hyp, phi))
-        for t in _votes(ga, gb, phi, opt):
-            proposals.append((t, [], phi))
-    proposals.sort(key=lambda p: -len(p[1]))
-
     clusters: list[dict] = []
-    buckets: dict[tuple[int, int, int], list[int]] = {}
-    tt, rt = opt.cluster_trans_tol, opt.cluster_rot_tol
-    for t, hyp, phi in proposals:
-        key = (int(np.floor(t[0] / tt)), int(np.floor(t[1] / tt)), int(np.floor(t[2] / rt)))
-        home = None
-        for dx in (-1, 0, 1):
-            for dy in (-1, 0, 1):
-                for dr in (-1, 0, 1):
-                    for c in buckets.get((key[0] + dx, key[1] + dy, key[2] + dr), ()):
-                        r = clusters[c]["transform"]
-                        if (
-                            abs(r[0] - t[0]) < tt
-                            and abs(r[1] - t[1]) < tt
-                            and abs(wrap(r[2] - t[2])) < rt
-                        ):
-                            home = c
-                            break
-        if home is None:
-            if len(clusters) >= opt.max_clusters:
-                continue
-            home = len(clusters)
-            clusters.append({"transform": t, "phi": phi, "hyps": []})
-            buckets.setdefault(key, []).append(home)
-        clusters[home]["hyps"].append(hyp)
+    tt = opt.cluster_trans_tol
+    edge_pairs = _edge_pairs(ga, gb, opt)
+    for phi in candidate_rotations(ga, gb, edge_pairs, opt):
+        pairs_h, owner_h, n_h = _hypotheses(ga, gb, edge_pairs, phi, opt)
+        pairs_v, owner_v, n_v = _votes(ga, gb, phi, opt)
+        if n_h + n_v == 0:
+            continue
+        owner = np.concatenate([owner_h, owner_v + n_h])
+        order = np.argsort(owner, kind="stable")
+        pairs, owner = np.concatenate([pairs_h, pairs_v])[order], owner[order]
+        size = np.bincount(owner, minlength=n_h + n_v)
+        starts = np.concatenate([[0], np.cumsum(size)])
+        block = {"pairs": pairs, "starts": starts, "grown": n_h}
+        # Shift under phi that maps each hypothesis' B centroid onto its A centroid.
+        ca = np.column_stack([np.bincount(owner, ga.pos[pairs[:, 0], d]) for d in (0, 1)])
+        cb = np.column_stack([np.bincount(owner, gb.pos[pairs[:, 1], d]) for d in (0, 1)])
+        shifts = (ca - cb @ rotation(phi).T) / size[:, None]
+        keys = np.floor(shifts / tt).astype(int).tolist()
+        shift_list = shifts.tolist()
+        buckets: dict[tuple[int, int], list[dict]] = {}
+        for k in np.argsort(-size, kind="stable").tolist():
+            tx, ty = shift_list[k]
+            kx, ky = keys[k]
+            home = None
+            for cell in (
+                (kx, ky), (kx - 1, ky), (kx + 1, ky), (kx, ky - 1), (kx, ky + 1),
+                (kx - 1, ky - 1), (kx - 1, ky + 1), (kx + 1, ky - 1), (kx + 1, ky + 1),
+            ):  # fmt: skip
+                for c in buckets.get(cell, ()):
+                    if abs(c["shift"][0] - tx) < tt and abs(c["shift"][1] - ty) < tt:
+                        home = c
+                        break
+                if home is not None:
+                    break
+            if home is None:
+                home = {"shift": (tx, ty), "phi": phi, "hyps": [], "block": block, "weight": 0}
+                clusters.append(home)
+                buckets.setdefault((kx, ky), []).append(home)
+            home["hyps"].append(k)
+            home["weight"] += int(size[k])
+    # Only the best supported clusters (distinct corners matched) are scored in full.
+    clusters.sort(key=lambda c: -c["weight"])
+    clusters = clusters[: opt.max_clusters]
 
     tree = cKDTree(ga.pos)
     out = []
     for c in clusters:
         a_used, b_used, union = set(), set(), []
-        for hyp in c["hyps"]:
-            for ia, ib in hyp:
+        block = c["block"]
+        hyps = [block["pairs"][block["starts"][k] : block["starts"][k + 1]] for k in c["hyps"]]
+        for hyp in hyps:
+            for ia, ib in hyp.tolist():
                 if ia not in a_used and ib not in b_used:
                     a_used.add(ia)
                     b_used.add(ib)
                     union.append((ia, ib))
-        transform = _refit(ga, gb, union, c["phi"]) if union else c["transform"]
+        transform = _refit(ga, gb, union, c["phi"])
         pairs, residual = _support(ga, gb, tree, transform, opt)
         for _ in range(2):
             if not pairs:
@@ -328,7 +384,11 @@ def match_corner_graphs(
                 support=len(pairs),
                 hypotheses=len(c["hyps"]),
                 residual=residual,
-                grown=[[(ga.nodes[a], gb.nodes[b]) for a, b in h] for h in c["hyps"] if h],
+                grown=[
+                    [(ga.nodes[a], gb.nodes[b]) for a, b in h.tolist()]
+                    for h, k in zip(hyps, c["hyps"], strict=True)
+                    if k < block["grown"]
+                ],
             )
         )
     out.sort(key=lambda c: (-c.support, c.residual))

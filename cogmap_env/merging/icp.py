@@ -62,9 +62,9 @@ def icp(
     max_dist: float = 0.6,
     min_dist: float = 0.15,
     shrink: float = 0.7,
-    iterations: int = 30,
+    iterations: int = 20,
     point_to_line: bool = True,
-    tol: float = 1e-4,
+    tol: float = 5e-4,
 ) -> IcpResult:
     """Refine ``initial`` (B -> A) so that ``source`` (B's points) lies on ``target`` (A's)."""
     tgt = target if isinstance(target, IcpTarget) else IcpTarget(target)
@@ -91,10 +91,10 @@ def icp(
         else:
             step = fit_rigid(p, q)
         transform = compose(step, transform)
-        if np.hypot(step[0], step[1]) < tol and abs(step[2]) < tol:
-            if threshold <= min_dist:
-                break
-        threshold = max(min_dist, threshold * shrink)
+        converged = np.hypot(step[0], step[1]) < tol and abs(step[2]) < tol
+        if converged and threshold <= min_dist:
+            break
+        threshold = min_dist if converged else max(min_dist, threshold * shrink)
     moved = apply(transform, src)
     dist, _ = tgt.tree.query(moved, distance_upper_bound=min_dist)
     ok = np.isfinite(dist)

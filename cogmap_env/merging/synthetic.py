@@ -237,9 +237,14 @@ def overlapping_regions(
 ) -> tuple[tuple[float, float, float, float], tuple[float, float, float, float]]:
     """Two ``size`` rectangles inside ``bounds`` whose intersection is ``overlap`` of each."""
     w, h = size
-    split = rng.uniform(0.0, 1.0)
-    fx, fy = overlap**split, overlap ** (1.0 - split)  # fx * fy == overlap
-    dx, dy = (1.0 - fx) * w, (1.0 - fy) * h
+    for _ in range(100):
+        split = rng.uniform(0.0, 1.0)
+        fx, fy = overlap**split, overlap ** (1.0 - split)  # fx * fy == overlap
+        dx, dy = (1.0 - fx) * w, (1.0 - fy) * h
+        if w + dx <= bounds[2] - bounds[0] and h + dy <= bounds[3] - bounds[1]:
+            break
+    else:
+        raise ValueError(f"two {size} regions with overlap {overlap} do not fit in {bounds}")
     x0 = rng.uniform(bounds[0], bounds[2] - w - dx)
     y0 = rng.uniform(bounds[1], bounds[3] - h - dy)
     sx, sy = rng.choice([0, 1], size=2)

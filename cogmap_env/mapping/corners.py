@@ -1,0 +1,295 @@
+"""Corners of obstacle boundaries and the corner graph (paper sections 2.2 and 3).
+
+Corners are the intersections of consecutive, perpendicular lines (the end of one line
+near the end of the other). Each is typed relative to free space: ``convex`` when free
+space wraps around it (a box obstacle seen from outside), ``concave`` when free space lies
+inside the right angle (a room's inner corner). Lines linked by corners form a boundary
+(a closed obstacle or a wall run) with an integer id.
+
+The corner graph (the format the map merger consumes): integer nodes with ``pos`` (x, y)
+in metres, ``kind`` and ``obstacle``; edges join consecutive corners along one boundary,
+with ``length`` (m); ``graph.graph["theta"]`` is the dominant orientation used to rectify.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import networkx as nx
+import numpy as np
+from matplotlib.path import Path
+
+from cogmap_env.mapping.line_fitting import (
+    Line,
+    Rectifier,
+    dominant_orientation,
+    extract_lines,
+    merge_lines,
+    quarter_mean,
+    wrap_half,
+)
+
+
+@dataclass
+class Corner:
+    """Intersection ``pos`` (2,) of lines ``lines[0]`` (at its end ``ends[0]``: 0 = t0,
+    1 = t1) and ``lines[1]``; ``kind`` "convex"/"concave"; ``boundary`` id."""
+
+    pos: np.ndarray
+    lines: tuple[int, int]
+    ends: tuple[int, int]
+    kind: str = "convex"
+    boundary: int = -1
+
+
+@dataclass
+class CornerMap:
+    """Lines, corners and boundaries of one map, and its corner graph."""
+
+    theta: float
+    lines: list[Line]
+    corners: list[Corner]
+    normals: np.ndarray  # (L, 2) unit normals of the lines towards free space
+    boundary_of_line: np.ndarray  # (L,) boundary id per line
+    closed: dict[int, list[int]] = field(default_factory=dict)  # boundary -> corner cycle
+    graph: nx.Graph = field(default_factory=nx.Graph)
+
+    def obstacle_rectangles(self, theta: float | None = None) -> list[tuple[float, ...]]:
+        """Closed four-corner, all-convex boundaries as (x0, y0, x1, y1) in the frame rotated
+        by ``-theta`` (default: the map's own rectified frame)."""
+        theta = self.theta if theta is None else theta
+        c, s = np.cos(theta), np.sin(theta)
+        out = []
+        for cyc in self.closed.values():
+            if len(cyc) != 4 or any(self.corners[i].kind != "convex" for i in cyc):
+                continue
+            p = np.array([self.corners[i].pos for i in cyc])
+            q = np.column_stack([c * p[:, 0] + s * p[:, 1], -s * p[:, 0] + c * p[:, 1]])
+            lo, hi = q.min(axis=0), q.max(axis=0)
+            out.append((lo[0], lo[1], hi[0], hi[1]))
+        return out
+
+
+def intersection(a: Line, b: Line) -> np.ndarray | None:
+    """Intersection point of the infinite lines of ``a`` and ``b`` (None when parallel)."""
+    m = np.column_stack([a.direction, -b.direction])
+    if abs(np.linalg.det(m)) < 1e-9:
+        return None
+    t = np.linalg.solve(m, b.centre - a.centre)
+    return a.centre + t[0] * a.direction
+
+
+def find_corners(
+    lines: list[Line], join_dist: float = 0.3, angle_tol: float = np.deg2rad(15.0)
+) -> list[Corner]:
+    """Corners where an end of one line and an end of a perpendicular line (within
+    ``angle_tol``) both lie within ``join_dist`` (m) of the lines' intersection; each line
+    end takes part in at most one corner (the closest)."""
+    cands = []
+    for i, a in enumerate(lines):
+        for j in range(i + 1, len(lines)):
+            b = lines[j]
+            if abs(abs(wrap_half(a.angle - b.angle)) - np.pi / 2) > angle_tol:
+                continue
+            q = intersection(a, b)
+            if q is None:
+                continue
+            ta, tb = a.along(q)[0], b.along(q)[0]
+            ea = np.abs([ta - a.t0, ta - a.t1])
+            eb = np.abs([tb - b.t0, tb - b.t1])
+            if ea.min() <= join_dist and eb.min() <= join_dist:
+                cands.append((ea.min() + eb.min(), i, int(ea.argmin()), j, int(eb.argmin()), q))
+    cands.sort(key=lambda c: c[0])
+    used: set[tuple[int, int]] = set()
+    out = []
+    for _, i, ei, j, ej, q in cands:
+        if (i, ei) in used or (j, ej) in used:
+            continue
+        used.update([(i, ei), (j, ej)])
+        out.append(Corner(q, (i, j), (ei, ej)))
+    return out
+
+
+def _components(n_lines: int, corners: list[Corner]) -> np.ndarray:
+    g = nx.Graph()
+    g.add_nodes_from(range(n_lines))
+    g.add_edges_from(c.lines for c in corners)
+    comp = np.full(n_lines, -1)
+    for k, nodes in enumerate(sorted(nx.connected_components(g), key=min)):
+        comp[list(nodes)] = k
+    return comp
+
+
+def _cycle(lines_in: list[int], corners: list[Corner]) -> list[int] | None:
+    """Corner indices around a closed boundary, or None when the boundary is open."""
+    at = {}
+    for k, c in enumerate(corners):
+        for ln in c.lines:
+            at.setdefault(ln, []).append(k)
+    if any(len(at.get(ln, [])) != 2 for ln in lines_in):
+        return None
+    g = nx.Graph()
+    for ln in lines_in:
+        g.add_edge(*at[ln])
+    try:
+        cyc = nx.find_cycle(g)
+    except nx.NetworkXNoCycle:
+        return None
+    return [e[0] for e in cyc] if len(cyc) == g.number_of_nodes() else None
+
+
+def free_normals(
+    lines: list[Line],
+    corners: list[Corner],
+    boundary: np.ndarray,
+    closed: dict[int, list[int]],
+    points: np.ndarray,
+    free_points: np.ndarray | None = None,
+) -> np.ndarray:
+    """Unit normal of each line pointing to free space.
+
+    With ``free_points`` (K, 2) (places known free, e.g. the robot's trajectory): the side
+    of the nearest free point that projects onto the line. Otherwise, or when none does: a
+    closed boundary that encloses another boundary is a room (free inside), any other
+    closed boundary an obstacle (free outside); an open run faces the centroid of
+    ``points``.
+    """
+    normals = np.array([ln.normal for ln in lines]).reshape(-1, 2)
+    decided = np.zeros(len(lines), dtype=bool)
+    if free_points is not None and len(free_points):
+        fp = np.asarray(free_points, dtype=np.float64)
+        for i, ln in enumerate(lines):
+            t = ln.along(fp)
+            inside = (t >= ln.t0) & (t <= ln.t1)
+            if inside.any():
+                off = ln.offset(fp[inside])
+                k = np.argmin(np.abs(off))
+                if abs(off[k]) > 1e-6:
+                    normals[i] *= np.sign(off[k])
+                    decided[i] = True
+    mids = np.array([ln.centre + 0.5 * (ln.t0 + ln.t1) * ln.direction for ln in lines]).reshape(
+        -1, 2
+    )
+    for b, cyc in closed.items():
+        poly = Path(np.array([corners[k].pos for k in cyc]))
+        room = poly.contains_points(mids[boundary != b]).any()
+        for i in np.flatnonzero((boundary == b) & ~decided):
+            probe = mids[i] + 1e-3 * normals[i]
+            if poly.contains_point(probe) != room:
+                normals[i] *= -1
+            decided[i] = True
+    centroid = np.asarray(points).mean(axis=0)
+    for i in np.flatnonzero(~decided):
+        if (centroid - mids[i]) @ normals[i] < 0:
+            normals[i] *= -1
+    return normals
+
+
+def _unit_from_corner(line: Line, end: int) -> np.ndarray:
+    """Direction along ``line`` from its end ``end`` towards the line's body."""
+    return line.direction if end == 0 else -line.direction
+
+
+def analyse_lines(
+    lines: list[Line],
+    theta: float,
+    points: np.ndarray,
+    free_points: np.ndarray | None = None,
+    join_dist: float = 0.3,
+) -> CornerMap:
+    """Corners, their types, boundaries and the corner graph of (rectified) ``lines``."""
+    corners = find_corners(lines, join_dist)
+    boundary = _components(len(lines), corners)
+    closed = {}
+    for b in np.unique(boundary):
+        cyc = _cycle(list(np.flatnonzero(boundary == b)), corners)
+        if cyc is not None:
+            closed[int(b)] = cyc
+    normals = free_normals(lines, corners, boundary, closed, points, free_points)
+    for c in corners:
+        (i, j), (ei, ej) = c.lines, c.ends
+        ui, uj = _unit_from_corner(lines[i], ei), _unit_from_corner(lines[j], ej)
+        c.kind = "convex" if normals[i] @ uj + normals[j] @ ui < 0 else "concave"
+        c.boundary = int(boundary[i])
+    cmap = CornerMap(theta, lines, corners, normals, boundary, closed)
+    cmap.graph = _corner_graph(cmap)
+    return cmap
+
+
+def _corner_graph(cmap: CornerMap) -> nx.Graph:
+    g = nx.Graph(theta=float(cmap.theta))
+    at: dict[int, list[int]] = {}
+    for k, c in enumerate(cmap.corners):
+        for ln in c.lines:
+            at.setdefault(ln, []).append(k)
+    raw = nx.Graph()
+    raw.add_nodes_from(range(len(cmap.corners)))
+    for ks in at.values():
+        if len(ks) == 2:
+            raw.add_edge(*ks)
+    order = []
+    for comp in sorted(nx.connected_components(raw), key=min):
+        sub = raw.subgraph(comp)
+        start = min((n for n in comp if sub.degree(n) <= 1), default=min(comp))
+        order.extend(nx.dfs_preorder_nodes(sub, start))
+    new = {old: i for i, old in enumerate(order)}
+    for old in order:
+        c = cmap.corners[old]
+        g.add_node(
+            new[old], pos=(float(c.pos[0]), float(c.pos[1])), kind=c.kind, obstacle=c.boundary
+        )
+    for a, b in raw.edges:
+        length = float(np.linalg.norm(cmap.corners[a].pos - cmap.corners[b].pos))
+        g.add_edge(new[a], new[b], length=length)
+    return g
+
+
+def extract_corner_map(
+    points: np.ndarray,
+    resolution: float,
+    weights: np.ndarray | None = None,
+    free_points: np.ndarray | None = None,
+    rectifier: Rectifier | None = None,
+    min_length: float = 0.3,
+    merge_dist: float = 0.25,
+) -> CornerMap:
+    """Lines, corners and corner graph of occupied ``points`` (K, 2) (m).
+
+    The dominant orientation comes from ``rectifier`` when it has one; otherwise from the
+    points (neighbourhood PCA) refined by the reliable lines, and ``rectifier`` (if given)
+    is fixed by those lines. Lines are extracted along the rectified axes, snapped,
+    merged, and their corners found and typed (see :func:`free_normals`).
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    rect = rectifier if rectifier is not None else Rectifier()
+    if len(points) < 2:
+        return analyse_lines([], rect.theta or 0.0, np.zeros((1, 2)))
+    theta = rect.theta
+    if theta is None:
+        theta = dominant_orientation(points, 3 * resolution)
+        lines = extract_lines(points, resolution, theta, weights, min_length)
+        good = [ln for ln in lines if rect.reliable(ln)]
+        if good:
+            refined = quarter_mean([ln.angle for ln in good], [ln.length for ln in good])
+            if abs(wrap_half(refined - theta)) > np.deg2rad(1.0):
+                lines = extract_lines(points, resolution, refined, weights, min_length)
+            rect.observe(good)
+            theta = rect.theta
+        rect_used = rect if rect.theta is not None else None
+    else:
+        lines = extract_lines(points, resolution, theta, weights, min_length)
+        rect_used = rect
+    if rect_used is None:
+        rect_used = Rectifier(rect.snap_tol)
+        rect_used.theta = theta
+    lines = merge_lines([rect_used.snap(ln) for ln in lines], dist=merge_dist)
+    return analyse_lines(lines, theta, points, free_points)
+
+
+def corner_graph_from_points(
+    points: np.ndarray, resolution: float, free_points: np.ndarray | None = None
+) -> nx.Graph:
+    """Corner graph of the occupied-cell centres ``points`` (K, 2) of a grid of cell size
+    ``resolution`` (m); ``free_points`` (optional) are places known free, used to type
+    corners (see :func:`free_normals`)."""
+    return extract_corner_map(points, resolution, free_points=free_points).graph

@@ -1,0 +1,87 @@
+"""Edge-point memory: the local grid's confident cells kept in the odometry frame.
+
+The local grid forgets what leaves its 1.4 m window; obstacle edges need the whole trail.
+Each step the local grid's occupied cells (P > 1 - epsilon) are written into a growable
+fine grid (default 0.05 m) that keeps, per cell, the count and the mean position of the
+occupied observations; confidently free local cells erase what they cover, so that cone
+artefacts that later readings cleared do not survive as edge points.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+
+@numba.njit(cache=True)
+def _integrate(count, sum_x, sum_y, ox, oy, res, occ, free):
+    ny, nx = count.shape
+    for i in range(free.shape[0]):
+        ix = int(np.floor((free[i, 0] - ox) / res))
+        iy = int(np.floor((free[i, 1] - oy) / res))
+        if 0 <= ix < nx and 0 <= iy < ny:
+            count[iy, ix] = 0.0
+            sum_x[iy, ix] = 0.0
+            sum_y[iy, ix] = 0.0
+    for i in range(occ.shape[0]):
+        ix = int(np.floor((occ[i, 0] - ox) / res))
+        iy = int(np.floor((occ[i, 1] - oy) / res))
+        if 0 <= ix < nx and 0 <= iy < ny:
+            count[iy, ix] += 1.0
+            sum_x[iy, ix] += occ[i, 0]
+            sum_y[iy, ix] += occ[i, 1]
+
+
+class EdgePointMap:
+    """Occupied-cell memory in the odometry frame (``count``, ``sum_x``, ``sum_y`` [iy, ix])."""
+
+    def __init__(self, resolution: float = 0.05, extent: float = 16.0) -> None:
+        self.resolution = resolution
+        n = int(round(extent / resolution))
+        self.origin = np.array([-extent / 2, -extent / 2])
+        self.count = np.zeros((n, n))
+        self.sum_x = np.zeros((n, n))
+        self.sum_y = np.zeros((n, n))
+        self.version = 0
+
+    def _grow(self, lo: np.ndarray, hi: np.ndarray) -> None:
+        res = self.resolution
+        ny, nx = self.count.shape
+        top = self.origin + np.array([nx, ny]) * res
+        if (lo >= self.origin).all() and (hi < top).all():
+            return
+        pad_lo = np.maximum(0, np.ceil((self.origin - lo) / res)).astype(int)
+        pad_hi = np.maximum(0, np.ceil((hi - top) / res) + 1).astype(int)
+        pad_lo = np.where(pad_lo > 0, np.maximum(pad_lo, [nx // 2, ny // 2]), 0)
+        pad_hi = np.where(pad_hi > 0, np.maximum(pad_hi, [nx // 2, ny // 2]), 0)
+        widths = ((pad_lo[1], pad_hi[1]), (pad_lo[0], pad_hi[0]))
+        self.count = np.pad(self.count, widths)
+        self.sum_x = np.pad(self.sum_x, widths)
+        self.sum_y = np.pad(self.sum_y, widths)
+        self.origin = self.origin - pad_lo * res
+
+    def integrate(self, occupied_xy: np.ndarray, free_xy: np.ndarray) -> None:
+        """Erase the cells under ``free_xy`` (K, 2), then add ``occupied_xy`` (M, 2) (m)."""
+        if occupied_xy.shape[0] == 0 and free_xy.shape[0] == 0:
+            return
+        both = np.concatenate([occupied_xy, free_xy])
+        self._grow(both.min(axis=0), both.max(axis=0))
+        _integrate(
+            self.count,
+            self.sum_x,
+            self.sum_y,
+            self.origin[0],
+            self.origin[1],
+            self.resolution,
+            np.ascontiguousarray(occupied_xy, dtype=np.float64),
+            np.ascontiguousarray(free_xy, dtype=np.float64),
+        )
+        if occupied_xy.shape[0]:
+            self.version += 1
+
+    def points(self, min_count: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
+        """Mean positions (K, 2) of the remembered edge cells and their observation counts."""
+        iy, ix = np.nonzero(self.count >= min_count)
+        c = self.count[iy, ix]
+        pts = np.column_stack([self.sum_x[iy, ix] / c, self.sum_y[iy, ix] / c])
+        return pts, c

@@ -1,0 +1,186 @@
+"""Variable-resolution partitions of the rectified map (paper section 2.3).
+
+The bounds start as one free rectangle. Adding a rectangular obstacle (known by its
+corners) splits each free partition it overlaps: every obstacle corner is connected to the
+closest perpendicular edge of that partition, which leaves the obstacle plus up to four
+free rectangles. Adjacent partitions of the same kind then merge when their union is a
+rectangle. Only the partitions an obstacle overlaps change. Transitions the robot made
+between partitions are remembered as pairs of places, so they survive later splits.
+
+Rectangles are (x0, y0, x1, y1) in metres, x0 < x1, y0 < y1, in the rectified frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+FREE = "free"
+OBSTACLE = "obstacle"
+_EPS = 1e-9
+
+Rect = tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class Partition:
+    """One rectangle ``rect`` of kind ``FREE`` or ``OBSTACLE`` with a stable ``id``."""
+
+    id: int
+    rect: Rect
+    kind: str
+
+    @property
+    def area(self) -> float:
+        x0, y0, x1, y1 = self.rect
+        return (x1 - x0) * (y1 - y0)
+
+    @property
+    def centre(self) -> tuple[float, float]:
+        x0, y0, x1, y1 = self.rect
+        return (0.5 * (x0 + x1), 0.5 * (y0 + y1))
+
+
+def shared_boundary(a: Rect, b: Rect) -> tuple[tuple[float, float], tuple[float, float]] | None:
+    """Segment ((x, y), (x, y)) along which rectangles ``a`` and ``b`` touch with positive
+    length, or None."""
+    ax0, ay0, ax1, ay1 = a
+    bx0, by0, bx1, by1 = b
+    for x in (ax1,) if abs(ax1 - bx0) < _EPS else (ax0,) if abs(ax0 - bx1) < _EPS else ():
+        lo, hi = max(ay0, by0), min(ay1, by1)
+        if hi - lo > _EPS:
+            return ((x, lo), (x, hi))
+    for y in (ay1,) if abs(ay1 - by0) < _EPS else (ay0,) if abs(ay0 - by1) < _EPS else ():
+        lo, hi = max(ax0, bx0), min(ax1, bx1)
+        if hi - lo > _EPS:
+            return ((lo, y), (hi, y))
+    return None
+
+
+def split_around(part: Rect, obstacle: Rect) -> list[Rect]:
+    """Free rectangles of ``part`` minus ``obstacle`` (already clipped to ``part``): each
+    obstacle corner joins the closest perpendicular edge of ``part``, so each corner block
+    goes to the side strip its cut leaves it on."""
+    X0, Y0, X1, Y1 = part
+    a0, b0, a1, b1 = obstacle
+    left, right, bottom, top = a0 - X0, X1 - a1, b0 - Y0, Y1 - b1
+    bl_h = left <= bottom  # horizontal cut: block joins the bottom strip
+    br_h = right <= bottom
+    tl_h = left <= top
+    tr_h = right <= top
+    pieces = [
+        (X0 if bl_h else a0, Y0, X1 if br_h else a1, b0),  # bottom
+        (X0 if tl_h else a0, b1, X1 if tr_h else a1, Y1),  # top
+        (X0, b0 if bl_h else Y0, a0, b1 if tl_h else Y1),  # left
+        (a1, b0 if br_h else Y0, X1, b1 if tr_h else Y1),  # right
+    ]
+    return [r for r in pieces if r[2] - r[0] > _EPS and r[3] - r[1] > _EPS]
+
+
+def _union(a: Rect, b: Rect) -> Rect | None:
+    same_y = abs(a[1] - b[1]) < _EPS and abs(a[3] - b[3]) < _EPS
+    same_x = abs(a[0] - b[0]) < _EPS and abs(a[2] - b[2]) < _EPS
+    if same_y and (abs(a[2] - b[0]) < _EPS or abs(b[2] - a[0]) < _EPS):
+        return (min(a[0], b[0]), a[1], max(a[2], b[2]), a[3])
+    if same_x and (abs(a[3] - b[1]) < _EPS or abs(b[3] - a[1]) < _EPS):
+        return (a[0], min(a[1], b[1]), a[2], max(a[3], b[3]))
+    return None
+
+
+class Partitions:
+    """The partition set of a map with bounds ``bounds`` (x0, y0, x1, y1)."""
+
+    def __init__(self, bounds: Rect) -> None:
+        self.bounds: Rect = tuple(float(v) for v in bounds)
+        self.parts: dict[int, Partition] = {0: Partition(0, self.bounds, FREE)}
+        self._next = 1
+        #: Remembered transitions as pairs of places (x, y) just either side of a boundary.
+        self.transition_points: list[tuple[tuple[float, float], tuple[float, float]]] = []
+
+    def _new(self, rect: Rect, kind: str) -> int:
+        pid = self._next
+        self._next += 1
+        self.parts[pid] = Partition(pid, rect, kind)
+        return pid
+
+    def add_obstacle(self, rect: Rect) -> list[int]:
+        """Insert an obstacle rectangle; returns the ids of the new partitions."""
+        bx0, by0, bx1, by1 = self.bounds
+        r = (max(rect[0], bx0), max(rect[1], by0), min(rect[2], bx1), min(rect[3], by1))
+        if r[2] - r[0] <= _EPS or r[3] - r[1] <= _EPS:
+            return []
+        new = []
+        for p in list(self.parts.values()):
+            if p.kind != FREE:
+                continue
+            x0, y0, x1, y1 = p.rect
+            clip = (max(x0, r[0]), max(y0, r[1]), min(x1, r[2]), min(y1, r[3]))
+            if clip[2] - clip[0] <= _EPS or clip[3] - clip[1] <= _EPS:
+                continue
+            del self.parts[p.id]
+            new.append(self._new(clip, OBSTACLE))
+            new.extend(self._new(piece, FREE) for piece in split_around(p.rect, clip))
+        return self._merge(new)
+
+    def _merge(self, ids: list[int]) -> list[int]:
+        pending = [i for i in ids if i in self.parts]
+        out = set(pending)
+        while pending:
+            pid = pending.pop()
+            if pid not in self.parts:
+                continue
+            p = self.parts[pid]
+            for q in list(self.parts.values()):
+                if q.id == pid or q.kind != p.kind:
+                    continue
+                u = _union(p.rect, q.rect)
+                if u is not None:
+                    del self.parts[pid], self.parts[q.id]
+                    out.discard(pid)
+                    out.discard(q.id)
+                    nid = self._new(u, p.kind)
+                    out.add(nid)
+                    pending.append(nid)
+                    break
+        return sorted(i for i in out if i in self.parts)
+
+    def rects(self) -> tuple[np.ndarray, np.ndarray, list[str]]:
+        """Ids (N,), rectangles (N, 4) and kinds of all partitions."""
+        ps = list(self.parts.values())
+        return (
+            np.array([p.id for p in ps]),
+            np.array([p.rect for p in ps]).reshape(-1, 4),
+            [p.kind for p in ps],
+        )
+
+    def locate(self, x: float, y: float) -> int | None:
+        """Id of the partition holding (x, y), or None outside the bounds."""
+        for p in self.parts.values():
+            x0, y0, x1, y1 = p.rect
+            if x0 <= x < x1 and y0 <= y < y1:
+                return p.id
+        return None
+
+    def record_transition(self, p_from: int, p_to: int) -> None:
+        """Remember that the robot crossed from partition ``p_from`` to ``p_to``."""
+        a, b = self.parts[p_from].rect, self.parts[p_to].rect
+        seg = shared_boundary(a, b)
+        if seg is None:
+            pa, pb = self.parts[p_from].centre, self.parts[p_to].centre
+        else:
+            (sx0, sy0), (sx1, sy1) = seg
+            m = np.array([0.5 * (sx0 + sx1), 0.5 * (sy0 + sy1)])
+            n = np.sign(np.array(self.parts[p_to].centre) - np.array(self.parts[p_from].centre))
+            n = n * (np.array([sx0 == sx1, sy0 == sy1], dtype=float))
+            pa, pb = tuple(m - 1e-4 * n), tuple(m + 1e-4 * n)
+        self.transition_points.append((pa, pb))
+
+    def transitions(self) -> set[tuple[int, int]]:
+        """Remembered transitions as (from id, to id) of the current partitions."""
+        out = set()
+        for pa, pb in self.transition_points:
+            a, b = self.locate(*pa), self.locate(*pb)
+            if a is not None and b is not None and a != b:
+                out.add((a, b))
+        return out

@@ -1,0 +1,162 @@
+"""The paper's neural sensor interpretation (section 2.1): a feed-forward network that maps
+(s1, s2, theta, d) to P(occupied).
+
+Inputs are scaled to [0, 1] by per-input ``low``/``high`` bounds (stored with the weights);
+one layer of logistic hidden units, one logistic output; trained by stochastic gradient
+descent on the cross-entropy with the paper's settings: initial weights uniform in
++/-0.001, learning rate 0.01, momentum 0.01, weight decay 0.001, weights clipped to
+magnitude 1.75. Weights are saved to / loaded from .npz without pickles.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numba
+import numpy as np
+
+
+def _sigmoid(z: np.ndarray) -> np.ndarray:
+    return 1.0 / (1.0 + np.exp(-z))
+
+
+def cross_entropy(p: np.ndarray, labels: np.ndarray) -> float:
+    """Mean binary cross-entropy (nats) of probabilities ``p`` against 0/1 ``labels``."""
+    p = np.clip(np.asarray(p, dtype=np.float64), 1e-7, 1 - 1e-7)
+    y = np.asarray(labels, dtype=np.float64)
+    return float(-np.mean(y * np.log(p) + (1 - y) * np.log(1 - p)))
+
+
+@dataclass
+class SensorNetwork:
+    """Weights ``w1`` (H, 4), ``b1`` (H,), ``w2`` (H,), ``b2`` (scalar) and input bounds
+    ``low``/``high`` (4,) in the units of (s1 m, s2 m, theta rad, d m)."""
+
+    w1: np.ndarray
+    b1: np.ndarray
+    w2: np.ndarray
+    b2: float
+    low: np.ndarray
+    high: np.ndarray
+
+    def normalise(self, inputs: np.ndarray) -> np.ndarray:
+        """Inputs (N, 4) scaled to [0, 1] (clipped)."""
+        x = (np.asarray(inputs, dtype=np.float64) - self.low) / (self.high - self.low)
+        return np.clip(x, 0.0, 1.0)
+
+    def predict(self, inputs: np.ndarray) -> np.ndarray:
+        """P(occupied) (N,) for raw inputs (N, 4) = (s1, s2, theta, d)."""
+        h = _sigmoid(self.normalise(inputs) @ self.w1.T + self.b1)
+        return _sigmoid(h @ self.w2 + self.b2)
+
+    def __call__(
+        self, s1: np.ndarray, s2: np.ndarray, theta: np.ndarray, d: np.ndarray
+    ) -> np.ndarray:
+        """The network as a sensor model (see sensor_models.SensorModel)."""
+        return self.predict(np.column_stack([s1, s2, theta, d]))
+
+    def save(self, path: str | Path) -> None:
+        """Write the weights and input bounds to an .npz file."""
+        np.savez(
+            path, w1=self.w1, b1=self.b1, w2=self.w2, b2=np.array(self.b2),
+            low=self.low, high=self.high,
+        )  # fmt: skip
+
+    @classmethod
+    def load(cls, path: str | Path) -> SensorNetwork:
+        """Read a network written by :meth:`save`."""
+        with np.load(path, allow_pickle=False) as z:
+            return cls(z["w1"], z["b1"], z["w2"], float(z["b2"]), z["low"], z["high"])
+
+
+@numba.njit(cache=True)
+def _sgd(x, y, order, w1, b1, w2, b2, lr, momentum, decay, clip, batch):
+    n_h, n_in = w1.shape
+    vw1 = np.zeros_like(w1)
+    vb1 = np.zeros_like(b1)
+    vw2 = np.zeros_like(w2)
+    vb2 = 0.0
+    gw1 = np.zeros_like(w1)
+    gb1 = np.zeros_like(b1)
+    gw2 = np.zeros_like(w2)
+    h = np.zeros(n_h)
+    for epoch in range(order.shape[0]):
+        for start in range(0, order.shape[1], batch):
+            stop = min(start + batch, order.shape[1])
+            gw1[:] = 0.0
+            gb1[:] = 0.0
+            gw2[:] = 0.0
+            gb2 = 0.0
+            for k in range(start, stop):
+                i = order[epoch, k]
+                z = b2[0]
+                for j in range(n_h):
+                    a = b1[j]
+                    for m in range(n_in):
+                        a += w1[j, m] * x[i, m]
+                    h[j] = 1.0 / (1.0 + np.exp(-a))
+                    z += w2[j] * h[j]
+                delta = 1.0 / (1.0 + np.exp(-z)) - y[i]
+                gb2 += delta
+                for j in range(n_h):
+                    gw2[j] += delta * h[j]
+                    dh = delta * w2[j] * h[j] * (1.0 - h[j])
+                    gb1[j] += dh
+                    for m in range(n_in):
+                        gw1[j, m] += dh * x[i, m]
+            inv = 1.0 / (stop - start)
+            for j in range(n_h):
+                for m in range(n_in):
+                    vw1[j, m] = momentum * vw1[j, m] - lr * (gw1[j, m] * inv + decay * w1[j, m])
+                    w1[j, m] = min(clip, max(-clip, w1[j, m] + vw1[j, m]))
+                vb1[j] = momentum * vb1[j] - lr * gb1[j] * inv
+                b1[j] = min(clip, max(-clip, b1[j] + vb1[j]))
+                vw2[j] = momentum * vw2[j] - lr * (gw2[j] * inv + decay * w2[j])
+                w2[j] = min(clip, max(-clip, w2[j] + vw2[j]))
+            vb2 = momentum * vb2 - lr * gb2 * inv
+            b2[0] = min(clip, max(-clip, b2[0] + vb2))
+
+
+def train(
+    inputs: np.ndarray,
+    labels: np.ndarray,
+    hidden: int = 8,
+    epochs: int = 20,
+    seed: int = 0,
+    batch_size: int = 1,
+    lr: float = 0.01,
+    momentum: float = 0.01,
+    decay: float = 0.001,
+    clip: float = 1.75,
+    init: float = 0.001,
+    low: np.ndarray | None = None,
+    high: np.ndarray | None = None,
+) -> SensorNetwork:
+    """Train a network on raw ``inputs`` (N, 4) and 0/1 ``labels`` (N,).
+
+    SGD over shuffled samples (``batch_size`` 1: online, the paper's way), reproducible
+    from ``seed``. ``low``/``high``: input bounds for the [0, 1] scaling (default: the
+    inputs' min and max). Weight decay applies to weights, not biases; all parameters are
+    clipped to ``+/-clip``.
+    """
+    x_raw = np.asarray(inputs, dtype=np.float64)
+    y = np.asarray(labels, dtype=np.float64)
+    lo = x_raw.min(axis=0) if low is None else np.asarray(low, dtype=np.float64)
+    hi = x_raw.max(axis=0) if high is None else np.asarray(high, dtype=np.float64)
+    hi = np.where(hi > lo, hi, lo + 1.0)
+    rng = np.random.default_rng(seed)
+    net = SensorNetwork(
+        rng.uniform(-init, init, (hidden, 4)),
+        rng.uniform(-init, init, hidden),
+        rng.uniform(-init, init, hidden),
+        0.0,
+        lo,
+        hi,
+    )
+    b2 = np.array([rng.uniform(-init, init)])
+    order = np.array([rng.permutation(len(y)) for _ in range(epochs)]).reshape(epochs, len(y))
+    x = net.normalise(x_raw)
+    _sgd(x, y, order, net.w1, net.b1, net.w2, b2, lr, momentum, decay, clip, batch_size)
+    net.b2 = float(b2[0])
+    return net

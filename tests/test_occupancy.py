@@ -1,0 +1,155 @@
+"""Occupancy grids, the sonar cone model, resampling and the egocentric crop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from cogmap_env.metric_mapper import MetricMapper
+from cogmap_env.occupancy import (
+    FREE_LOGODDS,
+    OCCUPIED_LOGODDS,
+    ConeModel,
+    FunctionModel,
+    OccupancyGrid,
+    egocentric_crop,
+    update_grid,
+)
+from cogmap_env.robot import N_SONARS, SONAR_MAX_RANGE
+from cogmap_env.sonar import SONAR_PRESETS, SonarRing
+from cogmap_env.world import WALL_THICKNESS, World
+
+#: A 6 x 4 m room; a robot at x = 5 facing +x has the east wall 1 m ahead.
+ROOM = World.from_dict({"bounds": [0, 0, 6, 4], "starts": [[5.0, 2.0, 0.0]]})
+
+
+def parked_grid(sonar: str, steps: int = 20) -> tuple[OccupancyGrid, np.ndarray]:
+    pose = np.array([5.0, 2.0, 0.0])
+    ring = SonarRing(ROOM.segments, SONAR_PRESETS[sonar])
+    rng = np.random.default_rng(0)
+    grid = OccupancyGrid.centred((5.0, 2.0), 2.0)
+    for _ in range(steps):
+        update_grid(grid, pose, ring.read(pose[None], rng)[0])
+    return grid, pose
+
+
+@pytest.mark.parametrize("sonar", ["ideal", "pioneer"])
+def test_parked_robot_facing_wall_marks_the_wall(sonar: str) -> None:
+    grid, pose = parked_grid(sonar)
+    occ = grid.occupied_points()
+    assert len(occ) > 0
+    rel = occ - pose[:2]
+    ahead = np.abs(np.arctan2(rel[:, 1], rel[:, 0])) <= math.radians(20)
+    # every occupied cell in front of the robot lies in the wall (x in [6, 6.2]) or within
+    # one cell of its face; sonars seeing the wall obliquely put their echo arcs elsewhere
+    # (the cone model's known ambiguity), so only the front sector is checked
+    assert ahead.sum() >= 5
+    x = occ[ahead, 0]
+    assert np.all((x >= 6.0 - grid.resolution) & (x <= 6.0 + WALL_THICKNESS))
+    if sonar == "pioneer":  # nearest echo in a 5-ray cone: all within one cell of the face
+        assert np.all(np.abs(x - 6.0) <= grid.resolution)
+    # the wall straight ahead is occupied, the floor between robot and wall free
+    labels = grid.labels()
+    ix, iy = grid.world_to_cell(np.array([5.95, 2.0]))
+    assert labels[iy, ix] == 1
+    for x in np.arange(5.35, 5.8, 0.1):
+        ix, iy = grid.world_to_cell(np.array([x, 2.0]))
+        assert labels[iy, ix] == 0
+
+
+def test_max_range_readings_only_clear_and_clamp_holds() -> None:
+    model = ConeModel(clamp=3.0)
+    grid = OccupancyGrid.centred((0.0, 0.0), 1.0)
+    for _ in range(50):
+        update_grid(grid, np.zeros(3), np.full(N_SONARS, SONAR_MAX_RANGE), model)
+    assert grid.shape[0] * grid.resolution > 2 * SONAR_MAX_RANGE  # grew to hold the cones
+    assert grid.logodds.max() == 0.0
+    assert grid.logodds.min() == pytest.approx(-3.0)
+    assert np.count_nonzero(grid.labels() == 1) == 0
+    for _ in range(50):
+        update_grid(grid, np.zeros(3), np.full(N_SONARS, 1.0), model)
+    assert grid.logodds.max() == pytest.approx(3.0)
+
+
+def test_growth_keeps_cell_positions() -> None:
+    grid = OccupancyGrid.centred((0.0, 0.0), 1.0)
+    ix, iy = grid.world_to_cell(np.array([0.33, -0.47]))
+    grid.logodds[iy, ix] = 2.5
+    grid.ensure(-20.0, -1.0, 0.5, 30.0)
+    x0, y0, x1, y1 = grid.extent
+    assert x0 <= -20 and y1 >= 30
+    ix, iy = grid.world_to_cell(np.array([0.33, -0.47]))
+    assert grid.logodds[iy, ix] == 2.5
+    assert np.count_nonzero(grid.logodds) == 1
+    centre = grid.cell_centres(np.array([ix, iy]))
+    assert np.allclose(centre, [0.35, -0.45])
+    shape = grid.shape
+    grid.ensure(-19.0, -0.5, 0.0, 29.0)  # inside: no growth
+    assert grid.shape == shape
+
+
+def test_labels_thresholds() -> None:
+    grid = OccupancyGrid((1, 3))
+    grid.logodds[0] = [FREE_LOGODDS - 0.01, 0.0, OCCUPIED_LOGODDS + 0.01]
+    assert grid.labels().tolist() == [[0, -1, 1]]
+    p = grid.probabilities()[0]
+    assert p[0] < 0.3 and p[1] == pytest.approx(0.5) and p[2] > 0.7
+
+
+def test_resampled_places_points_by_the_transform() -> None:
+    grid, _ = parked_grid("ideal")
+    transform = (1.3, -0.7, math.pi / 2)
+    placed = grid.resampled(transform)
+    c, s = math.cos(transform[2]), math.sin(transform[2])
+    expected = grid.occupied_points() @ np.array([[c, s], [-s, c]]) + transform[:2]
+    got = placed.occupied_points()
+    d = np.min(np.linalg.norm(got[:, None] - expected[None], axis=2), axis=1)
+    assert len(got) >= 0.8 * len(expected)
+    assert np.all(d <= 1.5 * grid.resolution)
+    # fusing twice adds the log-odds
+    twice = grid.resampled((0.0, 0.0, 0.0), into=grid.resampled((0.0, 0.0, 0.0)))
+    ix, iy = twice.world_to_cell(np.array([5.95, 2.0]))
+    jx, jy = grid.world_to_cell(np.array([5.95, 2.0]))
+    assert twice.logodds[iy, ix] == pytest.approx(2 * grid.logodds[jy, jx])
+
+
+def test_function_model_plugs_in() -> None:
+    def predict(feats: np.ndarray) -> np.ndarray:
+        s1, d = feats[:, 0], feats[:, 3]
+        return np.where(d < s1 - 0.2, 0.2, np.where(d < s1 + 0.1, 0.8, 0.5))
+
+    model = FunctionModel(predict, radius=2.5)
+    truth = ROOM.raster(0.1)
+    mapper = MetricMapper(1, truth, sensor_model=model)
+    mapper.reset(ROOM.starts)
+    ring = SonarRing(ROOM.segments, SONAR_PRESETS["ideal"])
+    pose = ROOM.starts.copy()
+    gain = 0.0
+    for _ in range(3):
+        gain += mapper.update(np.zeros((1, 3)), ring.echoes(pose), pose)[0]
+    from cogmap_env import metrics
+
+    labels = mapper.merged_map().labels()
+    assert mapper.coverage > 0.05
+    assert mapper.coverage == pytest.approx(metrics.coverage(labels, truth))
+    assert gain == pytest.approx(mapper.coverage_area)
+    own = mapper.robot_maps()[0]
+    assert np.count_nonzero(own.labels() == 0) > 100
+
+
+def test_egocentric_crop_is_heading_up() -> None:
+    grid, pose = parked_grid("ideal")
+    crop = egocentric_crop(grid, pose, size=32)
+    assert crop.shape == (32, 32) and crop.dtype == np.uint8
+    # wall 1 m ahead = 10 rows above the centre row (16), free space just ahead
+    assert crop[16 - 10, 16] == 0 or crop[16 - 11, 16] == 0
+    assert crop[16 - 4, 16] == 255
+    assert set(np.unique(crop)) <= {0, 127, 255}
+    # turning the pose by 90 deg left puts the wall on the crop's right-hand side
+    turned = egocentric_crop(grid, np.array([pose[0], pose[1], math.pi / 2]), size=32)
+    assert turned[16, 16 + 10] == 0 or turned[16, 16 + 11] == 0
+    # outside the grid is unknown
+    far = egocentric_crop(grid, np.array([100.0, 100.0, 0.0]), size=8)
+    assert np.all(far == 127)

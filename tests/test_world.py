@@ -1,0 +1,65 @@
+"""World files and the built-in worlds."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cogmap_env
+from cogmap_env.world import FREE, SOLID, UNREACHABLE
+
+
+def test_yaml_world_file_and_round_trip(tmp_path):
+    path = tmp_path / "box.yaml"
+    path.write_text(
+        "name: box\nbounds: [0.0, 0.0, 10.0, 8.0]\nrectangles: [[4.0, 3.0, 6.0, 5.0]]\n"
+        "polygons: [[[7, 1], [9, 1], [8, 2.5]]]\nstarts: [[1.0, 4.0, 0.0]]\n"
+    )
+    world = cogmap_env.World.from_file(path)
+    assert world.name == "box" and world.bounds == (0.0, 0.0, 10.0, 8.0)
+    assert world.solid_at(5.0, 4.0) and not world.solid_at(3.0, 4.0)
+    assert world.solid_at(8.0, 1.5) and not world.solid_at(7.1, 2.4)
+    again = cogmap_env.World.from_dict(world.to_dict())
+    np.testing.assert_array_equal(again.raster().labels, world.raster().labels)
+    env = cogmap_env.parallel_env(world=str(path), n_robots=1)
+    obs, _ = env.reset(seed=0)
+    assert obs["robot_0"][3] == pytest.approx(3.0 - 0.166, abs=0.05)  # box 3 m ahead
+
+
+def test_raster_labels_and_reachability():
+    world = cogmap_env.World.from_dict(
+        {
+            "bounds": [0, 0, 6, 4],
+            # a closed box inside: its inside is free but unreachable
+            "rectangles": [[3, 1, 5, 1.2], [3, 2.8, 5, 3], [3, 1, 3.2, 3], [4.8, 1, 5, 3]],
+            "starts": [[1, 1, 0]],
+        }
+    )
+    truth = world.raster(0.1)
+    assert truth.labels.shape == (40, 60)
+    assert truth.labels[20, 40] == UNREACHABLE
+    assert truth.labels[10, 10] == FREE
+    assert truth.labels[11, 30] == SOLID
+    solid_area = 2 * (2 * 0.2) + 2 * (1.6 * 0.2)
+    assert abs(truth.free_area - (24 - solid_area - 1.6 * 1.6)) < 0.3
+
+
+def test_builtin_worlds():
+    assert {"paper_single", "paper_two_robots"} <= set(cogmap_env.world_names())
+    for name in ("paper_single", "paper_two_robots"):
+        world = cogmap_env.load_world(name)
+        assert len(world.starts) >= 1
+        assert np.count_nonzero(world.raster().labels == UNREACHABLE) == 0
+    assert len(cogmap_env.load_world("paper_two_robots").starts) == 2
+
+
+def test_sampled_starts_are_seeded_and_clear():
+    env = cogmap_env.parallel_env(world="paper_two_robots", n_robots=4, random_starts=True)
+    env.reset(seed=11)
+    a = env.robot_poses()
+    env.reset(seed=11)
+    np.testing.assert_array_equal(a, env.robot_poses())
+    env.reset(seed=12)
+    assert not np.allclose(a, env.robot_poses())
+    for x, y, _ in a:
+        assert env.world.clearance(x, y) > 0.5
