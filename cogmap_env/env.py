@@ -6,17 +6,26 @@ import math
 import warnings
 from typing import Any
 
+import gymnasium
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
-from cogmap_env import robot
+from cogmap_env import metrics, robot
+from cogmap_env.metric_mapper import MetricMapper
+from cogmap_env.occupancy import OccupancyGrid, egocentric_crop
 from cogmap_env.odometry import Odometry, OdometryModel, odometry_model
 from cogmap_env.physics import DEFAULT_SUBSTEPS, Physics
+from cogmap_env.rewards import RewardConfig, reward_config
 from cogmap_env.sonar import SonarModel, SonarRing, sonar_model
 from cogmap_env.world import START_CLEARANCE, World, WorldError
-from cogmap_env.world_catalog import load_world
+from cogmap_env.world_catalog import is_family, load_world
+
+#: Cell size of the metric maps and the ground-truth raster (m).
+MAP_RESOLUTION = 0.1
+#: Steps between two trail points kept for rendering.
+TRAIL_EVERY = 5
 
 #: Bound on odometry position estimates in the observation (m).
 ODOM_POSITION_LIMIT = 500.0
@@ -94,20 +103,38 @@ class CogMapEnv(ParallelEnv, EzPickle):
         odometry: str | OdometryModel | dict = "pioneer",
         render_mode: str | None = None,
         world_seed: int | None = None,
+        resample_world: bool = False,
         random_starts: bool = False,
         substeps: int = DEFAULT_SUBSTEPS,
+        obs_mode: str = "vector",
+        map_size: int = 64,
+        reward: RewardConfig | dict | None = None,
+        coverage_goal: float | None = None,
+        merge: str | Any = "known_poses",
+        merge_every: int = 0,
+        sensor_model: Any = None,
+        share_start_poses: bool = False,
     ) -> None:
         EzPickle.__init__(
             self,
-            world,
-            n_robots,
-            max_cycles,
-            sonar,
-            odometry,
-            render_mode,
-            world_seed,
-            random_starts,
-            substeps,
+            world=world,
+            n_robots=n_robots,
+            max_cycles=max_cycles,
+            sonar=sonar,
+            odometry=odometry,
+            render_mode=render_mode,
+            world_seed=world_seed,
+            resample_world=resample_world,
+            random_starts=random_starts,
+            substeps=substeps,
+            obs_mode=obs_mode,
+            map_size=map_size,
+            reward=reward,
+            coverage_goal=coverage_goal,
+            merge=merge,
+            merge_every=merge_every,
+            sensor_model=sensor_model,
+            share_start_poses=share_start_poses,
         )
         if not isinstance(n_robots, int | np.integer) or n_robots < 1:
             raise ValueError(f"n_robots must be a positive integer, got {n_robots!r}")
@@ -118,24 +145,48 @@ class CogMapEnv(ParallelEnv, EzPickle):
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
+        if obs_mode not in ("vector", "dict"):
+            raise ValueError(f"obs_mode must be 'vector' or 'dict', got {obs_mode!r}")
+        if coverage_goal is not None and not 0.0 < coverage_goal <= 1.0:
+            raise ValueError(f"coverage_goal must be in (0, 1], got {coverage_goal!r}")
+        if resample_world and not (isinstance(world, str) and is_family(world)):
+            raise ValueError(
+                f"resample_world needs a world family such as 'generated:rooms', got {world!r}"
+            )
+        self.world_spec = world
+        self.resample_world = resample_world
         self.world = load_world(world, seed=world_seed)
         self.n_robots = int(n_robots)
         self.max_cycles = int(max_cycles)
         self.render_mode = render_mode
         self.random_starts = random_starts
+        self.share_start_poses = share_start_poses
+        self.obs_mode = obs_mode
+        self.map_size = int(map_size)
+        self.reward_config = reward_config(reward)
+        self.coverage_goal = coverage_goal
+        self.merger = make_merger(merge)
+        self.merge_every = int(merge_every)
+        self.sensor_model = sensor_model
         self.sonar_model = sonar_model(sonar)
         self.odometry_model = odometry_model(odometry)
         self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
         self.agents: list[str] = []
         self._index = {a: i for i, a in enumerate(self.possible_agents)}
-        obs_space = _observation_space()
+        vector_space = _observation_space()
+        self._obs_low = vector_space.low.astype(np.float64)
+        self._obs_high = vector_space.high.astype(np.float64)
+        if obs_mode == "dict":
+            map_space = spaces.Box(0, 255, shape=(1, self.map_size, self.map_size), dtype=np.uint8)
+            obs_space: spaces.Space = spaces.Dict({"vector": vector_space, "map": map_space})
+        else:
+            obs_space = vector_space
         act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
-        self._obs_low = obs_space.low.astype(np.float64)
-        self._obs_high = obs_space.high.astype(np.float64)
         self.action_spaces = {a: act_space for a in self.possible_agents}
         self._scale = np.array([robot.MAX_SPEED, robot.MAX_TURN_RATE])
         self.substeps = int(substeps)
+        self._renderer = None
         self._build_world()
         self._rng = np.random.default_rng()
         self.num_cycles = 0
@@ -144,6 +195,11 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self.physics = Physics(self.world, self.n_robots, self.substeps)
         self.sonar = SonarRing(self.world.segments, self.sonar_model)
         self.odometry = Odometry(self.n_robots, self.odometry_model)
+        self.truth = self.world.raster(MAP_RESOLUTION)
+        self.mapper = MetricMapper(self.n_robots, self.truth, sensor_model=self.sensor_model)
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
 
     # ----------------------------------------------------------------- spaces
     def observation_space(self, agent: str) -> spaces.Box:
@@ -177,15 +233,25 @@ class CogMapEnv(ParallelEnv, EzPickle):
                 f"ignoring unknown reset option(s) {sorted(unknown)}; known: ['start_poses']",
                 stacklevel=2,
             )
+        if self.resample_world:
+            world_seed = int(self._rng.integers(2**31))
+            self.world = load_world(self.world_spec, seed=world_seed)
+            self._build_world()
         poses = self._start_poses(options.get("start_poses"))
         self.physics.reset(poses)
         self.odometry.reset(poses, self._rng)
+        self.mapper.reset(poses)
         self.start_poses = poses.copy()
         self.agents = list(self.possible_agents)
         self.num_cycles = 0
         self.distance = np.zeros(self.n_robots)
+        self.trails: list[list[tuple[float, float]]] = [[(p[0], p[1])] for p in poses]
+        self._coverage_series: list[float] = []
+        self._collisions_seen = np.zeros(self.n_robots, dtype=np.int64)
+        self._merge_report: dict[str, Any] = {}
         self._poses = poses
         self._ranges = self.sonar.read(poses, self._rng)
+        self.mapper.update(self.odometry.estimate, self._ranges, poses)
         return self._observations(), self._infos()
 
     def _start_poses(self, requested: Any) -> np.ndarray:
@@ -228,16 +294,32 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self.distance += np.hypot(*(poses[:, :2] - self._poses[:, :2]).T)
         self.odometry.update(poses, self._rng, robot.CONTROL_PERIOD)
         self._poses = poses
+        if self.num_cycles % TRAIL_EVERY == 0:
+            for trail, p in zip(self.trails, poses, strict=True):
+                trail.append((p[0], p[1]))
         self._ranges = self.sonar.read(poses, self._rng)
+        gains = self.mapper.update(self.odometry.estimate, self._ranges, poses)
         self.num_cycles += 1
-        rewards = self._rewards()
+        self._coverage_series.append(self.mapper.coverage)
+        collisions = self.physics.collisions
+        reward_values = self.reward_config.rewards(gains, collisions - self._collisions_seen)
+        self._collisions_seen = collisions.copy()
+        if self.merger is not None and self.merge_every and self.num_cycles % self.merge_every == 0:
+            self._run_merger()
         truncated = self.num_cycles >= self.max_cycles
+        goal = self.coverage_goal is not None and self.mapper.coverage >= self.coverage_goal
         agents = self.agents
+        rewards = {a: float(reward_values[self._index[a]]) for a in agents}
         observations = self._observations()
         infos = self._infos()
-        terminations = {a: False for a in agents}
-        truncations = {a: truncated for a in agents}
-        if truncated:
+        terminations = {a: goal for a in agents}
+        truncations = {a: truncated and not goal for a in agents}
+        if truncated or goal:
+            if self.merger is not None:
+                self._run_merger()
+            episode = self.episode_metrics()
+            for info in infos.values():
+                info["episode"] = dict(episode)
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
@@ -276,28 +358,127 @@ class CogMapEnv(ParallelEnv, EzPickle):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"{agent}: action holds NaN or infinite values: {a.tolist()}")
 
-    def _observations(self) -> dict[str, np.ndarray]:
-        raw = np.concatenate(
-            [self._ranges, self.odometry.estimate, self.odometry.velocity], axis=1
-        )
+    def _observations(self) -> dict[str, Any]:
+        raw = np.concatenate([self._ranges, self.odometry.estimate, self.odometry.velocity], axis=1)
         obs = np.minimum(np.maximum(raw, self._obs_low), self._obs_high).astype(np.float32)
-        return {a: obs[self._index[a]] for a in self.agents}
-
-    def _rewards(self) -> dict[str, float]:
-        return {a: 0.0 for a in self.agents}
+        if self.obs_mode == "vector":
+            return {a: obs[self._index[a]] for a in self.agents}
+        grids = self.mapper.robot_maps()
+        out = {}
+        for a in self.agents:
+            i = self._index[a]
+            crop = egocentric_crop(grids[i], self.odometry.estimate[i], self.map_size)
+            out[a] = {"vector": obs[i], "map": crop[None]}
+        return out
 
     def _infos(self) -> dict[str, dict]:
-        collisions = self.physics.collisions
-        return {a: {"collisions": int(collisions[self._index[a]])} for a in self.agents}
+        m = self.mapper
+        team = {
+            "coverage": m.coverage,
+            "coverage_area": m.coverage_area,
+            "explored": m.explored,
+            "team_collisions": int(self.physics.collisions.sum()),
+            "team_distance": float(self.distance.sum()),
+            "step": self.num_cycles,
+        }
+        infos = {}
+        for a in self.agents:
+            i = self._index[a]
+            info = dict(team)
+            info["collisions"] = int(self.physics.collisions[i])
+            info["distance"] = float(self.distance[i])
+            if self.share_start_poses:
+                info["start_pose"] = self._start_pose_in_team_frame(i)
+            infos[a] = info
+        return infos
+
+    def _start_pose_in_team_frame(self, i: int) -> tuple[float, float, float]:
+        x0, y0, t0 = self.start_poses[0]
+        x, y, t = self.start_poses[i]
+        c, s = math.cos(t0), math.sin(t0)
+        dx, dy = x - x0, y - y0
+        return (c * dx + s * dy, -s * dx + c * dy, math.remainder(t - t0, math.tau))
+
+    def episode_metrics(self) -> dict[str, Any]:
+        """The metrics of the episode so far (the ``episode`` info of its last step).
+
+        Keys: coverage, coverage_area (m^2), explored, accuracy, acceptance_index,
+        steps_to_50, steps_to_90 (None if not reached), overlap, collisions, distance (m),
+        steps, and the topological merge report (``merge_*``) when a merger runs.
+        """
+        m = self.mapper
+        summary = metrics.episode_summary(
+            self._coverage_series, m.merged_map().labels(), self.truth, explored=m.explored
+        )
+        summary["coverage"] = m.coverage
+        summary["coverage_area"] = m.coverage_area
+        summary["known_pose_coverage"] = m.coverage
+        summary["overlap"] = m.overlap()
+        summary["collisions"] = int(self.physics.collisions.sum())
+        summary["distance"] = float(self.distance.sum())
+        summary["steps"] = self.num_cycles
+        summary.update(self._merge_report)
+        return summary
+
+    def _run_merger(self) -> None:
+        """Run the topological merger on the robots' maps; keep its report."""
+        self._merge_report = self.merger.evaluate(
+            self.mapper.robot_maps(), self.start_poses, self.truth
+        )
 
     # ----------------------------------------------------------------- ground truth
     def robot_poses(self) -> np.ndarray:
         """True world poses (N, 3) of the robots' rotation centres: for tests and metrics."""
         return self.physics.poses()
 
+    def robot_maps(self) -> list[OccupancyGrid]:
+        """Each robot's occupancy grid in its own odometry frame (drift included)."""
+        return self.mapper.robot_maps()
+
+    def merged_map(self) -> OccupancyGrid:
+        """The known-pose merged grid in the world frame, aligned with `truth`."""
+        return self.mapper.merged_map()
+
     def render(self) -> np.ndarray | None:
         """Render per `render_mode` (rgb_array: uint8 (H, W, 3); human: a window)."""
-        return None
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called with render_mode=None")
+            return None
+        if self._renderer is None:
+            from cogmap_env.rendering import Renderer
+
+            self._renderer = Renderer(self.world, mode=self.render_mode)
+        frame = self._renderer.frame(
+            self._poses,
+            self._ranges,
+            self.trails,
+            self.mapper.merged_map(),
+            self.mapper.estimated_world_poses,
+        )
+        return frame if self.render_mode == "rgb_array" else None
 
     def close(self) -> None:
         """Release the renderer's window, if any."""
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+
+
+def make_merger(merge: Any) -> Any:
+    """The merger for the env's `merge` option: None for "known_poses".
+
+    "topological" gives `cogmap_env.merging.TopologicalMerger()`; any other object must have
+    ``evaluate(robot_maps, true_start_poses, truth) -> dict`` (the ``merge_*`` report).
+    """
+    if merge == "known_poses" or merge is None:
+        return None
+    if merge == "topological":
+        from cogmap_env.merging import TopologicalMerger
+
+        return TopologicalMerger()
+    if isinstance(merge, str) or not hasattr(merge, "evaluate"):
+        raise ValueError(
+            f"merge must be 'known_poses', 'topological' or an object with evaluate(), "
+            f"got {merge!r}"
+        )
+    return merge

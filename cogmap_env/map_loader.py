@@ -38,8 +38,9 @@ THIN_WALL = 0.1
 FREE_VALUE, OCCUPIED_VALUE = 254, 0
 #: Free pockets smaller than this (m^2) are filled: a robot (radius ~0.27 m) cannot fit.
 POCKET_AREA = 0.25
-#: Merged rectangles grow by this (m) so that touching ones overlap: no raster cell centre
-#: can fall into the crack between two of them.
+#: Merged rectangles grow right and up by this (m) so that touching ones overlap: no raster
+#: cell centre falls into the crack between two of them. A centre exactly on a face then
+#: counts as solid on right and top faces and free on left and bottom ones (unbiased).
 OVERLAP = 1e-6
 
 
@@ -146,7 +147,7 @@ def world_from_mask(
     pix = merge_rectangles(solid).astype(np.float64)
     rects = np.column_stack(
         [ox + pix[:, 0] * rx, oy + pix[:, 1] * ry, ox + pix[:, 2] * rx, oy + pix[:, 3] * ry]
-    ) + [-OVERLAP, -OVERLAP, OVERLAP, OVERLAP]
+    ) + [0.0, 0.0, OVERLAP, OVERLAP]
     bounds = (float(ox), float(oy), float(ox + nx * rx), float(oy + ny * ry))
     world = World(name=name, bounds=bounds, rectangles=rects, source=source)
     if starts is None:

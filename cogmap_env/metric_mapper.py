@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-import numba
 import numpy as np
 
 from cogmap_env import metrics
@@ -23,76 +22,15 @@ from cogmap_env.occupancy import (
     ConeModel,
     OccupancyGrid,
     SensorModel,
-    _cone_update,
     _mark_free_region,
+    _replay_cones,
+    _step_cones,
 )
 from cogmap_env.robot import N_SONARS
 from cogmap_env.world import FREE, GroundTruth
 
 #: Initial half-size (m) of a robot's odometry-frame grid; it grows as needed.
 ROBOT_GRID_HALF_SIZE = 8.0
-
-
-@numba.njit(cache=True, inline="always")
-def _wrap(a):
-    """Angle a (rad) wrapped to [-pi, pi)."""
-    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
-
-
-@numba.njit(cache=True)
-def _step_cones(
-    L, ox, oy, res, starts, odom, true_poses, ranges, sonar_poses,
-    l_free, l_occ, band, half, limits, clamp,
-    truth, explored, est_out, gains_out, hist_pose, hist_ranges, t,
-):
-    """One mapper step for all robots with the cone model; returns new explored cells."""
-    new_explored = 0
-    for i in range(starts.shape[0]):
-        s = starts[i]
-        c, sn = math.cos(s[2]), math.sin(s[2])
-        o = odom[i]
-        est_out[i, 0] = s[0] + c * o[0] - sn * o[1]
-        est_out[i, 1] = s[1] + sn * o[0] + c * o[1]
-        est_out[i, 2] = _wrap(s[2] + o[2])
-        hist_pose[i, t] = o
-        hist_ranges[i, t] = ranges[i]
-        bit = np.uint32(1 << min(i, 31))
-        tp = true_poses[i]
-        same = (
-            abs(est_out[i, 0] - tp[0]) < 1e-9
-            and abs(est_out[i, 1] - tp[1]) < 1e-9
-            and abs(_wrap(est_out[i, 2] - tp[2])) < 1e-9
-        )
-        if same:
-            g, e = _cone_update(
-                L, ox, oy, res, est_out[i], ranges[i], sonar_poses, l_free, l_occ, band, half,
-                limits, clamp, truth, explored, bit,
-            )
-        else:
-            g, e = _cone_update(
-                L, ox, oy, res, est_out[i], ranges[i], sonar_poses, l_free, l_occ, band, half,
-                limits, clamp, truth, explored[:0, :0], bit,
-            )
-            e = _mark_free_region(
-                explored, ox, oy, res, tp, ranges[i], sonar_poses, band, half, limits, truth, bit,
-            )
-        gains_out[i] = g
-        new_explored += e
-    return new_explored
-
-
-@numba.njit(cache=True)
-def _replay_cones(
-    L, ox, oy, res, poses, ranges, sonar_poses, l_free, l_occ, band, half, limits, clamp,
-):
-    """Apply a history of readings (T, 16) taken at poses (T, 3) to one robot's grid."""
-    no_truth = np.zeros((0, 0), dtype=np.uint8)
-    no_explored = np.zeros((0, 0), dtype=np.uint32)
-    for t in range(poses.shape[0]):
-        _cone_update(
-            L, ox, oy, res, poses[t], ranges[t], sonar_poses, l_free, l_occ, band, half,
-            limits, clamp, no_truth, no_explored, np.uint32(0),
-        )
 
 
 class MetricMapper:
@@ -148,8 +86,9 @@ class MetricMapper:
         self.estimated_world_poses = starts.copy()
         self._gains = np.zeros(self.n_robots, dtype=np.int64)
         self._grids = [
-            OccupancyGrid.centred((0.0, 0.0), ROBOT_GRID_HALF_SIZE, self.resolution,
-                                  frame=f"odom:{i}")
+            OccupancyGrid.centred(
+                (0.0, 0.0), ROBOT_GRID_HALF_SIZE, self.resolution, frame=f"odom:{i}"
+            )
             for i in range(self.n_robots)
         ]
         self._hist_pose = np.zeros((self.n_robots, 1024, 3))
@@ -157,8 +96,9 @@ class MetricMapper:
         self._replayed = 0
         self._merger_map: OccupancyGrid | None = None
 
-    def update(self, odom_poses: np.ndarray, ranges: np.ndarray,
-               true_poses: np.ndarray) -> np.ndarray:
+    def update(
+        self, odom_poses: np.ndarray, ranges: np.ndarray, true_poses: np.ndarray
+    ) -> np.ndarray:
         """Integrate one step of readings; returns each robot's gain (N,) in correctly
         known free area (m^2) of the merged map (net: a cell losing its free label counts
         against the robot whose update changed it).
@@ -181,10 +121,23 @@ class MetricMapper:
         g = self._merged
         if isinstance(m, ConeModel):
             self._explored_free += _step_cones(
-                g.logodds, g.origin[0], g.origin[1], g.resolution, self.starts, odom, true, rng,
-                m.sonar_poses, m.l_free, m.l_occ, m.band, m.half, m.limits,
-                m.clamp, self._truth, self._explored, self.estimated_world_poses, self._gains,
-                self._hist_pose, self._hist_ranges, t,
+                g.logodds,
+                g.origin[0],
+                g.origin[1],
+                g.resolution,
+                self.starts,
+                odom,
+                true,
+                rng,
+                m.sonar_poses,
+                m.params,
+                self._truth,
+                self._explored,
+                self.estimated_world_poses,
+                self._gains,
+                self._hist_pose,
+                self._hist_ranges,
+                t,
             )
         else:
             self._generic_step(odom, rng, true, t)
@@ -203,16 +156,27 @@ class MetricMapper:
             c, sn = math.cos(s[2]), math.sin(s[2])
             o = odom[i]
             est = self.estimated_world_poses[i]
-            est[:] = (s[0] + c * o[0] - sn * o[1], s[1] + sn * o[0] + c * o[1],
-                      math.remainder(s[2] + o[2], math.tau))
+            est[:] = (
+                s[0] + c * o[0] - sn * o[1],
+                s[1] + sn * o[0] + c * o[1],
+                math.remainder(s[2] + o[2], math.tau),
+            )
             self._hist_pose[i, t] = o
             self._hist_ranges[i, t] = rng[i]
-            self._gains[i] = self.model.update(g.logodds, g.origin, g.resolution, est, rng[i],
-                                               self._truth)
+            self._gains[i] = self.model.update(
+                g.logodds, g.origin, g.resolution, est, rng[i], self._truth
+            )
             self._explored_free += _mark_free_region(
-                self._explored, g.origin[0], g.origin[1], g.resolution, true[i], rng[i],
-                cone.sonar_poses, cone.band, cone.half, cone.limits,
-                self._truth, np.uint32(1 << min(i, 31)),
+                self._explored,
+                g.origin[0],
+                g.origin[1],
+                g.resolution,
+                true[i],
+                rng[i],
+                cone.sonar_poses,
+                cone.params,
+                self._truth,
+                np.uint32(1 << min(i, 31)),
             )
 
     # ------------------------------------------------------------------ maps
@@ -229,9 +193,14 @@ class MetricMapper:
                 grid.ensure(lo[0], lo[1], hi[0], hi[1])
                 if isinstance(m, ConeModel):
                     _replay_cones(
-                        grid.logodds, grid.origin[0], grid.origin[1], grid.resolution,
-                        np.ascontiguousarray(poses), np.ascontiguousarray(ranges),
-                        m.sonar_poses, m.l_free, m.l_occ, m.band, m.half, m.limits, m.clamp,
+                        grid.logodds,
+                        grid.origin[0],
+                        grid.origin[1],
+                        grid.resolution,
+                        np.ascontiguousarray(poses),
+                        np.ascontiguousarray(ranges),
+                        m.sonar_poses,
+                        m.params,
                     )
                 else:
                     for pose, rr in zip(poses, ranges, strict=True):

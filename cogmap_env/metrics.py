@@ -39,9 +39,12 @@ def coverage_area(labels_in_world: np.ndarray, truth: GroundTruth) -> float:
 
 
 def near_solid(truth: GroundTruth | np.ndarray, cells: int = 1) -> np.ndarray:
-    """bool [iy, ix]: cells within `cells` (Chebyshev) of a SOLID truth cell."""
+    """bool [iy, ix]: cells within `cells` (Chebyshev) of a SOLID truth cell or of the
+    raster's edge (the enclosing walls lie just outside it)."""
     t = _truth_labels(truth)
-    return ndimage.binary_dilation(t == SOLID, structure=np.ones((3, 3), bool), iterations=cells)
+    return ndimage.binary_dilation(
+        t == SOLID, structure=np.ones((3, 3), bool), iterations=cells, border_value=1
+    )
 
 
 def accuracy(

@@ -72,8 +72,9 @@ class OccupancyGrid:
         self.frame = frame
 
     @classmethod
-    def centred(cls, centre: tuple[float, float], half_size: float, resolution: float = 0.1,
-                frame: str = "") -> OccupancyGrid:
+    def centred(
+        cls, centre: tuple[float, float], half_size: float, resolution: float = 0.1, frame: str = ""
+    ) -> OccupancyGrid:
         """A growable grid covering centre +/- half_size (m), cell-aligned to the frame's origin."""
         n = int(math.ceil(half_size / resolution))
         cx = math.floor(centre[0] / resolution)
@@ -186,16 +187,27 @@ class OccupancyGrid:
             res = into.resolution
             into.origin = (math.floor(lo[0] / res) * res, math.floor(lo[1] / res) * res)
             into.logodds = np.zeros(
-                (int(math.ceil((hi[1] - into.origin[1]) / res)) + 1,
-                 int(math.ceil((hi[0] - into.origin[0]) / res)) + 1),
+                (
+                    int(math.ceil((hi[1] - into.origin[1]) / res)) + 1,
+                    int(math.ceil((hi[0] - into.origin[0]) / res)) + 1,
+                ),
                 dtype=np.float32,
             )
         else:
             into.ensure(lo[0], lo[1], hi[0], hi[1])
         _resample_add(
-            self.logodds, self.origin[0], self.origin[1], self.resolution,
-            into.logodds, into.origin[0], into.origin[1], into.resolution,
-            x, y, th, np.inf if clamp is None else float(clamp),
+            self.logodds,
+            self.origin[0],
+            self.origin[1],
+            self.resolution,
+            into.logodds,
+            into.origin[0],
+            into.origin[1],
+            into.resolution,
+            x,
+            y,
+            th,
+            np.inf if clamp is None else float(clamp),
         )
         return into
 
@@ -279,31 +291,42 @@ def _edges(sth, half):
     return (math.cos(sth - half), math.sin(sth - half), math.cos(sth + half), math.sin(sth + half))
 
 
+#: Layout of the ConeModel parameter vector passed to the kernels.
+(
+    _L_FREE,
+    _L_OCC,
+    _BAND,
+    _HALF,
+    _CLAMP,
+    _OCC_FLOOR,
+    _NOECHO_FLOOR,
+    _MIN_RANGE,
+    _MAX_RANGE,
+    _CLEAR_RANGE,
+) = range(10)
+
+
 @numba.njit(cache=True, inline="always")
-def _cone_limits(pose, sp, r, band, limits):
+def _cone_limits(pose, sp, r, cone):
     """Sensor pose, whether r is an echo, and the cone's outer and free radii (m).
 
-    limits = (min_range, max_range, clear_range): readings at max range clear up to
-    clear_range only.
+    Readings at max range are no echo and clear up to the clear range only.
     """
     sx, sy, sth = _sensor_pose(pose[0], pose[1], pose[2], sp)
-    hit = r < limits[1] - MAX_RANGE_EPS
+    hit = r < cone[_MAX_RANGE] - MAX_RANGE_EPS
+    band = cone[_BAND]
     if hit:
-        r = max(r, limits[0])
+        r = max(r, cone[_MIN_RANGE])
         return sx, sy, sth, hit, r + band, max(r - band, 0.0)
-    r = limits[2]
+    r = cone[_CLEAR_RANGE]
     return sx, sy, sth, hit, r, r
 
 
 @numba.njit(cache=True)
-def _cone_update(
-    L, ox, oy, res, pose, ranges, sonar_poses,
-    l_free, l_occ, band, half, limits, clamp,
-    truth, explored, bit,
-):
+def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explored, bit):
     """Apply all sonar cones of one robot to log-odds L; return the tracked counts.
 
-    l_free <= 0 <= l_occ. Per row of a cone, the cells nearer than r - band form one run
+    `cone` is ConeModel.params. Per row of a cone, the cells nearer than r - band form one run
     (free), the cells of the echo band the runs on either side of it (occupied).
     With `truth` of L's shape (else an empty array), returns the net change in the number
     of truth-FREE cells labelled free; with `explored` (uint32, L's shape; else empty) ORs
@@ -312,16 +335,18 @@ def _cone_update(
     ny, nx = L.shape
     track = truth.shape[0] == ny and truth.shape[1] == nx
     mark = explored.shape[0] == ny and explored.shape[1] == nx
+    l_free, l_occ, half, clamp = cone[_L_FREE], cone[_L_OCC], cone[_HALF], cone[_CLAMP]
+    floor = cone[_OCC_FLOOR]
     gain = 0
     new_explored = 0
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
-        if not (r == r):
+        if math.isnan(r):
             continue
-        sx, sy, sth, hit, reach, free_lim = _cone_limits(
-            pose, sonar_poses[k], r, band, limits
-        )
+        sx, sy, sth, hit, reach, free_lim = _cone_limits(pose, sonar_poses[k], r, cone)
         edges = _edges(sth, half)
+        # no-echo readings (often specular misses) clear only down to the no-echo floor
+        lowest = -clamp if hit else cone[_NOECHO_FLOOR]
         iy0 = max(int(math.floor((sy - reach - oy) / res)), 0)
         iy1 = min(int(math.floor((sy + reach - oy) / res)) + 1, ny)
         for iy in range(iy0, iy1):
@@ -329,11 +354,10 @@ def _cone_update(
             fa, fb = _row_span(sx, sy, edges, free_lim, cy, ox, res, nx)
             for ix in range(fa, fb):
                 before = L[iy, ix]
-                after = max(before + l_free, -clamp)
+                after = min(max(before + l_free, lowest), before)
                 L[iy, ix] = after
-                if track and truth[iy, ix] == _TRUTH_FREE:
-                    if after < FREE_LOGODDS and not before < FREE_LOGODDS:
-                        gain += 1
+                if track and truth[iy, ix] == _TRUTH_FREE and after < FREE_LOGODDS <= before:
+                    gain += 1
                 if mark:
                     seen = explored[iy, ix]
                     if seen & bit == 0:
@@ -349,33 +373,29 @@ def _cone_update(
                 lo, hi = (a, fa) if part == 0 else (fb, b)
                 for ix in range(lo, hi):
                     before = L[iy, ix]
+                    if before < floor:
+                        continue
                     after = min(before + l_occ, clamp)
                     L[iy, ix] = after
-                    if track and truth[iy, ix] == _TRUTH_FREE:
-                        if before < FREE_LOGODDS and not after < FREE_LOGODDS:
-                            gain -= 1
+                    if track and truth[iy, ix] == _TRUTH_FREE and before < FREE_LOGODDS <= after:
+                        gain -= 1
     return gain, new_explored
 
 
 @numba.njit(cache=True)
-def _mark_free_region(
-    explored, ox, oy, res, pose, ranges, sonar_poses, band, half, limits, truth,
-    bit,
-):
+def _mark_free_region(explored, ox, oy, res, pose, ranges, sonar_poses, cone, truth, bit):
     """OR `bit` into the cones' free regions in `explored` (uint32); return how many
     truth-FREE cells were marked for the first time."""
     ny, nx = explored.shape
     count = 0
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
-        if not (r == r):
+        if math.isnan(r):
             continue
-        sx, sy, sth, _, _, free_lim = _cone_limits(
-            pose, sonar_poses[k], r, band, limits
-        )
+        sx, sy, sth, _, _, free_lim = _cone_limits(pose, sonar_poses[k], r, cone)
         if free_lim <= 0.0:
             continue
-        edges = _edges(sth, half)
+        edges = _edges(sth, cone[_HALF])
         iy0 = max(int(math.floor((sy - free_lim - oy) / res)), 0)
         iy1 = min(int(math.floor((sy + free_lim - oy) / res)) + 1, ny)
         for iy in range(iy0, iy1):
@@ -407,6 +427,99 @@ def _apply_increments(L, iy, ix, dl, clamp, truth):
         if track and truth[j, i] == _TRUTH_FREE:
             gain += int(after < FREE_LOGODDS) - int(before < FREE_LOGODDS)
     return gain
+
+
+# Kernels of the metric mapper live here too: numba caches a kernel by its own file only,
+# so callers of _cone_update in another module would keep stale inlined copies.
+@numba.njit(cache=True, inline="always")
+def _wrap(a):
+    """Angle a (rad) wrapped to [-pi, pi)."""
+    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@numba.njit(cache=True)
+def _step_cones(
+    L,
+    ox,
+    oy,
+    res,
+    starts,
+    odom,
+    true_poses,
+    ranges,
+    sonar_poses,
+    cone,
+    truth,
+    explored,
+    est_out,
+    gains_out,
+    hist_pose,
+    hist_ranges,
+    t,
+):
+    """One mapper step for all robots with the cone model; returns new explored cells."""
+    new_explored = 0
+    for i in range(starts.shape[0]):
+        s = starts[i]
+        c, sn = math.cos(s[2]), math.sin(s[2])
+        o = odom[i]
+        est_out[i, 0] = s[0] + c * o[0] - sn * o[1]
+        est_out[i, 1] = s[1] + sn * o[0] + c * o[1]
+        est_out[i, 2] = _wrap(s[2] + o[2])
+        hist_pose[i, t] = o
+        hist_ranges[i, t] = ranges[i]
+        bit = np.uint32(1 << min(i, 31))
+        tp = true_poses[i]
+        same = (
+            abs(est_out[i, 0] - tp[0]) < 1e-9
+            and abs(est_out[i, 1] - tp[1]) < 1e-9
+            and abs(_wrap(est_out[i, 2] - tp[2])) < 1e-9
+        )
+        if same:
+            g, e = _cone_update(
+                L, ox, oy, res, est_out[i], ranges[i], sonar_poses, cone, truth, explored, bit
+            )
+        else:
+            g, e = _cone_update(
+                L,
+                ox,
+                oy,
+                res,
+                est_out[i],
+                ranges[i],
+                sonar_poses,
+                cone,
+                truth,
+                explored[:0, :0],
+                bit,
+            )
+            e = _mark_free_region(
+                explored, ox, oy, res, tp, ranges[i], sonar_poses, cone, truth, bit
+            )
+        gains_out[i] = g
+        new_explored += e
+    return new_explored
+
+
+@numba.njit(cache=True)
+def _replay_cones(L, ox, oy, res, poses, ranges, sonar_poses, cone):
+    """Apply a history of readings (T, 16) taken at poses (T, 3) to one robot's grid."""
+    no_truth = np.zeros((0, 0), dtype=np.uint8)
+    no_explored = np.zeros((0, 0), dtype=np.uint32)
+    for t in range(poses.shape[0]):
+        _cone_update(
+            L,
+            ox,
+            oy,
+            res,
+            poses[t],
+            ranges[t],
+            sonar_poses,
+            cone,
+            no_truth,
+            no_explored,
+            np.uint32(0),
+        )
 
 
 _NO_TRUTH = np.zeros((0, 0), dtype=np.uint8)
@@ -441,10 +554,18 @@ class ConeModel:
     """Moravec & Elfes sonar cone model (compiled; all sonars of a robot in one call).
 
     Args:
-        l_free: log-odds added to cells of the cone nearer than r - band (negative).
-        l_occ: log-odds added to cells within +/- band of the reading r (positive).
+        l_free: log-odds added to cells of the cone nearer than r - band (<= 0).
+        l_occ: log-odds added to cells within +/- band of the reading r (>= 0).
         band: half-width (m) of the occupied band; default 0.75 cell of 0.1 m.
         clamp: log-odds are kept within +/- clamp.
+        protect_free: an echo does not raise cells already labelled free. A reading is the
+            nearest echo in the cone, so the echo comes from the arc's cells not yet known
+            to be free ("explaining away"): oblique arcs and other robots then leave known
+            floor alone, and a map's free labels (coverage) never shrink.
+        noecho_floor: log-odds floor of the clearing by no-echo (max-range) readings; by
+            default half the free threshold, so that no-echo readings, which are mostly
+            specular misses that pass through walls, never label a cell free on their own
+            (and never lock a wall as free under `protect_free`). None: -clamp.
         cone: full cone angle (rad).
         max_range, min_range: the sonar's range limits (m); readings >= max_range - 1 mm are
             "no echo" and only clear.
@@ -458,6 +579,8 @@ class ConeModel:
         l_occ: float = 0.9,
         band: float = 0.075,
         clamp: float = 5.0,
+        protect_free: bool = True,
+        noecho_floor: float | None = FREE_LOGODDS / 2,
         cone: float = SONAR_CONE,
         max_range: float = SONAR_MAX_RANGE,
         min_range: float = SONAR_MIN_RANGE,
@@ -470,7 +593,23 @@ class ConeModel:
         self.half = cone / 2.0
         self.max_range, self.min_range = max_range, min_range
         self.clear_range = max_range if clear_range is None else min(clear_range, max_range)
-        self.limits = np.array([min_range, max_range, self.clear_range])
+        floor = FREE_LOGODDS if protect_free else -np.inf
+        noecho = -clamp if noecho_floor is None else noecho_floor
+        #: Parameter vector read by the kernels (layout: the _L_FREE... indices).
+        self.params = np.array(
+            [
+                l_free,
+                l_occ,
+                band,
+                self.half,
+                clamp,
+                floor,
+                noecho,
+                min_range,
+                max_range,
+                self.clear_range,
+            ]
+        )
         self.sonar_poses = np.ascontiguousarray(sonar_poses, dtype=np.float64)
         self._mount = float(np.max(np.hypot(self.sonar_poses[:, 0], self.sonar_poses[:, 1])))
 
@@ -489,10 +628,17 @@ class ConeModel:
     ) -> int:
         """Apply the readings to L (see SensorModel); returns the tracked free-label gain."""
         gain, _ = _cone_update(
-            L, origin[0], origin[1], res, np.asarray(pose, np.float64),
-            np.asarray(ranges, np.float64), self.sonar_poses,
-            self.l_free, self.l_occ, self.band, self.half, self.limits,
-            self.clamp, truth, _NO_EXPLORED, np.uint32(0),
+            L,
+            origin[0],
+            origin[1],
+            res,
+            np.asarray(pose, np.float64),
+            np.asarray(ranges, np.float64),
+            self.sonar_poses,
+            self.params,
+            truth,
+            _NO_EXPLORED,
+            np.uint32(0),
         )
         return gain
 
@@ -522,8 +668,9 @@ class FunctionModel:
         """Farthest distance (m) from the robot centre that an update touches."""
         return self.radius
 
-    def increments(self, origin: tuple[float, float], res: float, pose: np.ndarray,
-                   ranges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def increments(
+        self, origin: tuple[float, float], res: float, pose: np.ndarray, ranges: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Cells (iy, ix) and their log-odds increments for one reading set."""
         x, y, th = (float(v) for v in pose)
         n = int(math.ceil(self.radius / res)) + 1
@@ -558,8 +705,9 @@ class FunctionModel:
         return int(_apply_increments(L, iy, ix, dl, np.float32(self.clamp), truth))
 
 
-def update_grid(grid: OccupancyGrid, pose: np.ndarray, ranges: np.ndarray,
-                model: SensorModel | None = None) -> None:
+def update_grid(
+    grid: OccupancyGrid, pose: np.ndarray, ranges: np.ndarray, model: SensorModel | None = None
+) -> None:
     """Apply one robot's readings `ranges` (m) taken at `pose` (grid frame) to `grid`."""
     model = model or DEFAULT_MODEL
     reach = model.reach(ranges)
@@ -601,6 +749,15 @@ def egocentric_crop(grid: OccupancyGrid, pose: np.ndarray, size: int = 64) -> np
     0 occupied, 127 unknown (also outside the grid), 255 free. `pose` is in the grid's frame.
     """
     out = np.empty((size, size), dtype=np.uint8)
-    _crop(grid.logodds, grid.origin[0], grid.origin[1], grid.resolution,
-          float(pose[0]), float(pose[1]), float(pose[2]), size, out)
+    _crop(
+        grid.logodds,
+        grid.origin[0],
+        grid.origin[1],
+        grid.resolution,
+        float(pose[0]),
+        float(pose[1]),
+        float(pose[2]),
+        size,
+        out,
+    )
     return out

@@ -189,6 +189,39 @@ class World:
             raise WorldError(f"{path}: not valid YAML/JSON: {exc}") from None
         return cls.from_dict(data, source=str(path))
 
+    @classmethod
+    def generate(cls, family: str, seed: int | None = None, **params: Any) -> World:
+        """A generated world: "rooms", "obstacles" or "maze" (`cogmap_env.world_generators`)."""
+        from cogmap_env.world_generators import generate
+
+        return generate(family, seed, **params)
+
+    @classmethod
+    def from_map_server(cls, path: str | Path, starts: Any = None) -> World:
+        """A world from a ROS map_server YAML + image (`cogmap_env.map_loader`)."""
+        from cogmap_env.map_loader import read_map_server
+
+        return read_map_server(path, starts=starts)
+
+    @classmethod
+    def from_bitmap(
+        cls,
+        path: str | Path,
+        resolution: float | None = None,
+        size: tuple[float, float] | None = None,
+        **options: Any,
+    ) -> World:
+        """A world from a Stage-style bitmap, dark pixels solid (`cogmap_env.map_loader`)."""
+        from cogmap_env.map_loader import read_bitmap
+
+        return read_bitmap(path, resolution=resolution, size=size, **options)
+
+    def to_map_server(self, path: str | Path, resolution: float = 0.05) -> Path:
+        """Write this world as a map_server YAML + PGM; returns the YAML path."""
+        from cogmap_env.map_loader import write_map_server
+
+        return write_map_server(self, path, resolution)
+
     def to_dict(self) -> dict[str, Any]:
         """The world as a plain mapping that `from_dict` reads back."""
         return {

@@ -35,6 +35,13 @@ def register_family(prefix: str, factory: Callable[[str, int | None], World]) ->
     _FAMILIES[prefix] = factory
 
 
+def is_family(spec: str) -> bool:
+    """Whether `spec` names a world family member such as "generated:rooms"."""
+    return (
+        ":" in spec and spec.split(":", 1)[0] in _FAMILIES and spec.split(":", 1)[0] != "map_server"
+    )
+
+
 def world_names() -> list[str]:
     """Names of every registered world."""
     return sorted(_CATALOG)
@@ -118,3 +125,61 @@ register_world("paper_single", _paper_single, "one robot, 8 x 6 m room, 3 boxes 
 register_world(
     "paper_two_robots", _paper_two_robots, "two robots, 12 x 8 m, 6 obstacles (paper figs. 6-10)"
 )
+
+
+def describe_worlds(names: list[str] | None = None) -> list[dict]:
+    """One row per world (all registered ones and the generated families, seed 0).
+
+    Keys: name, description, width and height (m), free_area (m^2, reachable, 0.1 m
+    raster), segments (wall segments), rectangles, starts.
+    """
+    from cogmap_env.bundled_maps import GENERATED_NAMES
+
+    rows = []
+    for name in names if names is not None else world_names() + GENERATED_NAMES:
+        world = load_world(name, seed=0)
+        width, height = world.size
+        rows.append(
+            {
+                "name": name,
+                "description": _CATALOG[name].description if name in _CATALOG else "generated",
+                "width": round(width, 2),
+                "height": round(height, 2),
+                "free_area": round(world.raster(0.1).free_area, 1),
+                "segments": len(world.segments),
+                "rectangles": len(world.rectangles),
+                "starts": len(world.starts),
+            }
+        )
+    return rows
+
+
+def worlds_command(argv: list[str] | None = None) -> int:
+    """`cogmap worlds [NAME ...] [--json]`: print a table (or JSON) of the worlds."""
+    import argparse
+    import json
+
+    parser = argparse.ArgumentParser(prog="cogmap worlds", description=worlds_command.__doc__)
+    parser.add_argument("names", nargs="*", help="worlds to describe (default: all)")
+    parser.add_argument("--json", action="store_true", help="print JSON instead of a table")
+    args = parser.parse_args(argv)
+    try:
+        rows = describe_worlds(args.names or None)
+    except WorldError as exc:
+        print(f"error: {exc}")
+        return 2
+    if args.json:
+        print(json.dumps(rows, indent=2))
+        return 0
+    print(f"{'name':<22} {'size (m)':>13} {'free m2':>9} {'segments':>8} {'rects':>6}  description")
+    for r in rows:
+        size = f"{r['width']:g} x {r['height']:g}"
+        print(
+            f"{r['name']:<22} {size:>13} {r['free_area']:>9.1f} {r['segments']:>8} "
+            f"{r['rectangles']:>6}  {r['description']}"
+        )
+    return 0
+
+
+# The bundled maps and the "generated" / "map_server" families register themselves.
+import cogmap_env.bundled_maps  # noqa: E402, F401

@@ -183,6 +183,8 @@ def rooms(
             gap = corridor + 2 * t
         else:
             gap = t
+        if hi - min_room - gap < lo + min_room:
+            return
         for _ in range(30):
             s = _snap(rng.uniform(lo + min_room, hi - min_room - gap))
             if s < lo + min_room - 1e-6 or s + gap > hi - min_room + 1e-6:

@@ -14,11 +14,11 @@ from cogmap_env.robot import CONTROL_PERIOD
 from cogmap_env.sonar import SONAR_PRESETS, SonarRing
 from cogmap_env.world import FREE, SOLID, UNREACHABLE, GroundTruth, World
 
-#: A 4 x 3 m box with one obstacle; two robots.
+#: A 4 x 3 m box with two obstacles; two robots.
 BOX = World.from_dict(
     {
         "bounds": [0, 0, 4, 3],
-        "rectangles": [[1.8, 1.2, 2.2, 1.8]],
+        "rectangles": [[1.8, 1.2, 2.2, 1.8], [0.0, 1.45, 0.6, 1.55]],
         "starts": [[0.6, 0.6, 0.0], [3.4, 2.4, math.pi]],
     }
 )
@@ -34,21 +34,24 @@ def sweep(start: np.ndarray, waypoints: list[tuple[float, float]]) -> list[np.nd
         heading = math.atan2(wy - pose[1], wx - pose[0])
         pose[2] = heading
         n = max(1, int(math.hypot(wx - pose[0], wy - pose[1]) / 0.05))
-        for x, y in zip(np.linspace(pose[0], wx, n + 1)[1:], np.linspace(pose[1], wy, n + 1)[1:],
-                        strict=True):
+        for x, y in zip(
+            np.linspace(pose[0], wx, n + 1)[1:], np.linspace(pose[1], wy, n + 1)[1:], strict=True
+        ):
             pose = np.array([x, y, heading])
             poses.append(pose.copy())
     return poses
 
 
-def run_sweep(odometry: OdometryModel | None = None, seed: int = 0) -> tuple[MetricMapper, list]:
+def run_sweep(
+    odometry: OdometryModel | None = None, seed: int = 0, sonar: str = "pioneer"
+) -> tuple[MetricMapper, list]:
     paths = [
         sweep(BOX.starts[0], [(0.6, 0.6), (1.2, 2.4), (2.0, 0.6)]),
         sweep(BOX.starts[1], [(3.4, 2.4), (2.8, 0.6), (2.0, 2.4)]),
     ]
     n = min(len(p) for p in paths)
     truth = BOX.raster(0.1)
-    ring = SonarRing(BOX.segments, SONAR_PRESETS["ideal"])
+    ring = SonarRing(BOX.segments, SONAR_PRESETS[sonar])
     rng = np.random.default_rng(seed)
     mapper = MetricMapper(2, truth)
     odo = Odometry(2, odometry or OdometryModel())

@@ -10,6 +10,7 @@ frame; partitions live in the frame rectified by the map's dominant orientation.
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 
 import networkx as nx
@@ -40,7 +41,7 @@ class CognitiveMap:
         sensor_model: SensorModel = cone_model,
         epsilon: float = 0.05,
         p_clear: float = 0.15,
-        fit_every: int = 25,
+        fit_every: int = 50,
         min_hits: float = 2.0,
         line_resolution: float = 0.1,
         edge_resolution: float = 0.05,
@@ -51,6 +52,8 @@ class CognitiveMap:
         self.rectifier = Rectifier()
         self.epsilon = epsilon
         self.p_clear = p_clear
+        self._l_occ = math.log((1 - epsilon) / epsilon)
+        self._l_free = math.log(p_clear / (1 - p_clear))
         self.fit_every = fit_every
         self.min_hits = min_hits
         self.line_resolution = line_resolution
@@ -82,13 +85,10 @@ class CognitiveMap:
         pose = np.asarray(odom_pose, dtype=np.float64)
         g = self.grid
         g.update(ranges, pose)
-        lo = g.logodds.ravel()
-        world = g.cells_world()
-        l_occ = np.log((1 - self.epsilon) / self.epsilon)
-        l_free = np.log(self.p_clear / (1 - self.p_clear))
-        self.edges.integrate(world[lo > l_occ], world[lo < l_free])
+        self.edges.integrate(g.cells_world(), g.logodds.reshape(-1), self._l_occ, self._l_free)
         xy = pose[:2]
-        if np.hypot(*(xy - self._trail[-1])) >= self.trail_spacing:
+        last = self._trail[-1]
+        if math.hypot(xy[0] - last[0], xy[1] - last[1]) >= self.trail_spacing:
             self._trail.append(xy.copy())
         self.steps += 1
         if self.steps % self.fit_every == 0:
@@ -102,7 +102,8 @@ class CognitiveMap:
         return np.column_stack([c * xy[:, 0] + s * xy[:, 1], -s * xy[:, 0] + c * xy[:, 1]])
 
     def _track(self, xy: np.ndarray) -> None:
-        here = self.partitions.locate(*self._rectified(xy)[0])
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        here = self.partitions.locate(c * xy[0] + s * xy[1], -s * xy[0] + c * xy[1])
         if here is not None and self._here is not None and here != self._here:
             self.partitions.record_transition(self._here, here)
         self._here = here

@@ -25,7 +25,6 @@ from cogmap_env.mapping.line_fitting import (
     dominant_orientation,
     extract_lines,
     merge_lines,
-    quarter_mean,
     wrap_half,
 )
 
@@ -72,11 +71,13 @@ class CornerMap:
 
 def intersection(a: Line, b: Line) -> np.ndarray | None:
     """Intersection point of the infinite lines of ``a`` and ``b`` (None when parallel)."""
-    m = np.column_stack([a.direction, -b.direction])
-    if abs(np.linalg.det(m)) < 1e-9:
+    (ux, uy), (vx, vy) = a.direction, b.direction
+    det = -ux * vy + uy * vx
+    if abs(det) < 1e-9:
         return None
-    t = np.linalg.solve(m, b.centre - a.centre)
-    return a.centre + t[0] * a.direction
+    rx, ry = b.centre - a.centre
+    t = (-rx * vy + ry * vx) / det
+    return a.centre + t * a.direction
 
 
 def find_corners(
@@ -255,9 +256,9 @@ def extract_corner_map(
 ) -> CornerMap:
     """Lines, corners and corner graph of occupied ``points`` (K, 2) (m).
 
-    The dominant orientation comes from ``rectifier`` when it has one; otherwise from the
-    points (neighbourhood PCA) refined by the reliable lines, and ``rectifier`` (if given)
-    is fixed by those lines. Lines are extracted along the rectified axes, snapped,
+    The dominant orientation comes from ``rectifier`` once it is frozen; before, from its
+    current estimate (or the points' neighbourhood PCA) refined by the reliable lines,
+    which ``rectifier`` (if given) observes. Lines are extracted along the rectified axes, snapped,
     merged, and their corners found and typed (see :func:`free_normals`).
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
@@ -265,23 +266,18 @@ def extract_corner_map(
     if len(points) < 2:
         return analyse_lines([], rect.theta or 0.0, np.zeros((1, 2)))
     theta = rect.theta
-    if theta is None:
-        theta = dominant_orientation(points, 3 * resolution)
+    if not rect.frozen:
+        if theta is None:
+            theta = dominant_orientation(points, 3 * resolution)
         lines = extract_lines(points, resolution, theta, weights, min_length)
-        good = [ln for ln in lines if rect.reliable(ln)]
-        if good:
-            refined = quarter_mean([ln.angle for ln in good], [ln.length for ln in good])
-            if abs(wrap_half(refined - theta)) > np.deg2rad(1.0):
-                lines = extract_lines(points, resolution, refined, weights, min_length)
-            rect.observe(good)
-            theta = rect.theta
-        rect_used = rect if rect.theta is not None else None
+        refined = rect.observe(lines)
+        if refined is not None and abs(wrap_half(refined - theta)) > np.deg2rad(1.0):
+            lines = extract_lines(points, resolution, refined, weights, min_length)
+            theta = refined
     else:
         lines = extract_lines(points, resolution, theta, weights, min_length)
-        rect_used = rect
-    if rect_used is None:
-        rect_used = Rectifier(rect.snap_tol)
-        rect_used.theta = theta
+    rect_used = Rectifier(rect.snap_tol)
+    rect_used.theta = theta
     lines = merge_lines([rect_used.snap(ln) for ln in lines], dist=merge_dist)
     return analyse_lines(lines, theta, points, free_points)
 

@@ -14,22 +14,29 @@ import numpy as np
 
 
 @numba.njit(cache=True)
-def _integrate(count, sum_x, sum_y, ox, oy, res, occ, free):
+def _integrate(count, sum_x, sum_y, ox, oy, res, cells, logodds, l_occ, l_free):
+    """Erase the cells under local cells below ``l_free``, then add those above ``l_occ``;
+    returns the number added."""
     ny, nx = count.shape
-    for i in range(free.shape[0]):
-        ix = int(np.floor((free[i, 0] - ox) / res))
-        iy = int(np.floor((free[i, 1] - oy) / res))
-        if 0 <= ix < nx and 0 <= iy < ny:
-            count[iy, ix] = 0.0
-            sum_x[iy, ix] = 0.0
-            sum_y[iy, ix] = 0.0
-    for i in range(occ.shape[0]):
-        ix = int(np.floor((occ[i, 0] - ox) / res))
-        iy = int(np.floor((occ[i, 1] - oy) / res))
-        if 0 <= ix < nx and 0 <= iy < ny:
-            count[iy, ix] += 1.0
-            sum_x[iy, ix] += occ[i, 0]
-            sum_y[iy, ix] += occ[i, 1]
+    for i in range(cells.shape[0]):
+        if logodds[i] < l_free:
+            ix = int(np.floor((cells[i, 0] - ox) / res))
+            iy = int(np.floor((cells[i, 1] - oy) / res))
+            if 0 <= ix < nx and 0 <= iy < ny:
+                count[iy, ix] = 0.0
+                sum_x[iy, ix] = 0.0
+                sum_y[iy, ix] = 0.0
+    added = 0
+    for i in range(cells.shape[0]):
+        if logodds[i] > l_occ:
+            ix = int(np.floor((cells[i, 0] - ox) / res))
+            iy = int(np.floor((cells[i, 1] - oy) / res))
+            if 0 <= ix < nx and 0 <= iy < ny:
+                count[iy, ix] += 1.0
+                sum_x[iy, ix] += cells[i, 0]
+                sum_y[iy, ix] += cells[i, 1]
+                added += 1
+    return added
 
 
 class EdgePointMap:
@@ -60,23 +67,27 @@ class EdgePointMap:
         self.sum_y = np.pad(self.sum_y, widths)
         self.origin = self.origin - pad_lo * res
 
-    def integrate(self, occupied_xy: np.ndarray, free_xy: np.ndarray) -> None:
-        """Erase the cells under ``free_xy`` (K, 2), then add ``occupied_xy`` (M, 2) (m)."""
-        if occupied_xy.shape[0] == 0 and free_xy.shape[0] == 0:
-            return
-        both = np.concatenate([occupied_xy, free_xy])
-        self._grow(both.min(axis=0), both.max(axis=0))
-        _integrate(
+    def integrate(
+        self, cells_xy: np.ndarray, logodds: np.ndarray, l_occ: float, l_free: float
+    ) -> None:
+        """Fold in local-grid cells (centres ``cells_xy`` (N, 2) m, ``logodds`` (N,)):
+        cells below ``l_free`` erase what they cover, then cells above ``l_occ`` add."""
+        lo = cells_xy.min(axis=0)
+        hi = cells_xy.max(axis=0)
+        self._grow(lo, hi)
+        added = _integrate(
             self.count,
             self.sum_x,
             self.sum_y,
             self.origin[0],
             self.origin[1],
             self.resolution,
-            np.ascontiguousarray(occupied_xy, dtype=np.float64),
-            np.ascontiguousarray(free_xy, dtype=np.float64),
+            cells_xy,
+            logodds,
+            l_occ,
+            l_free,
         )
-        if occupied_xy.shape[0]:
+        if added:
             self.version += 1
 
     def points(self, min_count: float = 1.0) -> tuple[np.ndarray, np.ndarray]:

@@ -13,7 +13,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numba
 import numpy as np
@@ -36,7 +36,8 @@ class Line:
 
     ``moments`` = (W, Sx, Sy, Sxx, Sxy, Syy) of the weighted points; ``n`` point count;
     ``centre`` weighted centroid; ``angle`` direction in [-pi/2, pi/2); ``chi2`` sum of
-    squared orthogonal residuals over ``sigma**2`` (weights normalised to mean 1); ``t0 <= t1`` the extent of the
+    squared orthogonal residuals over ``sigma**2`` (weights normalised to mean 1); ``t0 <= t1``
+    the extent of the
     points along the direction, measured from ``centre``.
     """
 
@@ -48,14 +49,14 @@ class Line:
     t0: float
     t1: float
     sigma: float
+    #: Unit direction (cos angle, sin angle) and left normal (-sin angle, cos angle).
+    direction: np.ndarray = field(init=False, repr=False)
+    normal: np.ndarray = field(init=False, repr=False)
 
-    @property
-    def direction(self) -> np.ndarray:
-        return np.array([np.cos(self.angle), np.sin(self.angle)])
-
-    @property
-    def normal(self) -> np.ndarray:
-        return np.array([-np.sin(self.angle), np.cos(self.angle)])
+    def __post_init__(self) -> None:
+        c, s = np.cos(self.angle), np.sin(self.angle)
+        self.direction = np.array([c, s])
+        self.normal = np.array([-s, c])
 
     @property
     def length(self) -> float:
@@ -162,10 +163,11 @@ def merge_lines(
 class Rectifier:
     """The map's dominant orientation ``theta`` (rad, in [-pi/4, pi/4)) and line snapping.
 
-    ``theta`` is fixed by the first call of :meth:`observe` that sees a reliable line (at
-    least ``min_length`` long, ``min_points`` points and chi2 per point <= ``max_chi2``);
-    :meth:`snap` turns a line parallel or perpendicular to ``theta`` when within
-    ``snap_tol``.
+    While not ``frozen``, :meth:`observe` sets ``theta`` to the length-weighted mean
+    (modulo pi/2) of the reliable lines it is shown (at least ``min_length`` long,
+    ``min_points`` points, chi2 per point <= ``max_chi2``); it freezes once they total
+    ``freeze_length`` metres: the first reliable lines fix the orientation. :meth:`snap`
+    turns a line parallel or perpendicular to ``theta`` when within ``snap_tol``.
     """
 
     def __init__(
@@ -174,12 +176,15 @@ class Rectifier:
         min_length: float = 0.5,
         min_points: int = 6,
         max_chi2: float = 4.0,
+        freeze_length: float = 3.0,
     ) -> None:
         self.snap_tol = snap_tol
         self.min_length = min_length
         self.min_points = min_points
         self.max_chi2 = max_chi2
+        self.freeze_length = freeze_length
         self.theta: float | None = None
+        self.frozen = False
 
     def reliable(self, line: Line) -> bool:
         return (
@@ -188,13 +193,15 @@ class Rectifier:
             and line.chi2 <= self.max_chi2 * line.n
         )
 
-    def observe(self, lines: list[Line]) -> bool:
-        """Fix ``theta`` from the reliable ``lines`` (length-weighted) if not yet fixed."""
-        if self.theta is None:
+    def observe(self, lines: list[Line]) -> float | None:
+        """Update ``theta`` from the reliable ``lines`` unless frozen; returns ``theta``."""
+        if not self.frozen:
             good = [ln for ln in lines if self.reliable(ln)]
             if good:
-                self.theta = quarter_mean([ln.angle for ln in good], [ln.length for ln in good])
-        return self.theta is not None
+                lengths = [ln.length for ln in good]
+                self.theta = quarter_mean([ln.angle for ln in good], lengths)
+                self.frozen = sum(lengths) >= self.freeze_length
+        return self.theta
 
     def snap(self, line: Line) -> Line:
         """``line`` refitted along the nearest dominant axis when within ``snap_tol``."""

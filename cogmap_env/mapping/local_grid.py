@@ -14,10 +14,12 @@ anchor, so sub-cell motions never drag the map along with the robot.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
-from cogmap_env.mapping.sensor_models import SensorModel, cone_model, sensor_inputs
+from cogmap_env.mapping.sensor_models import SONAR_GEOMETRY, SensorModel, _sensor_inputs, cone_model
 
 
 def bayes_update(l_prev: np.ndarray | float, p: np.ndarray | float, l0: float = 0.0):
@@ -36,7 +38,34 @@ def probability(logodds: np.ndarray | float) -> np.ndarray:
 
 
 def _wrap(a: float) -> float:
-    return (a + np.pi) % (2.0 * np.pi) - np.pi
+    return (a + math.pi) % (2.0 * math.pi) - math.pi
+
+
+@numba.njit(cache=True)
+def _cells_and_inputs(anchor, pose, cell_xy, ranges, sx, sy, sc, ss, world, robot, inputs):
+    """Cell centres in the odometry frame (``world``) and robot frame (``robot``), and the
+    sensor-model inputs of every cell."""
+    ca, sa = np.cos(anchor[2]), np.sin(anchor[2])
+    cp, sp = np.cos(pose[2]), np.sin(pose[2])
+    for i in range(cell_xy.shape[0]):
+        x, y = cell_xy[i, 0], cell_xy[i, 1]
+        wx = anchor[0] + ca * x - sa * y
+        wy = anchor[1] + sa * x + ca * y
+        world[i, 0] = wx
+        world[i, 1] = wy
+        dx, dy = wx - pose[0], wy - pose[1]
+        robot[i, 0] = cp * dx + sp * dy
+        robot[i, 1] = -sp * dx + cp * dy
+    _sensor_inputs(ranges, robot[:, 0], robot[:, 1], sx, sy, sc, ss, inputs)
+
+
+@numba.njit(cache=True)
+def _bayes_step(logodds, p, clamp):
+    """In-place eq. (1) (prior 0.5) with saturation at +/-clamp."""
+    for i in range(logodds.shape[0]):
+        q = min(max(p[i], 1e-6), 1.0 - 1e-6)
+        v = logodds[i] + np.log(q / (1.0 - q))
+        logodds[i] = min(clamp, max(-clamp, v))
 
 
 @numba.njit(cache=True)
@@ -88,6 +117,11 @@ class LocalGrid:
         gx, gy = np.meshgrid(idx, idx)
         #: (N, 2) cell centres in the anchor frame, row-major [iy, ix].
         self.cell_xy = np.column_stack([gx.ravel(), gy.ravel()])
+        n = size * size
+        self._world = np.zeros((n, 2))
+        self._robot = np.zeros((n, 2))
+        #: (N, 4) sensor-model inputs (s1, s2, theta, d) of the last update.
+        self.inputs = np.zeros((n, 4))
 
     def reset(self) -> None:
         """Forget everything (prior 0.5 everywhere)."""
@@ -99,39 +133,35 @@ class LocalGrid:
         if a is None:
             self.anchor = pose.copy()
             return
-        new = a.copy()
         if abs(_wrap(pose[2] - a[2])) > self.rotate_tol:
             new = pose.copy()
         else:
-            c, s = np.cos(a[2]), np.sin(a[2])
+            c, s = math.cos(a[2]), math.sin(a[2])
             dx, dy = pose[0] - a[0], pose[1] - a[1]
-            shift = np.round(np.array([c * dx + s * dy, -s * dx + c * dy]) / self.resolution)
-            if not shift.any():
+            res = self.resolution
+            kx, ky = round((c * dx + s * dy) / res), round((-s * dx + c * dy) / res)
+            if kx == 0 and ky == 0:
                 return
-            new[0] += (c * shift[0] - s * shift[1]) * self.resolution
-            new[1] += (s * shift[0] + c * shift[1]) * self.resolution
+            new = np.array([a[0] + (c * kx - s * ky) * res, a[1] + (s * kx + c * ky) * res, a[2]])
         self.logodds = _resample(self.logodds, a, new, self.resolution)
         self.anchor = new
 
     def cells_world(self) -> np.ndarray:
-        """(N, 2) cell centres in the odometry frame (m), row-major [iy, ix]."""
-        a = self.anchor
-        c, s = np.cos(a[2]), np.sin(a[2])
-        x, y = self.cell_xy[:, 0], self.cell_xy[:, 1]
-        return np.column_stack([a[0] + c * x - s * y, a[1] + s * x + c * y])
+        """(N, 2) cell centres in the odometry frame (m), row-major [iy, ix], as of the
+        last update."""
+        return self._world
 
     def update(self, ranges: np.ndarray, odom_pose: np.ndarray) -> None:
         """Integrate one sonar scan ``ranges`` (16,) m taken at ``odom_pose`` (x, y, theta)."""
         pose = np.asarray(odom_pose, dtype=np.float64)
         self._follow(pose)
-        w = self.cells_world()
-        c, s = np.cos(pose[2]), np.sin(pose[2])
-        dx, dy = w[:, 0] - pose[0], w[:, 1] - pose[1]
-        robot_xy = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
-        inp = sensor_inputs(ranges, robot_xy)
-        p = np.clip(self.sensor_model(inp[:, 0], inp[:, 1], inp[:, 2], inp[:, 3]), 1e-6, 1 - 1e-6)
-        l_new = bayes_update(self.logodds.ravel(), p)
-        self.logodds = np.clip(l_new, -self.clamp, self.clamp).reshape(self.size, self.size)
+        inp = self.inputs
+        ranges = np.asarray(ranges, dtype=np.float64)
+        _cells_and_inputs(
+            self.anchor, pose, self.cell_xy, ranges, *SONAR_GEOMETRY, self._world, self._robot, inp
+        )
+        p = np.asarray(self.sensor_model(inp[:, 0], inp[:, 1], inp[:, 2], inp[:, 3]), np.float64)
+        _bayes_step(self.logodds.reshape(-1), p, self.clamp)
 
     def probabilities(self) -> np.ndarray:
         """P(occupied) per cell [iy, ix]."""

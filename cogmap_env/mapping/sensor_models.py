@@ -44,28 +44,63 @@ def cone_model(
     it only clears), unknown (0.5) beyond. Outside the cone: 0.5. ``s2`` is unused.
     """
     del s2
-    inside = np.abs(theta) < half_cone
-    p = np.full(np.shape(d), 0.5)
-    p[inside & (d < s1 - band)] = p_free
-    p[inside & (np.abs(d - s1) <= band) & (s1 < max_range - 1e-6)] = p_occ
-    return p
+    shape = np.shape(d)
+    out = np.empty(int(np.prod(shape)))
+    _cone(
+        np.ravel(np.asarray(s1, dtype=np.float64)),
+        np.ravel(np.asarray(theta, dtype=np.float64)),
+        np.ravel(np.asarray(d, dtype=np.float64)),
+        band, half_cone, p_free, p_occ, max_range, out,
+    )  # fmt: skip
+    return out.reshape(shape)
+
+
+@numba.njit(cache=True)
+def _cone(s1, theta, d, band, half_cone, p_free, p_occ, max_range, out):
+    for i in range(d.shape[0]):
+        p = 0.5
+        if abs(theta[i]) < half_cone:
+            if d[i] < s1[i] - band:
+                p = p_free
+            elif abs(d[i] - s1[i]) <= band and s1[i] < max_range - 1e-6:
+                p = p_occ
+        out[i] = p
 
 
 _SONAR_X = np.ascontiguousarray(SONAR_POSES[:, 0])
 _SONAR_Y = np.ascontiguousarray(SONAR_POSES[:, 1])
 _SONAR_C = np.cos(SONAR_POSES[:, 2])
 _SONAR_S = np.sin(SONAR_POSES[:, 2])
+#: (x, y, cos heading, sin heading) of the sonars, each (16,), for the compiled kernels.
+SONAR_GEOMETRY = (_SONAR_X, _SONAR_Y, _SONAR_C, _SONAR_S)
+
+
+_N_BINS = 360
+_N_CAND = 5
+
+
+def _candidate_table() -> np.ndarray:
+    """(bins, 5) sonars whose headings are closest to each 1-degree bearing bin."""
+    bearings = (np.arange(_N_BINS) + 0.5) * 2 * np.pi / _N_BINS - np.pi
+    diff = np.abs((bearings[:, None] - SONAR_POSES[None, :, 2] + np.pi) % (2 * np.pi) - np.pi)
+    return np.argsort(diff, axis=1, kind="stable")[:, :_N_CAND].astype(np.int64)
+
+
+_CANDIDATES = _candidate_table()
 
 
 @numba.njit(cache=True)
 def _sensor_inputs(ranges, cx, cy, sx, sy, sc, ss, out):
-    n_s = sx.shape[0]
+    n_bins = _CANDIDATES.shape[0]
     for i in range(cx.shape[0]):
         best = -2.0
         second = -2.0
         b1 = 0
         b2 = 0
-        for k in range(n_s):
+        a = np.arctan2(cy[i], cx[i])
+        row = min(n_bins - 1, int((a + np.pi) / (2 * np.pi) * n_bins))
+        for j in range(_CANDIDATES.shape[1]):
+            k = _CANDIDATES[row, j]
             vx = cx[i] - sx[k]
             vy = cy[i] - sy[k]
             r = np.sqrt(vx * vx + vy * vy) + 1e-12
@@ -89,6 +124,9 @@ def _sensor_inputs(ranges, cx, cy, sx, sy, sc, ss, out):
 def sensor_inputs(ranges: np.ndarray, cells_xy: np.ndarray) -> np.ndarray:
     """Model inputs (N, 4) = (s1, s2, theta, d) for cells (N, 2) given in the robot frame (m).
 
+    The nearest sonars are searched among the five whose headings are closest to the
+    cell's bearing from the rotation centre (this covers both side sonars of a side).
+
     ``ranges`` (16,) are the sonar readings (m) in robot.SONAR_POSES order.
     """
     cells_xy = np.asarray(cells_xy, dtype=np.float64)
@@ -97,10 +135,7 @@ def sensor_inputs(ranges: np.ndarray, cells_xy: np.ndarray) -> np.ndarray:
         np.asarray(ranges, dtype=np.float64),
         np.ascontiguousarray(cells_xy[:, 0]),
         np.ascontiguousarray(cells_xy[:, 1]),
-        _SONAR_X,
-        _SONAR_Y,
-        _SONAR_C,
-        _SONAR_S,
+        *SONAR_GEOMETRY,
         out,
     )
     return out

@@ -69,9 +69,14 @@ def fit_shift(src: np.ndarray, dst: np.ndarray, theta: float) -> Transform:
     return (float(tx), float(ty), float(wrap(theta)))
 
 
-def transform_error(estimate: Transform, truth: Transform) -> tuple[float, float]:
-    """Translation (m) and absolute rotation (rad) difference between two transforms."""
-    return (
-        float(np.hypot(estimate[0] - truth[0], estimate[1] - truth[1])),
-        float(abs(wrap(estimate[2] - truth[2]))),
-    )
+def transform_error(
+    estimate: Transform, truth: Transform, at: np.ndarray | None = None
+) -> tuple[float, float]:
+    """Translation (m) and absolute rotation (rad) difference between two transforms.
+
+    The translation error is measured at point ``at`` of the source frame (e.g. the map's
+    centroid, where it matters) and at the frame origin when ``at`` is None.
+    """
+    p = np.zeros((1, 2)) if at is None else np.asarray(at, dtype=float).reshape(1, 2)
+    d = apply(estimate, p)[0] - apply(truth, p)[0]
+    return float(np.hypot(*d)), float(abs(wrap(estimate[2] - truth[2])))

@@ -185,7 +185,9 @@ def make_map(
             for p, q in zip(seg, seg[1:]):
                 k = max(int(np.ceil(np.hypot(*(q - p)) / (resolution / 3.0))), 1)
                 t = np.linspace(0.0, 1.0, k + 1)[:, None]
-                samples.append(p + t * (q - p))
+                normal = np.array([q[1] - p[1], p[0] - q[0]]) / np.hypot(*(q - p))
+                for side in (-1e-6, 1e-6):  # a wall on a cell border marks both cells
+                    samples.append(p + t * (q - p) + side * normal)
             chain_id += 1
     res = resolution
     occ = np.zeros((0, 2))

@@ -33,8 +33,8 @@ UNKNOWN, FREE, OCCUPIED = 0, 1, 2
 class VerifyOptions:
     """Acceptance thresholds (shares in [0, 1], counts in cells, distances in m)."""
 
-    min_acceptance: float = 0.9
-    min_occupied_index: float = 0.7
+    min_acceptance: float = 0.97
+    min_occupied_index: float = 0.8
     min_overlap: float = 0.05
     min_overlap_cells: int = 100
     known_radius: float = 1.0
@@ -134,7 +134,7 @@ def verify(
     acceptance = agree / total if total else 0.0
     occ_total = occ_agree + occ_dis
     occupied_index = occ_agree / occ_total if occ_total else 0.0
-    overlap = overlap_cells / smaller if smaller else 0.0
+    overlap = min(1.0, overlap_cells / smaller) if smaller else 0.0
     reason = "accepted"
     if overlap_cells < opt.min_overlap_cells or overlap < opt.min_overlap:
         reason = f"overlap too small ({overlap:.1%}, {overlap_cells} cells)"

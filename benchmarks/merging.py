@@ -1,0 +1,150 @@
+"""Map-merging benchmark (printed, not asserted): accuracy, false merges, speed, vs a baseline.
+
+    .venv/bin/python benchmarks/merging.py [--pairs 100] [--no-baseline]
+
+1. ``--pairs`` generated pairs of partial 10 x 10 m maps of random 20 x 20 m box worlds, overlap
+   uniform in 10-90 %, any rotation, noise (corners 3 cm, cells 1 cm, orientation 0.5 deg):
+   share accepted, share of accepted merges off by > 20 cm or > 3 deg (errors at B's centroid;
+   target 0), success by overlap bin; the same for brute-force correlation, raw and verified.
+2. Time per merge of two maps of about 50 corners (target < 50 ms).
+3. Time to merge 8 robots in a 40 x 40 m world (target < 1 s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+
+from cogmap_env.merging import merge, merge_all
+from cogmap_env.merging.correlation_baseline import correlation_merge
+from cogmap_env.merging.geometry import transform_error
+from cogmap_env.merging.synthetic import (
+    make_map,
+    overlapping_regions,
+    random_pose,
+    random_world,
+    true_transform,
+)
+from cogmap_env.merging.verification import verify
+
+NOISE = {"corner_noise": 0.03, "point_noise": 0.01, "theta_noise": np.deg2rad(0.5)}
+BINS = [(0.1, 0.3), (0.3, 0.5), (0.5, 0.7), (0.7, 0.9)]
+
+
+def _wrong(err: tuple[float, float]) -> bool:
+    return err[0] > 0.2 or err[1] > np.deg2rad(3.0)
+
+
+def accuracy(n_pairs: int, baseline: bool, seed: int = 0) -> None:
+    rng = np.random.default_rng(seed)
+    rows = []
+    for _ in range(n_pairs):
+        world = random_world(rng)
+        overlap = rng.uniform(0.1, 0.9)
+        ra, rb = overlapping_regions(rng, world.bounds, (10.0, 10.0), overlap)
+        pa, pb = random_pose(rng), random_pose(rng)
+        a, b = make_map(world, ra, pa, rng, **NOISE), make_map(world, rb, pb, rng, **NOISE)
+        truth, centre = true_transform(pa, pb), b.occupied.mean(axis=0)
+        t0 = time.perf_counter()
+        res = merge(a, b)
+        ours_t = time.perf_counter() - t0
+        ours_err = transform_error(res.transform, truth, centre) if res.transform else (1e9, 1e9)
+        row = {"overlap": overlap, "acc": res.accepted, "wrong": _wrong(ours_err), "t": ours_t}
+        if baseline:
+            t0 = time.perf_counter()
+            bt, _ = correlation_merge(a, b)
+            row["base_t"] = time.perf_counter() - t0
+            row["base_wrong"] = _wrong(transform_error(bt, truth, centre))
+            row["base_acc"] = verify(a, b, bt).accepted
+        rows.append(row)
+
+    def share(xs) -> str:
+        xs = list(xs)
+        return f"{np.mean(xs):6.1%}" if xs else "   n/a"
+
+    acc = [r for r in rows if r["acc"]]
+    print(f"== {n_pairs} pairs, overlap 10-90 %, noise {NOISE}")
+    print(f"ours     : accepted {share(r['acc'] for r in rows)}, "
+          f"false merges (accepted, > 20 cm or > 3 deg) {sum(r['wrong'] for r in acc)} "
+          f"= {share(r['wrong'] for r in acc)} of accepted; "
+          f"median {1e3 * np.median([r['t'] for r in rows]):.0f} ms/pair")
+    if baseline:
+        bacc = [r for r in rows if r["base_acc"]]
+        print(f"baseline : correct {share(not r['base_wrong'] for r in rows)} raw; "
+              f"with our verification accepted {share(r['base_acc'] for r in rows)}, "
+              f"false merges {sum(r['base_wrong'] for r in bacc)}; "
+              f"median {1e3 * np.median([r['base_t'] for r in rows]):.0f} ms/pair")
+    print("overlap bin | pairs | ours success | ours false | baseline correct (raw) | baseline verified")
+    for lo, hi in BINS:
+        sel = [r for r in rows if lo <= r["overlap"] < hi]
+        line = (f"{lo:.0%}-{hi:.0%}     | {len(sel):5d} | "
+                f"{share(r['acc'] and not r['wrong'] for r in sel)}       | "
+                f"{sum(r['acc'] and r['wrong'] for r in sel):10d} |")
+        if baseline:
+            line += (f" {share(not r['base_wrong'] for r in sel)}                 | "
+                     f"{share(r['base_acc'] and not r['base_wrong'] for r in sel)}")
+        print(line)
+
+
+def _best_time(fn, repeats: int = 5) -> tuple[float, float]:
+    """Best wall and CPU time (s) over repeats."""
+    wall, cpu = [], []
+    for _ in range(repeats):
+        w0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        wall.append(time.perf_counter() - w0)
+        cpu.append(time.process_time() - c0)
+    return min(wall), min(cpu)
+
+
+def speed_two_maps(seed: int = 1) -> None:
+    rng = np.random.default_rng(seed)
+    walls, cpus, corners = [], [], []
+    for _ in range(10):
+        world = random_world(rng, n_boxes=18)
+        ra, rb = overlapping_regions(rng, world.bounds, (14.0, 14.0), rng.uniform(0.4, 0.8))
+        a = make_map(world, ra, random_pose(rng), rng, **NOISE)
+        b = make_map(world, rb, random_pose(rng), rng, **NOISE)
+        corners += [a.corner_graph.number_of_nodes(), b.corner_graph.number_of_nodes()]
+        w, c = _best_time(lambda a=a, b=b: merge(a, b))
+        walls.append(w)
+        cpus.append(c)
+    print(f"== two maps of {np.mean(corners):.0f} corners on average (10 pairs, best of 5): "
+          f"median {1e3 * np.median(walls):.1f} ms wall, {1e3 * np.median(cpus):.1f} ms CPU, "
+          f"worst {1e3 * max(walls):.1f} ms wall (target < 50 ms)")
+
+
+def speed_eight_robots(seed: int = 2) -> None:
+    rng = np.random.default_rng(seed)
+    world = random_world(rng, size=(40.0, 40.0), n_boxes=70)
+    regions = [(x, y, x + 14.0, y + 22.0) for x in (0.0, 9.0, 17.0, 26.0) for y in (0.0, 18.0)]
+    poses = [random_pose(rng) for _ in regions]
+    maps = [make_map(world, r, p, rng, **NOISE) for r, p in zip(regions, poses, strict=True)]
+    holder = {}
+    w, c = _best_time(lambda: holder.setdefault("r", merge_all(maps)), repeats=3)
+    res = holder["r"]
+    errors = [
+        transform_error(t, true_transform(poses[res.reference], p), m.occupied.mean(axis=0))
+        for t, p, m in zip(res.transforms, poses, maps, strict=True)
+        if t is not None
+    ]
+    bad = sum(_wrong(e) for e in errors)
+    print(f"== 8 robots, 40 x 40 m, {sum(m.corner_graph.number_of_nodes() for m in maps)} corners: "
+          f"{w:.2f} s wall, {c:.2f} s CPU (target < 1 s); groups {res.groups}, "
+          f"{len(errors)} robots in the reference frame, {bad} off by > 20 cm / 3 deg")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--pairs", type=int, default=100)
+    parser.add_argument("--no-baseline", action="store_true")
+    args = parser.parse_args()
+    accuracy(args.pairs, not args.no_baseline)
+    speed_two_maps()
+    speed_eight_robots()
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,150 @@
+"""The policy API shared by every agent, and the episode runner.
+
+A team policy maps observations to actions, both dicts keyed by agent name. It sees only
+observations (sonar, odometry), never true poses or the true map. Most policies are a team
+of independent per-robot controllers (`ControllerTeam`), which also makes them usable in
+PettingZoo's AEC loop (`aec_action`), where one robot acts at a time.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+
+class Policy(Protocol):
+    """What every agent implements."""
+
+    def reset(self, seed: int | None = None) -> None:
+        """Forget the last episode; seed the policy's own randomness."""
+
+    def act(
+        self, observations: dict[str, np.ndarray], infos: dict[str, dict] | None = None
+    ) -> dict[str, np.ndarray]:
+        """One action (2,) in [-1, 1] per agent that has an observation.
+
+        `infos` are the env's infos of the same step; a policy may read only what the env
+        deliberately shares there (e.g. ``start_pose`` with ``share_start_poses=True``).
+        """
+
+    def maps(self) -> dict[str, Any]:
+        """Each robot's maps (for merging, drawing and export); {} if it keeps none."""
+
+
+class Controller(Protocol):
+    """One robot's decision maker inside a `ControllerTeam`."""
+
+    def act(self, observation: np.ndarray) -> np.ndarray: ...
+
+
+class ControllerTeam:
+    """A team policy made of one independent controller per robot.
+
+    `make_controller(agent, rng)` builds a robot's controller on first sight of the agent;
+    `reset(seed)` rebuilds them all, each with its own generator spawned from the seed.
+    """
+
+    def __init__(self, make_controller: Callable[[str, np.random.Generator], Controller]):
+        self._make = make_controller
+        self._controllers: dict[str, Controller] = {}
+        self._seed = np.random.SeedSequence()
+
+    def reset(self, seed: int | None = None) -> None:
+        self._seed = np.random.SeedSequence(seed)
+        self._controllers = {}
+
+    def controller(self, agent: str) -> Controller:
+        """The controller of `agent`, created on first use."""
+        if agent not in self._controllers:
+            index = int(agent.rsplit("_", 1)[-1]) if agent.rsplit("_", 1)[-1].isdigit() else 0
+            child = np.random.SeedSequence(self._seed.entropy, spawn_key=(index,))
+            self._controllers[agent] = self._make(agent, np.random.default_rng(child))
+        return self._controllers[agent]
+
+    def act(
+        self, observations: dict[str, np.ndarray], infos: dict[str, dict] | None = None
+    ) -> dict[str, np.ndarray]:
+        return {
+            agent: np.asarray(self.controller(agent).act(obs), dtype=np.float32)
+            for agent, obs in observations.items()
+        }
+
+    def maps(self) -> dict[str, Any]:
+        return {
+            agent: c.map() for agent, c in self._controllers.items() if hasattr(c, "map")
+        }
+
+
+def aec_action(policy: Policy, agent: str, observation: np.ndarray) -> np.ndarray:
+    """The action of one agent in an AEC loop (`for agent in env.agent_iter(): ...`)."""
+    return policy.act({agent: observation})[agent]
+
+
+@dataclass
+class EpisodeResult:
+    """What `run_episode` returns.
+
+    `metrics` is the env's final ``episode`` info (or the last info); `series` holds per-step
+    team values (e.g. coverage) when the env reports them; `frames` rendered RGB frames.
+    """
+
+    metrics: dict[str, Any]
+    steps: int
+    total_reward: float
+    series: dict[str, list[float]] = field(default_factory=dict)
+    frames: list[np.ndarray] = field(default_factory=list)
+    maps: dict[str, Any] = field(default_factory=dict)
+    agent_seconds: float = 0.0
+
+
+def run_episode(
+    env: Any,
+    policy: Policy,
+    seed: int | None = None,
+    options: dict | None = None,
+    max_steps: int | None = None,
+    record: bool = False,
+    record_every: int = 1,
+    series_keys: tuple[str, ...] = ("coverage", "explored"),
+) -> EpisodeResult:
+    """Run one episode of a parallel env with `policy`; return its metrics.
+
+    Args:
+        env: a PettingZoo parallel env (e.g. `cogmap_env.parallel_env(...)`).
+        policy: any `Policy`.
+        seed: reset seed for the env and the policy.
+        options: reset options (e.g. ``{"start_poses": ...}``).
+        max_steps: stop earlier than the env's truncation.
+        record: render a frame (env must have ``render_mode="rgb_array"``) every
+            `record_every` steps.
+        series_keys: info keys (team values) recorded every step.
+    """
+    import time
+
+    observations, infos = env.reset(seed=seed, options=options)
+    policy.reset(seed)
+    result = EpisodeResult(metrics={}, steps=0, total_reward=0.0)
+    result.series = {k: [] for k in series_keys}
+    if record:
+        result.frames.append(env.render())
+    last_info: dict = {}
+    while env.agents and (max_steps is None or result.steps < max_steps):
+        t0 = time.perf_counter()
+        actions = policy.act(observations, infos)
+        result.agent_seconds += time.perf_counter() - t0
+        observations, rewards, _, _, infos = env.step(actions)
+        result.steps += 1
+        result.total_reward += float(sum(rewards.values()))
+        if infos:
+            last_info = next(iter(infos.values()))
+            for key in series_keys:
+                if key in last_info:
+                    result.series[key].append(float(last_info[key]))
+        if record and result.steps % record_every == 0:
+            result.frames.append(env.render())
+    result.metrics = dict(last_info.get("episode", last_info))
+    result.maps = policy.maps()
+    return result

@@ -1,0 +1,48 @@
+"""Rewards from the metric pipeline: coverage gain minus collision and time costs."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class RewardConfig:
+    """Reward weights.
+
+    Attributes:
+        coverage: reward per m^2 of newly, correctly known free space in the merged map.
+        collision: penalty per new collision (contact begun with a wall or robot).
+        time: cost per step.
+        shared: True gives every robot the team reward; False gives each robot its own share
+            (its own coverage gain and collisions, plus the time cost).
+    """
+
+    coverage: float = 1.0
+    collision: float = 0.5
+    time: float = 0.01
+    shared: bool = True
+
+    def rewards(self, gains: np.ndarray, new_collisions: np.ndarray) -> np.ndarray:
+        """Per-robot rewards (N,) from coverage gains (m^2) and new collision counts."""
+        own = self.coverage * gains - self.collision * new_collisions - self.time
+        if self.shared:
+            team = self.coverage * gains.sum() - self.collision * new_collisions.sum() - self.time
+            return np.full(len(gains), team)
+        return own
+
+
+def reward_config(spec: RewardConfig | dict | None) -> RewardConfig:
+    """A RewardConfig from None (defaults), a dict of field overrides, or a config."""
+    if spec is None:
+        return RewardConfig()
+    if isinstance(spec, RewardConfig):
+        return spec
+    if not isinstance(spec, dict):
+        raise ValueError(f"reward must be a dict or RewardConfig, got {type(spec).__name__}")
+    known = {f.name for f in fields(RewardConfig)}
+    unknown = set(spec) - known
+    if unknown:
+        raise ValueError(f"unknown reward field(s) {sorted(unknown)}; known: {sorted(known)}")
+    return RewardConfig(**spec)
