@@ -165,7 +165,10 @@ def world_from_mask(
 
 # ---------------------------------------------------------------------- images
 def _read_grey(path: Path, what: str) -> tuple[np.ndarray, np.ndarray | None]:
-    """Grey values (float, 0..255) [row, col] of an image, row 0 at the top, and its alpha."""
+    """Grey values (float, 0..255) [row, col] of an image, row 0 at the top, and its alpha.
+
+    `what` names the image in error messages (e.g. "map.yaml: map image").
+    """
     try:
         with Image.open(path) as img:
             img.load()
@@ -178,11 +181,11 @@ def _read_grey(path: Path, what: str) -> tuple[np.ndarray, np.ndarray | None]:
                 if img.mode.startswith("I;16") or img.mode == "I":
                     grey = grey / 257.0
     except FileNotFoundError:
-        raise WorldError(f"{path}: {what} not found") from None
+        raise WorldError(f"{what} {path} not found") from None
     except (OSError, UnidentifiedImageError, SyntaxError, ValueError) as exc:
-        raise WorldError(f"{path}: cannot read {what}: {exc}") from None
+        raise WorldError(f"{what} {path}: cannot read: {exc}") from None
     if grey.ndim != 2 or grey.size == 0:
-        raise WorldError(f"{path}: {what} is empty")
+        raise WorldError(f"{what} {path} is empty")
     return grey, alpha
 
 
@@ -266,7 +269,7 @@ def read_map_server(
 
     image = Path(data["image"])
     image = image if image.is_absolute() else path.parent / image
-    grey, alpha = _read_grey(image, "map image")
+    grey, alpha = _read_grey(image, f"{source}: map image")
     if mode == "raw":
         free = grey < free_t * 100.0
         known = grey <= 100.0

@@ -561,7 +561,9 @@ class ConeModel:
         protect_free: an echo does not raise cells already labelled free. A reading is the
             nearest echo in the cone, so the echo comes from the arc's cells not yet known
             to be free ("explaining away"): oblique arcs and other robots then leave known
-            floor alone, and a map's free labels (coverage) never shrink.
+            floor alone, and a map's free labels (coverage) never shrink. The price: a wall
+            cell once cleared (a specular miss lets a cone's free region cross a wall seen
+            at grazing incidence) stays free, so maps lose walls. Off by default.
         noecho_floor: log-odds floor of the clearing by no-echo (max-range) readings; by
             default half the free threshold, so that no-echo readings, which are mostly
             specular misses that pass through walls, never label a cell free on their own
@@ -579,7 +581,7 @@ class ConeModel:
         l_occ: float = 0.9,
         band: float = 0.075,
         clamp: float = 5.0,
-        protect_free: bool = True,
+        protect_free: bool = False,
         noecho_floor: float | None = FREE_LOGODDS / 2,
         cone: float = SONAR_CONE,
         max_range: float = SONAR_MAX_RANGE,

@@ -39,7 +39,10 @@ def ideal_sonar(pose: np.ndarray, boxes: np.ndarray, rays: int = 5) -> np.ndarra
     return np.clip(r.min(axis=1), SONAR_MIN_RANGE, SONAR_MAX_RANGE)
 
 
-def box_loop(box, clearance=0.6, step=0.05, turn=np.deg2rad(10.0), laps=1.1, heading0=0.0):
+TURN_STEP = np.deg2rad(10.0)
+
+
+def box_loop(box, clearance=0.6, step=0.05, turn=TURN_STEP, laps=1.1, heading0=0.0):
     """World poses (K, 3) of a robot driving a rectangle ``clearance`` m around ``box``
     (box on its left), turning in place at the corners; starts at heading ``heading0``."""
     x0, y0, x1, y1 = box

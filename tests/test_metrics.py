@@ -9,6 +9,7 @@ import pytest
 
 from cogmap_env import metrics
 from cogmap_env.metric_mapper import MetricMapper
+from cogmap_env.occupancy import ConeModel, OccupancyGrid
 from cogmap_env.odometry import Odometry, OdometryModel
 from cogmap_env.robot import CONTROL_PERIOD
 from cogmap_env.sonar import SONAR_PRESETS, SonarRing
@@ -43,7 +44,10 @@ def sweep(start: np.ndarray, waypoints: list[tuple[float, float]]) -> list[np.nd
 
 
 def run_sweep(
-    odometry: OdometryModel | None = None, seed: int = 0, sonar: str = "pioneer"
+    odometry: OdometryModel | None = None,
+    seed: int = 0,
+    sonar: str = "pioneer",
+    model: ConeModel | None = None,
 ) -> tuple[MetricMapper, list]:
     paths = [
         sweep(BOX.starts[0], [(0.6, 0.6), (1.2, 2.4), (2.0, 0.6)]),
@@ -53,7 +57,7 @@ def run_sweep(
     truth = BOX.raster(0.1)
     ring = SonarRing(BOX.segments, SONAR_PRESETS[sonar])
     rng = np.random.default_rng(seed)
-    mapper = MetricMapper(2, truth)
+    mapper = MetricMapper(2, truth, sensor_model=model)
     odo = Odometry(2, odometry or OdometryModel())
     mapper.reset(BOX.starts)
     odo.reset(BOX.starts, rng)
@@ -72,6 +76,11 @@ def exact_run() -> tuple[MetricMapper, list]:
     return run_sweep()
 
 
+@pytest.fixture(scope="module")
+def protected_run() -> tuple[MetricMapper, list]:
+    return run_sweep(model=ConeModel(protect_free=True))
+
+
 def test_coverage_is_zero_at_reset() -> None:
     mapper = MetricMapper(2, BOX.raster(0.1))
     mapper.reset(BOX.starts)
@@ -79,12 +88,20 @@ def test_coverage_is_zero_at_reset() -> None:
     assert metrics.coverage(mapper.merged_map().labels(), BOX.raster(0.1)) == 0.0
 
 
+def test_protected_coverage_never_decreases(protected_run) -> None:
+    mapper, series = protected_run
+    cov = np.array([s[0] for s in series])
+    assert np.all(np.diff(cov) >= 0.0), "coverage decreased with exact odometry"
+    assert cov[-1] > 0.9
+    assert np.all(np.array([s[2] for s in series]) >= 0.0)
+
+
 def test_sweep_coverage_grows_and_matches_metrics(exact_run) -> None:
     mapper, series = exact_run
     cov = np.array([s[0] for s in series])
     explored = np.array([s[1] for s in series])
-    assert np.all(np.diff(cov) >= 0.0), "coverage decreased with exact odometry"
-    assert cov[-1] > 0.9
+    # the classic model lets echo arcs flip known floor back, so coverage may dip
+    assert cov[-1] > 0.8
     assert np.all(explored >= cov - 1e-12) and np.all(np.diff(explored) >= 0.0)
     truth = BOX.raster(0.1)
     labels = mapper.merged_map().labels()
@@ -107,9 +124,7 @@ def test_robot_maps_placed_by_true_starts_match_the_merged_map(exact_run) -> Non
     assert agreement > 0.95
 
 
-def _world_grid(truth: GroundTruth):
-    from cogmap_env.occupancy import OccupancyGrid
-
+def _world_grid(truth: GroundTruth) -> OccupancyGrid:
     return OccupancyGrid.like(truth)
 
 

@@ -92,7 +92,8 @@ def test_bitmap_loader_resolution_and_size(tmp_path):
 
 def test_merge_rectangles_covers_exactly():
     rng = np.random.default_rng(0)
-    mask = ndimage.binary_dilation(rng.random((120, 90)) < 0.02, iterations=2)
+    seeds = rng.random((120, 90)) < 0.02
+    mask = ndimage.binary_dilation(seeds, np.ones((3, 3), bool), iterations=2)
     rects = merge_rectangles(mask)
     cover = np.zeros(mask.shape, int)
     for x0, y0, x1, y1 in rects:

@@ -73,9 +73,7 @@ class ControllerTeam:
         }
 
     def maps(self) -> dict[str, Any]:
-        return {
-            agent: c.map() for agent, c in self._controllers.items() if hasattr(c, "map")
-        }
+        return {agent: c.map() for agent, c in self._controllers.items() if hasattr(c, "map")}
 
 
 def aec_action(policy: Policy, agent: str, observation: np.ndarray) -> np.ndarray:

@@ -19,7 +19,9 @@ from cogmap_env.occupancy import FREE_LABEL, OCCUPIED_LABEL, UNKNOWN_LABEL, Occu
 _EIGHT = np.ones((3, 3), dtype=bool)
 _DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1], dtype=np.int64)
 _DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)
-_STEP = np.array([math.sqrt(2.0), 1.0, math.sqrt(2.0), 1.0, 1.0, math.sqrt(2.0), 1.0, math.sqrt(2.0)])
+_STEP = np.array(
+    [math.sqrt(2.0), 1.0, math.sqrt(2.0), 1.0, 1.0, math.sqrt(2.0), 1.0, math.sqrt(2.0)]
+)
 
 
 def crop_known(grid: OccupancyGrid, margin: int = 2) -> OccupancyGrid:

@@ -149,36 +149,39 @@ def free_normals(
 ) -> np.ndarray:
     """Unit normal of each line pointing to free space.
 
-    With ``free_points`` (K, 2) (places known free, e.g. the robot's trajectory): the side
-    of the nearest free point that projects onto the line. Otherwise, or when none does: a
-    closed boundary that encloses another boundary is a room (free inside), any other
-    closed boundary an obstacle (free outside); an open run faces the centroid of
-    ``points``.
+    A closed boundary is a room (free inside) when some of ``free_points`` (K, 2) (places
+    known free, e.g. the robot's trajectory) lie inside it, or, without free points, when
+    it encloses another boundary; otherwise an obstacle (free outside). An open run faces
+    the nearest free point that projects onto it, else the centroid of ``points``.
     """
     normals = np.array([ln.normal for ln in lines]).reshape(-1, 2)
+    mids = np.array([ln.centre + 0.5 * (ln.t0 + ln.t1) * ln.direction for ln in lines])
+    mids = mids.reshape(-1, 2)
+    fp = None if free_points is None else np.asarray(free_points, dtype=np.float64)
+    fp = fp if fp is not None and len(fp) else None
     decided = np.zeros(len(lines), dtype=bool)
-    if free_points is not None and len(free_points):
-        fp = np.asarray(free_points, dtype=np.float64)
-        for i, ln in enumerate(lines):
-            t = ln.along(fp)
-            inside = (t >= ln.t0) & (t <= ln.t1)
-            if inside.any():
-                off = ln.offset(fp[inside])
-                k = np.argmin(np.abs(off))
-                if abs(off[k]) > 1e-6:
-                    normals[i] *= np.sign(off[k])
-                    decided[i] = True
-    mids = np.array([ln.centre + 0.5 * (ln.t0 + ln.t1) * ln.direction for ln in lines]).reshape(
-        -1, 2
-    )
     for b, cyc in closed.items():
         poly = Path(np.array([corners[k].pos for k in cyc]))
-        room = poly.contains_points(mids[boundary != b]).any()
-        for i in np.flatnonzero((boundary == b) & ~decided):
-            probe = mids[i] + 1e-3 * normals[i]
-            if poly.contains_point(probe) != room:
+        if fp is not None:
+            room = poly.contains_points(fp).any()
+        else:
+            room = poly.contains_points(mids[boundary != b]).any()
+        for i in np.flatnonzero(boundary == b):
+            if poly.contains_point(mids[i] + 1e-3 * normals[i]) != room:
                 normals[i] *= -1
             decided[i] = True
+    for i in np.flatnonzero(~decided):
+        if fp is None:
+            break
+        ln = lines[i]
+        t = ln.along(fp)
+        inside = (t >= ln.t0) & (t <= ln.t1)
+        if inside.any():
+            off = ln.offset(fp[inside])
+            k = np.argmin(np.abs(off))
+            if abs(off[k]) > 1e-6:
+                normals[i] *= np.sign(off[k])
+                decided[i] = True
     centroid = np.asarray(points).mean(axis=0)
     for i in np.flatnonzero(~decided):
         if (centroid - mids[i]) @ normals[i] < 0:

@@ -333,7 +333,7 @@ def extract_lines(
     w = np.ones(len(points)) if weights is None else np.asarray(weights, dtype=np.float64)
     c, s = np.cos(theta), np.sin(theta)
     q = np.column_stack([c * points[:, 0] + s * points[:, 1], -s * points[:, 0] + c * points[:, 1]])
-    lo = q.min(axis=0) - resolution
+    lo = q.min(axis=0) - 1.5 * resolution  # grid-aligned inputs land mid-cell
     ij = np.floor((q - lo) / resolution).astype(np.int64)
     nx, ny = ij.max(axis=0) + 2
     occ = np.zeros((ny, nx), dtype=bool)

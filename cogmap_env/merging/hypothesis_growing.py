@@ -77,10 +77,11 @@ class Candidate:
     grown: list[list[tuple[int, int]]] = field(default_factory=list)
 
 
-class _Graph:
-    """Array view of a corner graph: positions, types, degrees and directed edges."""
+class CornerArrays:
+    """Array view of a corner graph: positions, types, degrees and directed edges (each edge
+    both ways; ``forward`` marks one direction of each). Build once per map and reuse."""
 
-    def __init__(self, graph: nx.Graph, both_directions: bool) -> None:
+    def __init__(self, graph: nx.Graph) -> None:
         self.nodes = list(graph.nodes)
         self.index = {n: i for i, n in enumerate(self.nodes)}
         data = graph.nodes
@@ -91,20 +92,21 @@ class _Graph:
         self.xy = self.pos.tolist()
         self.kind_list, self.loose_list = self.kind.tolist(), self.loose.tolist()
         self.theta = graph.graph.get("theta")
-        src, dst, length = [], [], []
+        src, dst, length, forward = [], [], [], []
         for u, v, attrs in graph.edges(data=True):
             iu, iv = self.index[u], self.index[v]
             ell = attrs.get("length")
             if ell is None:
                 ell = float(np.hypot(*(self.pos[iv] - self.pos[iu])))
-            pairs = ((iu, iv), (iv, iu)) if both_directions else ((iu, iv),)
-            for a, b in pairs:
+            for a, b, fwd in ((iu, iv, True), (iv, iu, False)):
                 src.append(a)
                 dst.append(b)
                 length.append(ell)
+                forward.append(fwd)
         self.src = np.array(src, dtype=int)
         self.dst = np.array(dst, dtype=int)
         self.length = np.array(length, dtype=float)
+        self.forward = np.flatnonzero(np.array(forward, dtype=bool))
         vec = self.pos[self.dst] - self.pos[self.src] if len(src) else np.zeros((0, 2))
         self.angle = np.arctan2(vec[:, 1], vec[:, 0])
         self.adj = [[] for _ in self.nodes]
@@ -115,7 +117,7 @@ class _Graph:
             self.adj[iv].append((iu, ell))
 
 
-def _kinds_agree(ga: _Graph, ia: np.ndarray, gb: _Graph, ib: np.ndarray) -> np.ndarray:
+def _kinds_agree(ga: CornerArrays, ia: np.ndarray, gb: CornerArrays, ib: np.ndarray) -> np.ndarray:
     return (ga.kind[ia] == gb.kind[ib]) | ga.loose[ia] | gb.loose[ib]
 
 
@@ -123,9 +125,9 @@ def _lengths_agree(la: np.ndarray, lb: np.ndarray, opt: GrowingOptions) -> np.nd
     return np.abs(la - lb) <= opt.length_abs_tol + opt.length_rel_tol * np.maximum(la, lb)
 
 
-def _edge_pairs(ga: _Graph, gb: _Graph, opt: GrowingOptions) -> tuple[np.ndarray, np.ndarray]:
+def _edge_pairs(ga: CornerArrays, gb: CornerArrays, opt: GrowingOptions) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (edge of A, edge of B) with agreeing end types and lengths."""
-    ea, eb = np.meshgrid(np.arange(len(ga.src)), np.arange(len(gb.src)), indexing="ij")
+    ea, eb = np.meshgrid(np.arange(len(ga.src)), gb.forward, indexing="ij")
     ea, eb = ea.ravel(), eb.ravel()
     ok = (
         _lengths_agree(ga.length[ea], gb.length[eb], opt)
@@ -136,7 +138,7 @@ def _edge_pairs(ga: _Graph, gb: _Graph, opt: GrowingOptions) -> tuple[np.ndarray
 
 
 def candidate_rotations(
-    ga: _Graph, gb: _Graph, edge_pairs: tuple, opt: GrowingOptions
+    ga: CornerArrays, gb: CornerArrays, edge_pairs: tuple, opt: GrowingOptions
 ) -> list[float]:
     """Rotations (rad) B -> A worth trying: right angles between rectified frames, or modes."""
     rectified = opt.rectified
@@ -167,7 +169,7 @@ def candidate_rotations(
 
 
 def _grow(
-    ga: _Graph, gb: _Graph, seed: list[tuple[int, int]], phi: float, opt: GrowingOptions
+    ga: CornerArrays, gb: CornerArrays, seed: list[tuple[int, int]], phi: float, opt: GrowingOptions
 ) -> list[tuple[int, int]]:
     """Breadth-first growth of a hypothesis (index pairs) from matched seed pairs."""
     c, s = math.cos(phi), math.sin(phi)
@@ -206,7 +208,7 @@ def _grow(
 
 
 def _hypotheses(
-    ga: _Graph, gb: _Graph, edge_pairs: tuple, phi: float, opt: GrowingOptions
+    ga: CornerArrays, gb: CornerArrays, edge_pairs: tuple, phi: float, opt: GrowingOptions
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Maximal grown hypotheses under rotation ``phi``: corner index pairs (P, 2), the
     hypothesis each pair belongs to (P,), and the number of hypotheses.
@@ -255,7 +257,7 @@ def _hypotheses(
 
 
 def _votes(
-    ga: _Graph, gb: _Graph, phi: float, opt: GrowingOptions
+    ga: CornerArrays, gb: CornerArrays, phi: float, opt: GrowingOptions
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Groups of single same-type corner pairs that agree on the shift under ``phi``, in the
     layout of :func:`_hypotheses`."""
@@ -278,26 +280,25 @@ def _votes(
 
 
 def _support(
-    ga: _Graph, gb: _Graph, tree: cKDTree, transform: Transform, opt: GrowingOptions
+    ga: CornerArrays, gb: CornerArrays, tree: cKDTree, transform: Transform, opt: GrowingOptions
 ) -> tuple[list[tuple[int, int]], float]:
     """Mutually nearest same-type corner pairs within ``match_dist`` under ``transform``."""
     if len(gb.nodes) == 0 or len(ga.nodes) == 0:
         return [], 0.0
     moved = gb.pos @ rotation(transform[2]).T + transform[:2]
     dist, near = tree.query(moved, distance_upper_bound=opt.match_dist)
-    best: dict[int, tuple[float, int]] = {}
-    for ib in np.nonzero(np.isfinite(dist))[0]:
-        ia = int(near[ib])
-        if not _kinds_agree(ga, np.array(ia), gb, np.array(ib)):
-            continue
-        if ia not in best or dist[ib] < best[ia][0]:
-            best[ia] = (float(dist[ib]), int(ib))
-    pairs = [(ia, ib) for ia, (_, ib) in best.items()]
-    residual = float(np.sqrt(np.mean([d * d for d, _ in best.values()]))) if best else 0.0
-    return pairs, residual
+    ib = np.flatnonzero(np.isfinite(dist))
+    ia = near[ib]
+    ok = _kinds_agree(ga, ia, gb, ib)
+    ia, ib, d = ia[ok], ib[ok], dist[ib[ok]]
+    order = np.argsort(d, kind="stable")
+    _, first = np.unique(ia[order], return_index=True)  # nearest B corner per A corner
+    keep = order[first]
+    residual = float(np.sqrt(np.mean(d[keep] ** 2))) if len(keep) else 0.0
+    return list(zip(ia[keep].tolist(), ib[keep].tolist(), strict=True)), residual
 
 
-def _refit(ga: _Graph, gb: _Graph, pairs: list[tuple[int, int]], phi: float) -> Transform:
+def _refit(ga: CornerArrays, gb: CornerArrays, pairs: list[tuple[int, int]], phi: float) -> Transform:
     ia = np.array([p[0] for p in pairs])
     ib = np.array([p[1] for p in pairs])
     if len(pairs) >= 2:
@@ -305,12 +306,18 @@ def _refit(ga: _Graph, gb: _Graph, pairs: list[tuple[int, int]], phi: float) -> 
     return fit_shift(gb.pos[ib], ga.pos[ia], phi)
 
 
+def _arrays(graph: nx.Graph | CornerArrays) -> CornerArrays:
+    return graph if isinstance(graph, CornerArrays) else CornerArrays(graph)
+
+
 def match_corner_graphs(
-    graph_a: nx.Graph, graph_b: nx.Graph, options: GrowingOptions | None = None
+    graph_a: nx.Graph | CornerArrays,
+    graph_b: nx.Graph | CornerArrays,
+    options: GrowingOptions | None = None,
 ) -> list[Candidate]:
     """Candidate transforms B -> A from corner-graph matching, best supported first."""
     opt = options or GrowingOptions()
-    ga, gb = _Graph(graph_a, True), _Graph(graph_b, False)
+    ga, gb = _arrays(graph_a), _arrays(graph_b)
     if len(ga.nodes) == 0 or len(gb.nodes) == 0:
         return []
     clusters: list[dict] = []
@@ -396,10 +403,13 @@ def match_corner_graphs(
 
 
 def corner_matches(
-    graph_a: nx.Graph, graph_b: nx.Graph, transform: Transform, match_dist: float = 0.3
+    graph_a: nx.Graph | CornerArrays,
+    graph_b: nx.Graph | CornerArrays,
+    transform: Transform,
+    match_dist: float = 0.3,
 ) -> list[tuple[int, int]]:
     """Corner pairs (node_a, node_b) of the same type that coincide under ``transform``."""
-    ga, gb = _Graph(graph_a, True), _Graph(graph_b, False)
+    ga, gb = _arrays(graph_a), _arrays(graph_b)
     if len(ga.nodes) == 0 or len(gb.nodes) == 0:
         return []
     opt = GrowingOptions(match_dist=match_dist)

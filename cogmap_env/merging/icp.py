@@ -86,7 +86,7 @@ def icp(
             # Linearised: minimise sum(((I + dtheta J) p + t - q) . n)^2 over (tx, ty, dtheta).
             a = np.column_stack([n[:, 0], n[:, 1], p[:, 0] * n[:, 1] - p[:, 1] * n[:, 0]])
             b = ((q - p) * n).sum(1)
-            sol, *_ = np.linalg.lstsq(a, b, rcond=None)
+            sol = np.linalg.solve(a.T @ a + 1e-9 * np.eye(3), a.T @ b)
             step = (float(sol[0]), float(sol[1]), float(np.clip(sol[2], -0.3, 0.3)))
         else:
             step = fit_rigid(p, q)

@@ -2,7 +2,8 @@
 
 Pipeline for two maps: corner-graph hypothesis growing proposes transforms (best supported
 first); the top ``max_verify`` with at least ``rival_support_ratio`` of the best support are
-refined by ICP on occupied cells and verified on the
+screened by a loose check on a sample of cells (``screen_*``), and those that pass are refined
+by ICP on occupied cells and verified on the
 overlap. The best accepted one wins, unless another clearly different transform is accepted
 with a similar score (``ambiguity_ratio``): then the merge is refused as ambiguous, since a
 wrong merge is worse than none.
@@ -10,7 +11,7 @@ wrong merge is worse than none.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import networkx as nx
 import numpy as np
@@ -18,6 +19,7 @@ from scipy.spatial import cKDTree
 
 from cogmap_env.merging.geometry import Transform, apply, compose, invert, wrap
 from cogmap_env.merging.hypothesis_growing import (
+    CornerArrays,
     GrowingOptions,
     corner_matches,
     match_corner_graphs,
@@ -38,6 +40,8 @@ class MergeOptions:
     distinct_trans: float = 0.5
     distinct_rot: float = np.deg2rad(5.0)
     use_icp: bool = True
+    screen_occupied_index: float = 0.5
+    screen_acceptance: float = 0.85
     icp_max_points: int = 1500
     icp_max_dist: float = 0.6
     icp_min_dist: float = 0.15
@@ -69,10 +73,13 @@ class _Prepared:
 
     def __init__(self, m: MergeInput, max_points: int) -> None:
         self.map = m
+        self.corners = CornerArrays(m.corner_graph)
         self.raster = Raster(m)
         self.target = IcpTarget(m.occupied)
         step = max(1, int(np.ceil(len(m.occupied) / max_points)))
         self.sample = m.occupied[::step]
+        free = None if m.free is None else m.free[:: max(1, len(m.free) // max_points)]
+        self.screen = MergeInput(m.corner_graph, self.sample, free, m.resolution)
 
 
 def _distinct(t: Transform, u: Transform, opt: MergeOptions) -> bool:
@@ -83,21 +90,35 @@ def _distinct(t: Transform, u: Transform, opt: MergeOptions) -> bool:
 
 def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeResult:
     a, b = pa.map, pb.map
-    candidates = match_corner_graphs(a.corner_graph, b.corner_graph, opt.growing)
+    candidates = match_corner_graphs(pa.corners, pb.corners, opt.growing)
     candidates = [c for c in candidates if c.support >= opt.min_matches]
     if candidates:
         floor = opt.rival_support_ratio * candidates[0].support
         candidates = [c for c in candidates if c.support >= floor]
     if not candidates:
         return MergeResult(None, reason=f"no corner hypothesis with >= {opt.min_matches} matches")
+    screen = replace(
+        opt.verify,
+        min_acceptance=opt.screen_acceptance,
+        min_occupied_index=opt.screen_occupied_index,
+        min_overlap_cells=0,
+        min_overlap=0.0,
+    )
     tried: list[tuple[Transform, object, object]] = []
+    refused = None
     for cand in candidates[: opt.max_verify]:
         t = cand.transform
+        quick = verify(a, pb.screen, t, screen, pa.raster, pb.raster)
+        if not quick.accepted:
+            refused = refused or (t, cand, replace(quick, reason=f"{quick.reason} (screen)"))
+            continue
         if opt.use_icp:
             t = icp(pa.target, pb.sample, t, opt.icp_max_dist, opt.icp_min_dist).transform
         if any(not _distinct(t, u, opt) for u, _, _ in tried):
             continue
         tried.append((t, cand, verify(a, b, t, opt.verify, pa.raster, pb.raster)))
+    if not tried:
+        tried = [refused]
     accepted = [x for x in tried if x[2].accepted]
     key = lambda x: x[2].wall_agree * x[2].occupied_index  # noqa: E731
     pick = max(accepted or tried, key=key)
@@ -108,7 +129,7 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
     rivals = [x for x in accepted if x is not pick and key(x) >= opt.ambiguity_ratio * score]
     if ok and rivals:
         ok, reason = False, f"ambiguous: {len(rivals)} other transform(s) fit as well"
-    matches = corner_matches(a.corner_graph, b.corner_graph, t, opt.growing.match_dist)
+    matches = corner_matches(pa.corners, pb.corners, t, opt.growing.match_dist)
     return MergeResult(
         transform=t,
         matches=matches,

@@ -1,0 +1,354 @@
+"""Frontier-based exploration (Yamauchi 1997) with optional Burgard-style team coordination.
+
+Each robot builds its own log-odds `OccupancyGrid` in its odometry frame from its sonar
+readings and odometry pose estimate (never true poses). Every `replan_every` steps, or when
+its goal is reached, unreachable or abandoned, a robot plans:
+
+1. labels of its grid (thin unknown sonar-gap slivers inside free space count as free);
+2. frontier cells = free cells with an unknown 4-neighbour, 8-connected clusters of at least
+   `min_cluster` cells; each cluster's goal is its reachable cell nearest its centroid;
+3. a Dijkstra distance field from the robot over free cells, lethal within the robot radius
+   (`robot.BODY_RADIUS` + `margin`) of occupied cells and penalised up to `soft_radius`;
+4. goal = argmax over clusters of utility (frontier length, m, capped) - `cost_weight` x
+   path length (m), with a bonus for keeping the current goal.
+
+The path is followed by a pure-pursuit controller with sonar slow-down and repulsion (other
+robots are not in the map); a robot that makes no progress for `stuck_steps` backs off,
+turns and abandons its goal. With no frontier left the robot stops.
+
+Coordination (``coordinate=True``) needs each robot's odometry frame in a common frame:
+``infos[agent]["start_pose"]`` (env option ``share_start_poses=True``, robot_0's start frame)
+or `Frontier.set_transforms`. Robots with a known transform then plan on one grid fused
+from all their grids, in agent order; a chosen goal t discounts the utility of the clusters
+near it for the robots that plan after it by the factor 1 - max(0, 1 - |t - c| / coord_range)
+(Burgard et al. 2005). Without transforms each robot explores on its own.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from cogmap_env import robot
+from cogmap_env.agents.grid_planning import (
+    crop_known,
+    distance_field,
+    extract_path,
+    fill_gaps,
+    frontier_cells,
+    frontier_clusters,
+    traversal_cost,
+)
+from cogmap_env.agents.reactive import heading_error
+from cogmap_env.occupancy import OccupancyGrid, SensorModel, update_grid
+
+Pose = tuple[float, float, float]
+
+
+@dataclass
+class FrontierConfig:
+    """Tuning of the frontier agent (lengths in m, counts in steps of 100 ms or cells)."""
+
+    replan_every: int = 10
+    min_cluster: int = 5
+    margin: float = 0.05
+    soft_radius: float = 0.7
+    gain_cap: float = 3.0
+    cost_weight: float = 0.5
+    keep_bonus: float = 1.0
+    coord_range: float = 3.0
+    lookahead: float = 0.5
+    reach_tolerance: float = 0.35
+    turn_in_place: float = 0.9
+    max_speed: float = 0.8
+    stop_distance: float = 0.25
+    stuck_steps: int = 40
+    stuck_distance: float = 0.15
+    backoff_steps: int = 12
+    exclude_radius: float = 0.6
+    fuse_clamp: float = 5.0
+
+
+@dataclass
+class _Robot:
+    """One robot's map, estimate and navigation state (positions in its odometry frame)."""
+
+    grid: OccupancyGrid
+    pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    goal: np.ndarray | None = None
+    path: np.ndarray | None = None
+    progress: int = 0
+    since_plan: int = 10**9
+    recover: int = 0
+    finished: bool = False
+    history: list[np.ndarray] = field(default_factory=list)
+    excluded: list[np.ndarray] = field(default_factory=list)
+
+
+def compose(frame: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """`pose` (x, y, theta) given in `frame`, expressed where `frame` (x, y, theta) lives."""
+    c, s = math.cos(frame[2]), math.sin(frame[2])
+    x, y = pose[0], pose[1]
+    return np.array(
+        [
+            frame[0] + c * x - s * y,
+            frame[1] + s * x + c * y,
+            math.remainder(frame[2] + pose[2], math.tau),
+        ]
+    )
+
+
+def _to_frame(frame: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Points (K, 2) of the frame's parent expressed in `frame` (inverse of `compose`)."""
+    c, s = math.cos(frame[2]), math.sin(frame[2])
+    d = np.asarray(points, dtype=np.float64) - frame[:2]
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+
+
+def _from_frame(frame: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Points (K, 2) given in `frame` expressed in its parent."""
+    c, s = math.cos(frame[2]), math.sin(frame[2])
+    p = np.asarray(points, dtype=np.float64)
+    return np.column_stack([c * p[:, 0] - s * p[:, 1], s * p[:, 0] + c * p[:, 1]]) + frame[:2]
+
+
+_IDENTITY = np.zeros(3)
+
+
+class Frontier:
+    """Team policy: frontier exploration per robot, coordinated when frames are shared.
+
+    Args:
+        coordinate: fuse maps and spread goals over robots whose odometry frames are known
+            in a common frame (from ``infos[agent]["start_pose"]`` or `set_transforms`).
+        config: tuning (`FrontierConfig`).
+        model: inverse sonar model for the grids (default: occupancy's cone model).
+        resolution: grid cell size (m).
+    """
+
+    def __init__(
+        self,
+        coordinate: bool = False,
+        config: FrontierConfig | None = None,
+        model: SensorModel | None = None,
+        resolution: float = 0.1,
+    ) -> None:
+        self.coordinate = coordinate
+        self.config = config or FrontierConfig()
+        self.model = model
+        self.resolution = resolution
+        self._lethal = robot.BODY_RADIUS + self.config.margin
+        n = int(math.ceil(0.8 * robot.BODY_RADIUS / resolution))
+        gy, gx = np.mgrid[-n : n + 1, -n : n + 1]
+        self._disk = np.hypot(gx, gy) * resolution <= 0.8 * robot.BODY_RADIUS
+        self.reset()
+
+    # ------------------------------------------------------------------ policy API
+    def reset(self, seed: int | None = None) -> None:
+        """Forget maps, goals and frames (the agent is deterministic; `seed` is unused)."""
+        self._robots: dict[str, _Robot] = {}
+        self._transforms: dict[str, np.ndarray] = {}
+        self._manual = False
+        self._fused: OccupancyGrid | None = None
+
+    def set_transforms(self, transforms: dict[str, Pose]) -> None:
+        """Each robot's odometry frame (x, y, theta) in a common frame (e.g. from a map merge).
+
+        Overrides shared start poses from then on; used only with ``coordinate=True``.
+        """
+        self._transforms.update({a: np.asarray(t, dtype=np.float64) for a, t in transforms.items()})
+        self._manual = True
+
+    def act(
+        self, observations: dict[str, np.ndarray], infos: dict[str, dict] | None = None
+    ) -> dict[str, np.ndarray]:
+        """Update each robot's grid with its observation, replan if due, return (v, omega)."""
+        if infos and self.coordinate and not self._manual:
+            for agent, info in infos.items():
+                if "start_pose" in info:
+                    self._transforms[agent] = np.asarray(info["start_pose"], dtype=np.float64)
+        for agent, obs in observations.items():
+            self._sense(agent, obs)
+        due = [a for a in observations if self._due(self._robots[a])]
+        if due:
+            self._replan(due)
+        return {a: self._drive(self._robots[a], obs) for a, obs in observations.items()}
+
+    def maps(self) -> dict[str, OccupancyGrid]:
+        """Each robot's own occupancy grid, in its odometry frame."""
+        return {agent: r.grid for agent, r in self._robots.items()}
+
+    def fused_map(self) -> OccupancyGrid | None:
+        """The team grid of the last coordinated plan (common frame), if any."""
+        return self._fused
+
+    def targets(self, common: bool = False) -> dict[str, np.ndarray | None]:
+        """Each robot's current goal (x, y): in its odometry frame, or the common frame."""
+        out: dict[str, np.ndarray | None] = {}
+        for agent, r in self._robots.items():
+            goal = r.goal
+            if goal is not None and common:
+                t = self._transforms.get(agent)
+                goal = None if t is None else _from_frame(t, goal[None])[0]
+            out[agent] = goal
+        return out
+
+    # ------------------------------------------------------------------ sensing
+    def _sense(self, agent: str, obs: np.ndarray) -> None:
+        r = self._robots.get(agent)
+        if r is None:
+            grid = OccupancyGrid.centred((0.0, 0.0), 4.0, self.resolution, frame=f"odom:{agent}")
+            r = self._robots[agent] = _Robot(grid)
+        r.pose = np.asarray(obs[16:19], dtype=np.float64)
+        update_grid(r.grid, r.pose, np.asarray(obs[:16], dtype=np.float64), self.model)
+        self._clear_footprint(r.grid, r.pose)
+        r.since_plan += 1
+        r.history.append(r.pose[:2].copy())
+        if len(r.history) > self.config.stuck_steps:
+            r.history.pop(0)
+
+    def _clear_footprint(self, grid: OccupancyGrid, pose: np.ndarray) -> None:
+        """The cells under the robot are free (it stands there)."""
+        n = self._disk.shape[0] // 2
+        cx, cy = (int(v) for v in grid.world_to_cell(pose[:2]))
+        ny, nx = grid.shape
+        if n <= cx < nx - n and n <= cy < ny - n:
+            view = grid.logodds[cy - n : cy + n + 1, cx - n : cx + n + 1]
+            view[self._disk] = np.minimum(view[self._disk], -1.0)
+
+    # ------------------------------------------------------------------ planning
+    def _due(self, r: _Robot) -> bool:
+        if r.recover > 0:
+            return False
+        if r.since_plan >= self.config.replan_every:
+            return True
+        if r.goal is None:
+            return not r.finished
+        return math.dist(r.goal, r.pose[:2]) < self.config.reach_tolerance
+
+    def _replan(self, due: list[str]) -> None:
+        for agent in due:
+            r = self._robots[agent]
+            if r.goal is not None and math.dist(r.goal, r.pose[:2]) < self.config.reach_tolerance:
+                r.excluded.append(r.goal.copy())
+                r.goal = r.path = None
+        shared = [a for a in self._robots if self.coordinate and a in self._transforms]
+        alone = [a for a in due if a not in shared]
+        for agent in alone:
+            r = self._robots[agent]
+            self._plan_group(crop_known(r.grid), {agent: _IDENTITY}, [agent])
+        if shared and any(a in shared for a in due):
+            fused = None
+            for agent in shared:
+                part = crop_known(self._robots[agent].grid)
+                fused = part.resampled(self._transforms[agent], fused, self.config.fuse_clamp)
+            self._fused = crop_known(fused)
+            frames = {a: self._transforms[a] for a in shared}
+            self._plan_group(self._fused, frames, [a for a in due if a in shared])
+
+    def _plan_group(
+        self, grid: OccupancyGrid, frames: dict[str, np.ndarray], planners: list[str]
+    ) -> None:
+        """Choose goals for `planners` on `grid`, whose frame holds every robot of `frames`."""
+        cfg = self.config
+        res = grid.resolution
+        labels = fill_gaps(grid.labels())
+        cost, lethal = traversal_cost(labels, res, self._lethal, cfg.soft_radius)
+        cells, cluster = frontier_clusters(frontier_cells(labels), cfg.min_cluster)
+        centres = grid.cell_centres(cells)
+        n_clusters = int(cluster.max()) + 1 if cluster.size else 0
+        sizes = np.bincount(cluster, minlength=n_clusters).astype(np.float64)
+        centroid = (
+            np.column_stack([np.bincount(cluster, centres[:, k], n_clusters) for k in range(2)])
+            / np.maximum(sizes, 1.0)[:, None]
+        )
+        gain = np.minimum(sizes * res, cfg.gain_cap)
+        taken = [
+            _from_frame(frames[a], self._robots[a].goal[None])[0]
+            for a in frames
+            if a not in planners and self._robots[a].goal is not None
+        ]
+        for agent in planners:
+            r = self._robots[agent]
+            frame = frames[agent]
+            here = compose(frame, r.pose)
+            dist, parent = distance_field(cost, lethal, tuple(grid.world_to_cell(here[:2])))
+            d = dist[cells[:, 1], cells[:, 0]] * res
+            ok = np.isfinite(d)
+            if r.excluded and ok.any():
+                bad = _from_frame(frame, np.asarray(r.excluded))
+                near = np.hypot(*(centres[:, None, :] - bad[None, :, :]).transpose(2, 0, 1))
+                ok &= near.min(axis=1) > cfg.exclude_radius
+            r.since_plan = 0
+            if not ok.any():
+                r.goal = r.path = None
+                r.finished = True
+                continue
+            idx = np.flatnonzero(ok)
+            d2 = np.sum((centres[idx] - centroid[cluster[idx]]) ** 2, axis=1)
+            order = idx[np.lexsort((d2, cluster[idx]))]
+            _, first = np.unique(cluster[order], return_index=True)
+            pick = order[first]
+            utility = gain[cluster[pick]].copy()
+            for t in taken:
+                spread = np.hypot(*(centres[pick] - t).T)
+                utility *= 1.0 - np.maximum(0.0, 1.0 - spread / cfg.coord_range)
+            score = utility - cfg.cost_weight * d[pick]
+            if r.goal is not None:
+                old = _from_frame(frame, r.goal[None])[0]
+                score += cfg.keep_bonus * (np.hypot(*(centres[pick] - old).T) < cfg.exclude_radius)
+            best = pick[int(np.argmax(score))]
+            path = grid.cell_centres(extract_path(parent, tuple(cells[best])))
+            goal = _to_frame(frame, centres[best][None])[0]
+            if r.goal is None or math.dist(goal, r.goal) > cfg.exclude_radius:
+                r.history.clear()
+            r.goal, r.path, r.progress, r.finished = goal, _to_frame(frame, path), 0, False
+            taken.append(centres[best])
+
+    # ------------------------------------------------------------------ control
+    def _drive(self, r: _Robot, obs: np.ndarray) -> np.ndarray:
+        cfg = self.config
+        sonar = obs[:16]
+        if r.recover > 0:
+            r.recover -= 1
+            return self._back_off(sonar)
+        if r.path is None:
+            return np.zeros(2, dtype=np.float32)
+        if len(r.history) >= cfg.stuck_steps:
+            if math.dist(r.history[0], r.history[-1]) < cfg.stuck_distance:
+                r.excluded.append(r.goal.copy())
+                r.goal = r.path = None
+                r.history.clear()
+                r.recover = cfg.backoff_steps
+                return self._back_off(sonar)
+        x, y, th = r.pose
+        path = r.path
+        window = path[r.progress : r.progress + 30]
+        r.progress += int(np.argmin(np.hypot(window[:, 0] - x, window[:, 1] - y)))
+        ahead = path[r.progress :]
+        dist = np.hypot(ahead[:, 0] - x, ahead[:, 1] - y)
+        far = np.flatnonzero(dist >= cfg.lookahead)
+        px, py = ahead[far[0]] if far.size else ahead[-1]
+        alpha = heading_error(math.atan2(py - y, px - x), th)
+        turn = float(np.clip(1.5 * alpha, -1.0, 1.0))
+        if abs(alpha) > cfg.turn_in_place:
+            return np.array([0.0, math.copysign(max(abs(turn), 0.5), alpha)], dtype=np.float32)
+        speed = cfg.max_speed * (1.0 - abs(alpha) / cfg.turn_in_place * 0.7)
+        speed = min(speed, float(dist[-1]) / 0.8 + 0.15)
+        front = float(np.min(sonar[2:6]))
+        speed = min(speed, cfg.max_speed * float(np.clip((front - cfg.stop_distance) / 0.6, 0, 1)))
+        left, right = float(np.min(sonar[0:3])), float(np.min(sonar[5:8]))
+        turn += 2.0 * (max(0.0, 0.45 - right) - max(0.0, 0.45 - left))
+        if front < cfg.stop_distance and abs(alpha) < 0.3:
+            turn = 0.8 if left >= right else -0.8
+        return np.array([speed, float(np.clip(turn, -1.0, 1.0))], dtype=np.float32)
+
+    @staticmethod
+    def _back_off(sonar: np.ndarray) -> np.ndarray:
+        """Reverse (if the rear is clear) while turning toward the freer front side."""
+        rear = float(np.min(sonar[8:16]))
+        left, right = float(np.mean(sonar[0:3])), float(np.mean(sonar[5:8]))
+        speed = -0.4 if rear > 0.35 else 0.0
+        return np.array([speed, 0.6 if left >= right else -0.6], dtype=np.float32)

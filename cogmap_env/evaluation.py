@@ -1,0 +1,275 @@
+"""Evaluation harness: run policies on a fixed benchmark suite and tabulate the metrics.
+
+A suite is a list of scenarios (world, robot count); each is run for a number of episodes
+whose seeds fix the start poses, so every policy sees exactly the same episodes. Results go
+to a CSV (one row per episode), a Markdown table (means by policy and robot count) and
+plots (coverage over time per policy, merged maps).
+"""
+
+from __future__ import annotations
+
+import csv
+import multiprocessing
+import statistics
+from collections import defaultdict
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+#: Steps at which coverage is reported.
+COVERAGE_STEPS = (500, 1000, 3000)
+COLUMNS = [
+    "policy",
+    "world",
+    "n_robots",
+    "episode",
+    "seed",
+    "steps",
+    *[f"coverage_at_{s}" for s in COVERAGE_STEPS],
+    "coverage",
+    "explored",
+    "steps_to_50",
+    "steps_to_90",
+    "accuracy",
+    "acceptance_index",
+    "merge_accepted",
+    "collisions",
+    "distance",
+    "agent_ms_per_step",
+]
+#: Columns averaged in the Markdown table.
+TABLE_COLUMNS = [
+    *[f"coverage_at_{s}" for s in COVERAGE_STEPS],
+    "steps_to_50",
+    "steps_to_90",
+    "accuracy",
+    "merge_accepted",
+    "collisions",
+    "distance",
+]
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One world and robot count of a suite."""
+
+    world: str
+    n_robots: int
+    world_seed: int | None = None
+
+    @property
+    def label(self) -> str:
+        """Short name, e.g. "generated:rooms#3"."""
+        return self.world if self.world_seed is None else f"{self.world}#{self.world_seed}"
+
+
+def _bundled_names() -> list[str]:
+    try:
+        from cogmap_env.bundled_maps import BUNDLED_MAPS
+    except ImportError:
+        return []
+    return sorted(BUNDLED_MAPS)
+
+
+def suite(name: str) -> list[Scenario]:
+    """The scenarios of a named suite.
+
+    - "default": the built-in worlds, 10 generated worlds of each family (seeds 0-9), the
+      bundled real maps; 1, 2 and 4 robots each.
+    - "builtin": the built-in worlds with 1 and 2 robots.
+    - "quick": paper_single with 1 robot and paper_two_robots with 2 (for smoke tests).
+    """
+    builtin = ["paper_single", "paper_two_robots"]
+    if name == "quick":
+        return [Scenario("paper_single", 1), Scenario("paper_two_robots", 2)]
+    if name == "builtin":
+        return [Scenario(w, n) for w in builtin for n in (1, 2)]
+    if name == "default":
+        worlds: list[tuple[str, int | None]] = [(w, None) for w in builtin]
+        worlds += [(f"generated:{f}", s) for f in ("rooms", "obstacles", "maze") for s in range(10)]
+        worlds += [(w, None) for w in _bundled_names()]
+        return [Scenario(w, n, s) for w, s in worlds for n in (1, 2, 4)]
+    raise ValueError(f"unknown suite {name!r}; choose from ['default', 'builtin', 'quick']")
+
+
+@dataclass(frozen=True)
+class Job:
+    """One episode to run."""
+
+    policy: str
+    scenario: Scenario
+    episode: int
+    max_cycles: int
+    sonar: str = "pioneer"
+    odometry: str = "pioneer"
+    merge: str = "known_poses"
+
+    @property
+    def seed(self) -> int:
+        """Episode seed: fixes start poses and sensor noise, the same for every policy."""
+        return 1000 * self.episode + self.scenario.n_robots
+
+
+def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
+    """Run one episode; return its CSV row, coverage series and merged map labels."""
+    import cogmap_env
+    from cogmap_env.agents import make_policy, run_episode
+
+    sc = job.scenario
+    env = cogmap_env.parallel_env(
+        world=sc.world,
+        world_seed=sc.world_seed,
+        n_robots=sc.n_robots,
+        max_cycles=job.max_cycles,
+        sonar=job.sonar,
+        odometry=job.odometry,
+        random_starts=True,
+        merge=job.merge,
+    )
+    policy = make_policy(job.policy)
+    result = run_episode(env, policy, seed=job.seed)
+    m = result.metrics
+    series = result.series.get("coverage", [])
+    row: dict[str, Any] = {
+        "policy": job.policy,
+        "world": sc.label,
+        "n_robots": sc.n_robots,
+        "episode": job.episode,
+        "seed": job.seed,
+        "steps": result.steps,
+    }
+    for s in COVERAGE_STEPS:
+        row[f"coverage_at_{s}"] = series[min(s, len(series)) - 1] if series else 0.0
+    for key in ("coverage", "explored", "steps_to_50", "steps_to_90", "accuracy"):
+        row[key] = m.get(key)
+    row["acceptance_index"] = m.get("acceptance_index")
+    row["merge_accepted"] = m.get("merge_accepted")
+    row["collisions"] = m.get("collisions")
+    row["distance"] = m.get("distance")
+    row["agent_ms_per_step"] = 1000.0 * result.agent_seconds / max(result.steps, 1)
+    labels = env.unwrapped.merged_map().labels()
+    env.close()
+    return row, series, labels
+
+
+def _mean(values: list[Any]) -> str:
+    nums = [float(v) for v in values if v is not None and v != ""]
+    if not nums:
+        return "-"
+    if len(nums) < len(values):  # e.g. steps_to_90 never reached in some episodes
+        return f"{statistics.fmean(nums):.3g} ({len(nums)}/{len(values)})"
+    return f"{statistics.fmean(nums):.3g}"
+
+
+def markdown_table(rows: list[dict[str, Any]]) -> str:
+    """Means per (policy, robots) over all worlds and episodes, as a Markdown table.
+
+    A "(k/n)" suffix means only k of n episodes had a value (e.g. reached 90 % coverage).
+    """
+    groups: dict[tuple[str, int], list[dict]] = defaultdict(list)
+    for r in rows:
+        groups[r["policy"], int(r["n_robots"])].append(r)
+    head = ["policy", "robots", "episodes", *TABLE_COLUMNS]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for (policy, n), rs in sorted(groups.items()):
+        cells = [policy, str(n), str(len(rs))] + [_mean([r[c] for r in rs]) for c in TABLE_COLUMNS]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _plot(series: dict[str, list[list[float]]], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    for policy, runs in sorted(series.items()):
+        n = max(len(s) for s in runs)
+        padded = np.array([s + [s[-1] if s else 0.0] * (n - len(s)) for s in runs])
+        ax.plot(np.arange(1, n + 1) * 0.1, padded.mean(0), label=policy)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("merged-map coverage")
+    ax.set_ylim(0, 1)
+    ax.legend()
+    ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def _save_labels_png(labels: np.ndarray, path: Path) -> None:
+    from PIL import Image
+
+    img = np.full(labels.shape, 128, dtype=np.uint8)
+    img[labels == 0] = 255
+    img[labels == 1] = 0
+    Image.fromarray(img[::-1]).save(path)
+
+
+def evaluate(
+    policies: list[str],
+    suite_name: str = "default",
+    episodes: int = 5,
+    max_cycles: int = 3000,
+    workers: int | None = None,
+    out_dir: str | Path = "eval_out",
+    sonar: str = "pioneer",
+    odometry: str = "pioneer",
+    merge: str = "known_poses",
+    progress: bool = True,
+) -> list[dict[str, Any]]:
+    """Run every policy on every scenario of the suite; write CSV, table and plots.
+
+    Returns the CSV rows. `workers` processes run episodes in parallel (default: CPUs).
+    """
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    jobs = [
+        Job(p, sc, e, max_cycles, sonar, odometry, merge)
+        for p in policies
+        for sc in suite(suite_name)
+        for e in range(episodes)
+    ]
+    workers = workers or multiprocessing.cpu_count()
+    rows: list[dict[str, Any]] = []
+    series: dict[str, list[list[float]]] = defaultdict(list)
+    first_map: dict[str, np.ndarray] = {}
+    from tqdm import tqdm
+
+    bar = tqdm(total=len(jobs), desc="eval", disable=not progress)
+    if workers > 1 and len(jobs) > 1:
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(workers) as pool:
+            results = pool.imap(run_job, jobs)
+            for job, res in zip(jobs, results, strict=True):
+                _collect(job, res, rows, series, first_map)
+                bar.update()
+    else:
+        for job in jobs:
+            _collect(job, run_job(job), rows, series, first_map)
+            bar.update()
+    bar.close()
+    with open(out / "results.csv", "w", newline="") as f:
+        writer = csv.DictWriter(f, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    (out / "results.md").write_text(markdown_table(rows))
+    try:
+        _plot(series, out / "coverage.png")
+    except ImportError:
+        print("matplotlib not installed (pip install cogmap-env[render]): no coverage plot")
+    for policy, labels in first_map.items():
+        _save_labels_png(
+            labels, out / f"merged_map_{policy.replace(':', '_').replace('/', '_')}.png"
+        )
+    return rows
+
+
+def _collect(job: Job, res, rows, series, first_map) -> None:  # noqa: ANN001
+    row, cov, labels = res
+    rows.append(row)
+    series[job.policy].append(list(cov))
+    first_map.setdefault(job.policy, labels)

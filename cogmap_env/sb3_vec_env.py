@@ -1,0 +1,210 @@
+"""Stable-Baselines3 vector environments over the parallel env, with parameter sharing.
+
+`make_sb3_vec_env` builds the SuperSuit 3.11 stack (``pettingzoo_env_to_vec_env_v1`` +
+``concat_vec_envs_v1(base_class="stable_baselines3")``): one SB3 env index per
+(env copy, robot), copy-major, so one policy drives every robot. `SuperSuitFix` wraps that
+stack and repairs what SuperSuit gets wrong for SB3 (checked against SuperSuit 3.11.0 and
+SB3 2.9.2):
+
+- ``VecEnv.seed`` raised ``AttributeError`` (so did ``PPO(seed=...)``), and ``reset()``
+  ignored seeds: `SuperSuitFix.seed` stores the seed and the next ``reset()`` seeds copy
+  ``k`` with ``seed * SEED_STRIDE + k`` (SuperSuit adds the copy index).
+- a ``max_cycles`` truncation reached SB3 as a plain ``done`` without
+  ``TimeLimit.truncated``, so SB3 never bootstrapped it: the flag is now set (the
+  ``terminal_observation`` SuperSuit stores is kept) and SB3 adds ``gamma * V(s_T)``.
+- with several copies per worker process, SuperSuit seeds copies with overlapping seeds
+  (worker ``i``, copy ``j`` gets ``seed + i + j``), so some copies replay identical
+  episodes: `make_sb3_vec_env` runs one copy per process, and `SuperSuitFix` refuses a stack
+  that holds several copies in one process.
+
+`WorldFamilyEnv` is a parallel env that draws a new world (family and generator seed) at
+every reset, so that copies train on a family of generated worlds.
+
+Needs the ``train`` extra (``pip install cogmap-env[train]``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from gymnasium.utils import EzPickle
+from pettingzoo import ParallelEnv
+
+from cogmap_env.env import CogMapEnv
+
+try:
+    import supersuit
+    from stable_baselines3.common.vec_env import VecEnv, VecEnvWrapper
+    from supersuit.vector.multiproc_vec import ProcConcatVec
+except ImportError as exc:  # pragma: no cover - depends on the installed extras
+    raise ImportError(
+        "cogmap_env.sb3_vec_env needs stable-baselines3 and supersuit: "
+        "pip install cogmap-env[train]"
+    ) from exc
+
+#: Copy k of a vector env seeded with s is reset with seed s * SEED_STRIDE + k, so runs with
+#: consecutive seeds share no copy seed (for fewer than SEED_STRIDE copies).
+SEED_STRIDE = 10_000
+
+
+class WorldFamilyEnv(ParallelEnv, EzPickle):
+    """The parallel `CogMapEnv`, on a world drawn anew at every reset.
+
+    At ``reset(seed)`` the env draws a world spec from `worlds` and a generator seed from
+    `world_seeds` (uniformly, from the reset seed's RNG; unseeded resets continue that RNG),
+    rebuilds the inner env if the world changed, and resets it with a seed drawn from the
+    same RNG. Agents, spaces and rewards are those of the inner env.
+
+    Args:
+        worlds: world specs accepted by ``CogMapEnv(world=...)``, e.g. "generated:rooms".
+        world_seeds: generator seeds to draw from (None entries for fixed worlds).
+        **env_kwargs: the other ``CogMapEnv`` arguments (n_robots, max_cycles, ...).
+    """
+
+    metadata = CogMapEnv.metadata
+
+    def __init__(
+        self,
+        worlds: Sequence[str],
+        world_seeds: Sequence[int | None] = (None,),
+        **env_kwargs: Any,
+    ) -> None:
+        EzPickle.__init__(self, worlds, world_seeds, **env_kwargs)
+        if not worlds or not world_seeds:
+            raise ValueError("worlds and world_seeds must not be empty")
+        self.worlds = list(worlds)
+        self.world_seeds = list(world_seeds)
+        self.env_kwargs = dict(env_kwargs)
+        self._rng = np.random.default_rng()
+        self._key: tuple[str, int | None] = (self.worlds[0], self.world_seeds[0])
+        self.env = CogMapEnv(world=self._key[0], world_seed=self._key[1], **self.env_kwargs)
+        self.possible_agents = list(self.env.possible_agents)
+        self.render_mode = self.env.render_mode
+
+    @property
+    def agents(self) -> list[str]:  # type: ignore[override]
+        """Live agents of the inner env."""
+        return self.env.agents
+
+    def observation_space(self, agent: str) -> Any:
+        """The inner env's observation space of `agent`."""
+        return self.env.observation_space(agent)
+
+    def action_space(self, agent: str) -> Any:
+        """The inner env's action space of `agent`."""
+        return self.env.action_space(agent)
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        """Draw a world and start an episode on it (see the class docstring)."""
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        key = (
+            self.worlds[int(self._rng.integers(len(self.worlds)))],
+            self.world_seeds[int(self._rng.integers(len(self.world_seeds)))],
+        )
+        if key != self._key:
+            self.env.close()
+            self.env = CogMapEnv(world=key[0], world_seed=key[1], **self.env_kwargs)
+            self._key = key
+        return self.env.reset(seed=int(self._rng.integers(2**31)), options=options)
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Step the inner env."""
+        return self.env.step(actions)
+
+    @property
+    def world_key(self) -> tuple[str, int | None]:
+        """(world spec, generator seed) of the current episode."""
+        return self._key
+
+    def render(self) -> np.ndarray | None:
+        """Render the inner env."""
+        return self.env.render()
+
+    def close(self) -> None:
+        """Close the inner env."""
+        self.env.close()
+
+
+class SuperSuitFix(VecEnvWrapper):
+    """Seeding and truncation bootstrapping for SuperSuit's SB3 vector env (module docstring).
+
+    `venv` is what ``supersuit.concat_vec_envs_v1(..., base_class="stable_baselines3")``
+    returns and `n_agents` the number of robots per copy. The gymnasium vector env inside it
+    (its ``venv``) is stepped directly, because SuperSuit's SB3 wrapper merges terminations
+    and truncations into ``dones``.
+    """
+
+    def __init__(self, venv: VecEnv, n_agents: int) -> None:
+        inner = getattr(venv, "venv", None)
+        if inner is None or not hasattr(inner, "step_wait"):
+            raise TypeError("SuperSuitFix wraps concat_vec_envs_v1(base_class='stable_baselines3')")
+        if isinstance(inner, ProcConcatVec) and np.diff(inner.idx_starts).max() > n_agents:
+            raise ValueError(
+                "SuperSuit seeds several env copies in one worker process with overlapping "
+                "seeds: use num_cpus equal to the number of copies (or 0)"
+            )
+        super().__init__(venv)
+        self._inner = inner
+        self._seed: int | None = None
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Seed the next ``reset()``: copy k gets ``seed * SEED_STRIDE + k``."""
+        self._seed = None if seed is None else int(seed)
+        if seed is None:
+            return [None] * self.num_envs
+        return [self._seed * SEED_STRIDE + k for k in range(self.num_envs)]
+
+    def reset(self) -> np.ndarray:
+        """Reset every copy (seeded once after `seed`); infos go to ``reset_infos``."""
+        if self._seed is not None:
+            obs, infos = self._inner.reset(seed=self._seed * SEED_STRIDE)
+            self._seed = None
+        else:
+            obs, infos = self._inner.reset()
+        self.reset_infos = [dict(i) for i in infos]
+        return obs
+
+    def step_wait(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, list[dict]]:
+        """SB3 step: ``dones = terminated | truncated``; truncations flagged for bootstrapping."""
+        obs, rewards, terms, truncs, infos = self._inner.step_wait()
+        terms = np.asarray(terms, dtype=bool)
+        truncs = np.asarray(truncs, dtype=bool)
+        # SuperSuit's worker infos may alias one dict across indices: copy before writing.
+        infos = [dict(info) for info in infos]
+        for i in np.flatnonzero(terms | truncs):
+            infos[i]["TimeLimit.truncated"] = bool(truncs[i] and not terms[i])
+        return obs, np.asarray(rewards, dtype=np.float32), terms | truncs, infos
+
+
+def make_sb3_vec_env(
+    n_envs: int = 1,
+    worlds: Sequence[str] = ("paper_two_robots",),
+    world_seeds: Sequence[int | None] = (None,),
+    subprocesses: bool = False,
+    **env_kwargs: Any,
+) -> SuperSuitFix:
+    """An SB3 VecEnv of `n_envs` copies of `WorldFamilyEnv`, one index per (copy, robot).
+
+    Index ``k * n_robots + r`` is robot ``r`` of copy ``k``. With `subprocesses` each copy
+    runs in its own worker process (close the env to stop them). Seed with ``env.seed(s)``
+    (or ``PPO(seed=s)``) before the first ``reset()``.
+    """
+    if n_envs < 1:
+        raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+    par_env = WorldFamilyEnv(worlds, world_seeds, **env_kwargs)
+    n_agents = len(par_env.possible_agents)
+    markov = supersuit.pettingzoo_env_to_vec_env_v1(par_env)
+    num_cpus = n_envs if subprocesses and n_envs > 1 else 0
+    venv = supersuit.concat_vec_envs_v1(
+        markov, n_envs, num_cpus=num_cpus, base_class="stable_baselines3"
+    )
+    try:
+        return SuperSuitFix(venv, n_agents)
+    except BaseException:
+        venv.close()
+        raise
