@@ -9,7 +9,7 @@ farthest from those before, all in the largest region a robot can drive around i
 
 from __future__ import annotations
 
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 from cogmap_env.map_loader import read_map_server
@@ -48,7 +48,7 @@ BUNDLED: dict[str, tuple[str, str]] = {
 }
 
 
-@lru_cache(maxsize=None)
+@cache
 def load_bundled(name: str) -> World:
     """The bundled map `name` as a World (parsed once per process; do not modify it)."""
     if name not in BUNDLED:

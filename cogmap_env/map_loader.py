@@ -135,7 +135,8 @@ def world_from_mask(
     """A World from a solid mask [iy, ix] (row 0 at the bottom) with pixel size (rx, ry) m.
 
     The bounds are the mask's extent from `origin` (x, y of the lower-left corner). With
-    `starts` None, four default starts are found in the largest free region.
+    `starts` None, four default starts are found in the largest free region, with 0.3 m
+    clearance from the robot body (relaxed to 0.15, then 0.05 m in cramped maps).
     """
     from cogmap_env.world_generators import N_STARTS, find_starts
 

@@ -12,13 +12,15 @@ SB3 2.9.2):
 - a ``max_cycles`` truncation reached SB3 as a plain ``done`` without
   ``TimeLimit.truncated``, so SB3 never bootstrapped it: the flag is now set (the
   ``terminal_observation`` SuperSuit stores is kept) and SB3 adds ``gamma * V(s_T)``.
+- the env's end-of-episode metrics (info "episode") clash with SB3's "episode" info (return
+  ``r``, length ``l``, written by VecMonitor): they move to info `EPISODE_INFO`.
 - with several copies per worker process, SuperSuit seeds copies with overlapping seeds
   (worker ``i``, copy ``j`` gets ``seed + i + j``), so some copies replay identical
   episodes: `make_sb3_vec_env` runs one copy per process, and `SuperSuitFix` refuses a stack
   that holds several copies in one process.
 
-`WorldFamilyEnv` is a parallel env that draws a new world (family and generator seed) at
-every reset, so that copies train on a family of generated worlds.
+`WorldFamilyEnv` is a parallel env that draws a new world (spec and, for a family, generator
+seed) at every reset, so that copies train on a mix of generated worlds.
 
 Needs the ``train`` extra (``pip install cogmap-env[train]``).
 """
@@ -33,6 +35,7 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
 from cogmap_env.env import CogMapEnv
+from cogmap_env.world_catalog import is_family
 
 try:
     import supersuit
@@ -44,48 +47,50 @@ except ImportError as exc:  # pragma: no cover - depends on the installed extras
         "pip install cogmap-env[train]"
     ) from exc
 
+#: Info key that receives the env's end-of-episode metrics (the env's "episode" info), so that
+#: SB3's "episode" key stays free for VecMonitor's return and length.
+EPISODE_INFO = "cogmap_episode"
 #: Copy k of a vector env seeded with s is reset with seed s * SEED_STRIDE + k, so runs with
 #: consecutive seeds share no copy seed (for fewer than SEED_STRIDE copies).
 SEED_STRIDE = 10_000
 
 
 class WorldFamilyEnv(ParallelEnv, EzPickle):
-    """The parallel `CogMapEnv`, on a world drawn anew at every reset.
+    """The parallel `CogMapEnv` on a mix of worlds: a world spec is drawn at every reset.
 
-    At ``reset(seed)`` the env draws a world spec from `worlds` and a generator seed from
-    `world_seeds` (uniformly, from the reset seed's RNG; unseeded resets continue that RNG),
-    rebuilds the inner env if the world changed, and resets it with a seed drawn from the
-    same RNG. Agents, spaces and rewards are those of the inner env.
+    One inner `CogMapEnv` is kept per spec; a family spec such as "generated:rooms" is built
+    with ``resample_world=True``, so it also draws a new generator seed at every reset. At
+    ``reset(seed)`` the spec and the inner env's reset seed are drawn from the reset seed's
+    RNG (unseeded resets continue it). Agents, spaces, rewards and infos are the inner env's.
 
     Args:
-        worlds: world specs accepted by ``CogMapEnv(world=...)``, e.g. "generated:rooms".
-        world_seeds: generator seeds to draw from (None entries for fixed worlds).
+        worlds: world specs accepted by ``CogMapEnv(world=...)``, e.g. "generated:maze".
         **env_kwargs: the other ``CogMapEnv`` arguments (n_robots, max_cycles, ...).
     """
 
     metadata = CogMapEnv.metadata
 
-    def __init__(
-        self,
-        worlds: Sequence[str],
-        world_seeds: Sequence[int | None] = (None,),
-        **env_kwargs: Any,
-    ) -> None:
-        EzPickle.__init__(self, worlds, world_seeds, **env_kwargs)
-        if not worlds or not world_seeds:
-            raise ValueError("worlds and world_seeds must not be empty")
+    def __init__(self, worlds: Sequence[str], **env_kwargs: Any) -> None:
+        EzPickle.__init__(self, worlds, **env_kwargs)
+        if not worlds:
+            raise ValueError("worlds must not be empty")
         self.worlds = list(worlds)
-        self.world_seeds = list(world_seeds)
         self.env_kwargs = dict(env_kwargs)
+        self._envs: dict[str, CogMapEnv] = {}
         self._rng = np.random.default_rng()
-        self._key: tuple[str, int | None] = (self.worlds[0], self.world_seeds[0])
-        self.env = CogMapEnv(world=self._key[0], world_seed=self._key[1], **self.env_kwargs)
+        self.env = self._inner(self.worlds[0])
         self.possible_agents = list(self.env.possible_agents)
         self.render_mode = self.env.render_mode
 
+    def _inner(self, spec: str) -> CogMapEnv:
+        if spec not in self._envs:
+            family = isinstance(spec, str) and is_family(spec)
+            self._envs[spec] = CogMapEnv(world=spec, resample_world=family, **self.env_kwargs)
+        return self._envs[spec]
+
     @property
     def agents(self) -> list[str]:  # type: ignore[override]
-        """Live agents of the inner env."""
+        """Live agents of the current inner env."""
         return self.env.agents
 
     def observation_space(self, agent: str) -> Any:
@@ -99,35 +104,24 @@ class WorldFamilyEnv(ParallelEnv, EzPickle):
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
-        """Draw a world and start an episode on it (see the class docstring)."""
+        """Draw a world spec and start an episode on it (see the class docstring)."""
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        key = (
-            self.worlds[int(self._rng.integers(len(self.worlds)))],
-            self.world_seeds[int(self._rng.integers(len(self.world_seeds)))],
-        )
-        if key != self._key:
-            self.env.close()
-            self.env = CogMapEnv(world=key[0], world_seed=key[1], **self.env_kwargs)
-            self._key = key
+        self.env = self._inner(self.worlds[int(self._rng.integers(len(self.worlds)))])
         return self.env.reset(seed=int(self._rng.integers(2**31)), options=options)
 
     def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
-        """Step the inner env."""
+        """Step the current inner env."""
         return self.env.step(actions)
 
-    @property
-    def world_key(self) -> tuple[str, int | None]:
-        """(world spec, generator seed) of the current episode."""
-        return self._key
-
     def render(self) -> np.ndarray | None:
-        """Render the inner env."""
+        """Render the current inner env."""
         return self.env.render()
 
     def close(self) -> None:
-        """Close the inner env."""
-        self.env.close()
+        """Close every inner env."""
+        for env in self._envs.values():
+            env.close()
 
 
 class SuperSuitFix(VecEnvWrapper):
@@ -148,9 +142,15 @@ class SuperSuitFix(VecEnvWrapper):
                 "SuperSuit seeds several env copies in one worker process with overlapping "
                 "seeds: use num_cpus equal to the number of copies (or 0)"
             )
-        super().__init__(venv)
         self._inner = inner
         self._seed: int | None = None
+        super().__init__(venv)
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        """Attributes of the copies; ``render_mode`` is the parallel env's, for every index."""
+        if attr_name == "render_mode":
+            return [getattr(self._inner, "render_mode", None)] * self.num_envs
+        return self.venv.get_attr(attr_name, indices)
 
     def seed(self, seed: int | None = None) -> list[int | None]:
         """Seed the next ``reset()``: copy k gets ``seed * SEED_STRIDE + k``."""
@@ -178,13 +178,14 @@ class SuperSuitFix(VecEnvWrapper):
         infos = [dict(info) for info in infos]
         for i in np.flatnonzero(terms | truncs):
             infos[i]["TimeLimit.truncated"] = bool(truncs[i] and not terms[i])
+            if "episode" in infos[i]:
+                infos[i][EPISODE_INFO] = infos[i].pop("episode")
         return obs, np.asarray(rewards, dtype=np.float32), terms | truncs, infos
 
 
 def make_sb3_vec_env(
     n_envs: int = 1,
     worlds: Sequence[str] = ("paper_two_robots",),
-    world_seeds: Sequence[int | None] = (None,),
     subprocesses: bool = False,
     **env_kwargs: Any,
 ) -> SuperSuitFix:
@@ -196,7 +197,7 @@ def make_sb3_vec_env(
     """
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-    par_env = WorldFamilyEnv(worlds, world_seeds, **env_kwargs)
+    par_env = WorldFamilyEnv(worlds, **env_kwargs)
     n_agents = len(par_env.possible_agents)
     markov = supersuit.pettingzoo_env_to_vec_env_v1(par_env)
     num_cpus = n_envs if subprocesses and n_envs > 1 else 0

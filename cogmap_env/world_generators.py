@@ -86,9 +86,7 @@ def find_starts(
     iy, ix = np.nonzero(cand)
     if len(ix) == 0:
         raise WorldError(f"{world.source}: no place with {clearance} m clearance for a robot")
-    xy = np.column_stack(
-        [truth.origin[0] + (ix + 0.5) * res, truth.origin[1] + (iy + 0.5) * res]
-    )
+    xy = np.column_stack([truth.origin[0] + (ix + 0.5) * res, truth.origin[1] + (iy + 0.5) * res])
     ok = np.ones(len(xy), dtype=bool)
     nearest = np.full(len(xy), np.inf)
     first = int(np.argmax(dist[iy, ix])) if rng is None else int(rng.integers(len(xy)))
@@ -156,9 +154,7 @@ def rooms(
 
     def add_wall(lo: float, hi: float, along: float, vertical: bool, n_doors: int) -> None:
         """Wall [along, along + t] across [lo, hi], with n_doors doors at random places."""
-        slots = sorted(
-            _snap(v) for v in rng.uniform(lo + 0.2, hi - door - 0.2, size=n_doors)
-        )
+        slots = sorted(_snap(v) for v in rng.uniform(lo + 0.2, hi - door - 0.2, size=n_doors))
         kept: list[float] = []
         for s in slots:
             if not kept or s >= kept[-1] + door + 0.5:
@@ -179,10 +175,8 @@ def rooms(
         if length <= max_room:
             return
         wide = depth == 0 or length > 3 * max_room
-        if wide and length >= 2 * min_room + corridor + 2 * t:
-            gap = corridor + 2 * t
-        else:
-            gap = t
+        fits = length >= 2 * min_room + corridor + 2 * t
+        gap = corridor + 2 * t if wide and fits else t
         if hi - min_room - gap < lo + min_room:
             return
         for _ in range(30):
@@ -236,9 +230,10 @@ def obstacles(
         if covered >= target:
             break
         rw, rh = (_snap(v) for v in rng.uniform(0.3, max_side, size=2))
-        x0 = _snap(rng.uniform(gap, w - gap - rw)) if w - 2 * gap > rw else -1.0
-        y0 = _snap(rng.uniform(gap, h - gap - rh)) if h - 2 * gap > rh else -1.0
-        if x0 < gap - 1e-6 or y0 < gap - 1e-6 or x0 + rw > w - gap + 1e-6 or y0 + rh > h - gap + 1e-6:
+        if w - 2 * gap <= rw or h - 2 * gap <= rh:
+            continue
+        x0, y0 = _snap(rng.uniform(gap, w - gap - rw)), _snap(rng.uniform(gap, h - gap - rh))
+        if min(x0, y0) < gap - 1e-6 or x0 + rw > w - gap + 1e-6 or y0 + rh > h - gap + 1e-6:
             continue
         if any(
             x0 - gap < r[2] and r[0] < x0 + rw + gap and y0 - gap < r[3] and r[1] < y0 + rh + gap
@@ -322,9 +317,7 @@ def maze(
             if not kept and run is not None:
                 rects.append([xs[run] - t / 2, ys[j] - t / 2, xs[i] + t / 2, ys[j] + t / 2])
                 run = None
-    clipped = [
-        [max(r[0], 0.0), max(r[1], 0.0), min(r[2], w), min(r[3], h)] for r in rects
-    ]
+    clipped = [[max(r[0], 0.0), max(r[1], 0.0), min(r[2], w), min(r[3], h)] for r in rects]
     return _finish(f"generated:maze:{seed}", (0.0, 0.0, w, h), clipped, seed)
 
 

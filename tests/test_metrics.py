@@ -152,16 +152,17 @@ def test_acceptance_index_and_accuracy_of_truth() -> None:
 
 
 def test_accuracy_tolerates_one_cell_of_occupied_offset() -> None:
-    labels = np.array([[FREE] * 5] * 5, dtype=np.uint8)
-    labels[2, 2] = SOLID
+    labels = np.full((7, 7), FREE, dtype=np.uint8)
+    labels[3, 3] = SOLID
     labels[0, 0] = UNREACHABLE
-    m = np.full((5, 5), -1, dtype=np.int8)
-    m[2, 3] = 1  # one cell off: correct
-    m[0, 4] = 1  # two cells off: wrong
+    m = np.full((7, 7), -1, dtype=np.int8)
+    m[3, 4] = 1  # one cell off: correct
+    m[3, 5] = 1  # two cells off (and two from the raster's edge): wrong
+    m[0, 3] = 1  # on the edge, next to the enclosing wall: correct
     m[1, 1] = 0  # free on free: correct
-    m[2, 2] = 0  # free on solid: wrong
-    assert metrics.accuracy(m, labels) == pytest.approx(0.5)
-    assert metrics.coverage(m, labels) == pytest.approx(1 / 23)
+    m[3, 3] = 0  # free on solid: wrong
+    assert metrics.accuracy(m, labels) == pytest.approx(3 / 5)
+    assert metrics.coverage(m, labels) == pytest.approx(1 / 47)
 
 
 def test_steps_to_overlap_and_summary() -> None:

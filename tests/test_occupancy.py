@@ -60,7 +60,7 @@ def test_parked_robot_facing_wall_marks_the_wall(sonar: str) -> None:
 
 
 def test_max_range_readings_only_clear_and_clamp_holds() -> None:
-    model = ConeModel(clamp=3.0, protect_free=False)
+    model = ConeModel(clamp=3.0, noecho_floor=None)
     grid = OccupancyGrid.centred((0.0, 0.0), 1.0)
     for _ in range(50):
         update_grid(grid, np.zeros(3), np.full(N_SONARS, SONAR_MAX_RANGE), model)
@@ -68,20 +68,27 @@ def test_max_range_readings_only_clear_and_clamp_holds() -> None:
     assert grid.logodds.max() == 0.0
     assert grid.logodds.min() == pytest.approx(-3.0)
     assert np.count_nonzero(grid.labels() == 1) == 0
+    # by default no-echo readings clear only down to the no-echo floor: never "free" alone
+    floored = OccupancyGrid.centred((0.0, 0.0), 6.0)
+    for _ in range(50):
+        update_grid(floored, np.zeros(3), np.full(N_SONARS, SONAR_MAX_RANGE))
+    assert floored.logodds.min() == pytest.approx(FREE_LOGODDS / 2)
+    assert np.count_nonzero(floored.labels() != -1) == 0
     for _ in range(50):
         update_grid(grid, np.zeros(3), np.full(N_SONARS, 1.0), model)
     assert grid.logodds.max() == pytest.approx(3.0)
 
 
 def test_protect_free_keeps_known_floor() -> None:
+    protected = ConeModel(protect_free=True)
     grid = OccupancyGrid.centred((0.0, 0.0), 1.0)
-    update_grid(grid, np.zeros(3), np.full(N_SONARS, 3.0))
-    update_grid(grid, np.zeros(3), np.full(N_SONARS, 3.0))
+    update_grid(grid, np.zeros(3), np.full(N_SONARS, 3.0), protected)
+    update_grid(grid, np.zeros(3), np.full(N_SONARS, 3.0), protected)
     free_before = grid.labels() == 0
     for _ in range(10):  # an obstacle appears at 1.5 m: its echo cannot flip known floor
-        update_grid(grid, np.zeros(3), np.full(N_SONARS, 1.5))
+        update_grid(grid, np.zeros(3), np.full(N_SONARS, 1.5), protected)
     assert np.all(grid.labels()[free_before] == 0)
-    unprotected = ConeModel(protect_free=False)
+    unprotected = ConeModel()
     for _ in range(10):
         update_grid(grid, np.zeros(3), np.full(N_SONARS, 1.5), unprotected)
     assert np.count_nonzero(grid.labels()[free_before] == 1) > 50

@@ -22,8 +22,15 @@ def write_map(tmp_path, pixels, name="map", suffix=".pgm", **meta):
     """Write a map_server map from grey pixels [row, col] (row 0 at the top)."""
     image = tmp_path / f"{name}{suffix}"
     Image.fromarray(np.asarray(pixels, dtype=np.uint8)).save(image)
-    data = {"image": image.name, "resolution": 0.05, "origin": [0.0, 0.0, 0.0], "negate": 0,
-            "occupied_thresh": 0.65, "free_thresh": 0.196, **meta}
+    data = {
+        "image": image.name,
+        "resolution": 0.05,
+        "origin": [0.0, 0.0, 0.0],
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.196,
+        **meta,
+    }
     path = tmp_path / f"{name}.yaml"
     path.write_text(yaml.safe_dump(data))
     return path
@@ -33,7 +40,7 @@ def room_pixels(n=80, wall=1):
     """A free square room of n x n pixels with a `wall`-pixel frame and a 1-pixel partition."""
     px = np.full((n, n), 254, np.uint8)
     px[:wall], px[-wall:], px[:, :wall], px[:, -wall:] = 0, 0, 0, 0
-    px[10:n - 10, n // 2] = 0  # thin partition, 1 pixel
+    px[10 : n - 10, n // 2] = 0  # thin partition, 1 pixel
     return px
 
 

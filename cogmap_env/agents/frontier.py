@@ -37,7 +37,6 @@ from cogmap_env.agents.grid_planning import (
     distance_field,
     extract_path,
     fill_gaps,
-    frontier_cells,
     frontier_clusters,
     traversal_cost,
 )
@@ -256,7 +255,7 @@ class Frontier:
         res = grid.resolution
         labels = fill_gaps(grid.labels())
         cost, lethal = traversal_cost(labels, res, self._lethal, cfg.soft_radius)
-        cells, cluster = frontier_clusters(frontier_cells(labels), cfg.min_cluster)
+        cells, cluster = frontier_clusters(labels, cfg.min_cluster)
         centres = grid.cell_centres(cells)
         n_clusters = int(cluster.max()) + 1 if cluster.size else 0
         sizes = np.bincount(cluster, minlength=n_clusters).astype(np.float64)

@@ -7,16 +7,13 @@ resolution for metres).
 
 from __future__ import annotations
 
-import heapq
 import math
 
 import numba
 import numpy as np
-from scipy import ndimage
 
 from cogmap_env.occupancy import FREE_LABEL, OCCUPIED_LABEL, UNKNOWN_LABEL, OccupancyGrid
 
-_EIGHT = np.ones((3, 3), dtype=bool)
 _DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1], dtype=np.int64)
 _DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)
 _STEP = np.array(
@@ -44,16 +41,60 @@ def crop_known(grid: OccupancyGrid, margin: int = 2) -> OccupancyGrid:
     return out
 
 
-def fill_gaps(labels: np.ndarray) -> np.ndarray:
-    """Labels with thin unknown slivers inside free space (sonar cone gaps) relabelled free.
+@numba.njit(cache=True)
+def _fill_gaps(labels, out):
+    ny, nx = labels.shape
+    for iy in range(ny):
+        for ix in range(nx):
+            v = labels[iy, ix]
+            out[iy, ix] = v
+            if v != UNKNOWN_LABEL or iy == 0 or ix == 0 or iy == ny - 1 or ix == nx - 1:
+                continue
+            for m in range(4):
+                dy, dx = _DY[m], _DX[m]
+                if (
+                    labels[iy + dy, ix + dx] == FREE_LABEL
+                    and labels[iy - dy, ix - dx] == FREE_LABEL
+                ):
+                    out[iy, ix] = FREE_LABEL
+                    break
 
-    Unknown cells that a 3x3 morphological closing of the free region covers become free.
+
+def fill_gaps(labels: np.ndarray) -> np.ndarray:
+    """Labels with one-cell unknown slivers inside free space (sonar cone gaps) made free.
+
+    An unknown cell becomes free when both cells on opposite sides of it (left-right,
+    up-down or a diagonal pair) are free.
     """
-    free = labels == FREE_LABEL
-    closed = ndimage.binary_closing(free, structure=_EIGHT)
-    out = labels.copy()
-    out[closed & (labels == UNKNOWN_LABEL)] = FREE_LABEL
+    out = np.empty_like(labels)
+    _fill_gaps(labels, out)
     return out
+
+
+@numba.njit(cache=True)
+def _costs(labels, reach, lethal_cells, soft_cells, soft_penalty, lethal_penalty, cost, lethal):
+    ny, nx = labels.shape
+    clear = np.full((ny, nx), np.inf)
+    for iy in range(ny):
+        for ix in range(nx):
+            if labels[iy, ix] != OCCUPIED_LABEL:
+                continue
+            for jy in range(max(iy - reach, 0), min(iy + reach + 1, ny)):
+                for jx in range(max(ix - reach, 0), min(ix + reach + 1, nx)):
+                    d = math.sqrt((jy - iy) ** 2 + (jx - ix) ** 2)
+                    if d < clear[jy, jx]:
+                        clear[jy, jx] = d
+    span = max(soft_cells - lethal_cells, 1e-6)
+    for iy in range(ny):
+        for ix in range(nx):
+            d = clear[iy, ix]
+            lethal[iy, ix] = d <= lethal_cells
+            if labels[iy, ix] != FREE_LABEL:
+                cost[iy, ix] = np.inf
+            elif d <= lethal_cells:
+                cost[iy, ix] = 1.0 + lethal_penalty
+            else:
+                cost[iy, ix] = 1.0 + soft_penalty * min(max((soft_cells - d) / span, 0.0), 1.0)
 
 
 def traversal_cost(
@@ -67,48 +108,72 @@ def traversal_cost(
     """Per-cell cost of entering a cell (float64, inf = impassable) and the lethal mask.
 
     Only free cells are passable. A free cell whose centre is within `lethal_radius` (m) of an
-    occupied cell is lethal (the robot would touch it): it costs 1 + `lethal_penalty` and
-    `distance_field` enters it only from another lethal cell (to escape after starting
+    occupied cell's centre is lethal (the robot would touch it): it costs 1 + `lethal_penalty`
+    and `distance_field` enters it only from another lethal cell (to escape after starting
     there). Free cells within `soft_radius` cost up to 1 + `soft_penalty`, linearly.
     """
-    occupied = labels == OCCUPIED_LABEL
-    if occupied.any():
-        clearance = ndimage.distance_transform_edt(~occupied) * resolution
-    else:
-        clearance = np.full(labels.shape, np.inf)
-    span = max(soft_radius - lethal_radius, 1e-6)
-    cost = 1.0 + soft_penalty * np.clip((soft_radius - clearance) / span, 0.0, 1.0)
-    lethal = clearance <= lethal_radius
-    cost[lethal] = 1.0 + lethal_penalty
-    cost[labels != FREE_LABEL] = np.inf
+    lethal_cells, soft_cells = lethal_radius / resolution, soft_radius / resolution
+    reach = int(math.ceil(max(lethal_cells, soft_cells)))
+    cost = np.empty(labels.shape)
+    lethal = np.empty(labels.shape, dtype=np.bool_)
+    _costs(labels, reach, lethal_cells, soft_cells, soft_penalty, lethal_penalty, cost, lethal)
     return cost, lethal
 
 
 @numba.njit(cache=True)
-def _dijkstra(cost, lethal, sy, sx, dist, parent, dys, dxs, steps):
+def _dijkstra(cost, lethal, sy, sx, dist, parent):
+    """Dijkstra with a binary heap in flat arrays (lazy deletion)."""
     ny, nx = cost.shape
+    cap = 8 * ny * nx + 1
+    keys = np.empty(cap)
+    vals = np.empty(cap, dtype=np.int64)
+    size = 1
+    keys[0] = 0.0
+    vals[0] = sy * nx + sx
     dist[sy, sx] = 0.0
-    heap = [(0.0, sy * nx + sx)]
-    while len(heap) > 0:
-        d, k = heapq.heappop(heap)
+    while size > 0:
+        d, k = keys[0], vals[0]
+        size -= 1
+        if size > 0:  # move the last item to the root and sift it down
+            key, val = keys[size], vals[size]
+            i = 0
+            while True:
+                c = 2 * i + 1
+                if c >= size:
+                    break
+                if c + 1 < size and keys[c + 1] < keys[c]:
+                    c += 1
+                if keys[c] >= key:
+                    break
+                keys[i], vals[i] = keys[c], vals[c]
+                i = c
+            keys[i], vals[i] = key, val
         y = k // nx
         x = k - y * nx
         if d > dist[y, x]:
             continue
         inside = lethal[y, x] or (y == sy and x == sx)
         for m in range(8):
-            yy = y + dys[m]
-            xx = x + dxs[m]
+            yy = y + _DY[m]
+            xx = x + _DX[m]
             if yy < 0 or yy >= ny or xx < 0 or xx >= nx:
                 continue
             c = cost[yy, xx]
             if c == np.inf or (lethal[yy, xx] and not inside):
                 continue
-            nd = d + steps[m] * c
+            nd = d + _STEP[m] * c
             if nd < dist[yy, xx]:
                 dist[yy, xx] = nd
                 parent[yy, xx] = k
-                heapq.heappush(heap, (nd, yy * nx + xx))
+                i = size  # push: sift up
+                size += 1
+                while i > 0:
+                    p = (i - 1) // 2
+                    if keys[p] <= nd:
+                        break
+                    keys[i], vals[i] = keys[p], vals[p]
+                    i = p
+                keys[i], vals[i] = nd, yy * nx + xx
 
 
 def distance_field(
@@ -125,7 +190,7 @@ def distance_field(
     sx, sy = int(start[0]), int(start[1])
     ny, nx = cost.shape
     if 0 <= sx < nx and 0 <= sy < ny:
-        _dijkstra(cost, lethal, sy, sx, dist, parent, _DY, _DX, _STEP)
+        _dijkstra(cost, lethal, sy, sx, dist, parent)
     return dist, parent
 
 
@@ -143,26 +208,54 @@ def extract_path(parent: np.ndarray, goal: tuple[int, int]) -> np.ndarray:
     return np.column_stack([cells % nx, cells // nx])
 
 
-def frontier_cells(labels: np.ndarray) -> np.ndarray:
-    """Boolean [iy, ix]: free cells with an unknown 4-neighbour (cells off the grid are unknown)."""
-    unknown = np.pad(labels == UNKNOWN_LABEL, 1, constant_values=True)
-    near = unknown[:-2, 1:-1] | unknown[2:, 1:-1] | unknown[1:-1, :-2] | unknown[1:-1, 2:]
-    return (labels == FREE_LABEL) & near
+@numba.njit(cache=True)
+def _frontiers(labels, min_size):
+    ny, nx = labels.shape
+    is_frontier = np.zeros((ny, nx), dtype=np.bool_)
+    for iy in range(ny):
+        for ix in range(nx):
+            if labels[iy, ix] != FREE_LABEL:
+                continue
+            for m in (1, 3, 4, 6):  # the 4-neighbours; off the grid counts as unknown
+                yy, xx = iy + _DY[m], ix + _DX[m]
+                if yy < 0 or yy >= ny or xx < 0 or xx >= nx or labels[yy, xx] == UNKNOWN_LABEL:
+                    is_frontier[iy, ix] = True
+                    break
+    seen = np.zeros((ny, nx), dtype=np.bool_)
+    cells = np.empty((ny * nx, 2), dtype=np.int64)
+    cluster = np.empty(ny * nx, dtype=np.int64)
+    n_out = 0
+    n_clusters = 0
+    for iy in range(ny):
+        for ix in range(nx):
+            if not is_frontier[iy, ix] or seen[iy, ix]:
+                continue
+            seen[iy, ix] = True
+            first = n_out
+            cells[n_out, 0], cells[n_out, 1] = ix, iy
+            n_out += 1
+            head = first
+            while head < n_out:  # breadth-first flood fill, the queue is cells[first:n_out]
+                x, y = cells[head, 0], cells[head, 1]
+                head += 1
+                for m in range(8):
+                    yy, xx = y + _DY[m], x + _DX[m]
+                    if 0 <= yy < ny and 0 <= xx < nx and is_frontier[yy, xx] and not seen[yy, xx]:
+                        seen[yy, xx] = True
+                        cells[n_out, 0], cells[n_out, 1] = xx, yy
+                        n_out += 1
+            if n_out - first < min_size:
+                n_out = first
+            else:
+                cluster[first:n_out] = n_clusters
+                n_clusters += 1
+    return cells[:n_out].copy(), cluster[:n_out].copy()
 
 
-def frontier_clusters(frontier: np.ndarray, min_size: int) -> tuple[np.ndarray, np.ndarray]:
-    """8-connected clusters of frontier cells with at least `min_size` cells.
+def frontier_clusters(labels: np.ndarray, min_size: int) -> tuple[np.ndarray, np.ndarray]:
+    """Frontier cells (free with an unknown 4-neighbour; off-grid counts as unknown) in
+    8-connected clusters of at least `min_size` cells.
 
     Returns (cells (M, 2) as (ix, iy), cluster index (M,) in 0..C-1), cells ordered by cluster.
     """
-    labelled, n = ndimage.label(frontier, structure=_EIGHT)
-    if n == 0:
-        return np.zeros((0, 2), np.int64), np.zeros(0, np.int64)
-    sizes = np.bincount(labelled.ravel(), minlength=n + 1)
-    keep = sizes >= min_size
-    keep[0] = False
-    iy, ix = np.nonzero(keep[labelled])
-    lab = labelled[iy, ix]
-    remap = np.cumsum(keep) - 1
-    order = np.argsort(remap[lab], kind="stable")
-    return np.column_stack([ix, iy])[order], remap[lab][order]
+    return _frontiers(labels, int(min_size))

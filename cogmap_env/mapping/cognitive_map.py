@@ -66,6 +66,7 @@ class CognitiveMap:
         self.partitions: Partitions | None = None
         self._obstacles: list[tuple[float, ...]] = []
         self._here: int | None = None
+        self._here_xy = (0.0, 0.0)
 
     @property
     def theta(self) -> float:
@@ -103,10 +104,11 @@ class CognitiveMap:
 
     def _track(self, xy: np.ndarray) -> None:
         c, s = math.cos(self.theta), math.sin(self.theta)
-        here = self.partitions.locate(c * xy[0] + s * xy[1], -s * xy[0] + c * xy[1])
+        q = (c * xy[0] + s * xy[1], -s * xy[0] + c * xy[1])
+        here = self.partitions.locate(*q)
         if here is not None and self._here is not None and here != self._here:
-            self.partitions.record_transition(self._here, here)
-        self._here = here
+            self.partitions.record_transition(self._here, here, (self._here_xy, q))
+        self._here, self._here_xy = here, q
 
     def _rebuild(self) -> None:
         if self._built_version == self.edges.version and self._map is not None:
@@ -141,7 +143,10 @@ class CognitiveMap:
         for o in todo:
             self.partitions.add_obstacle(o)
         self._obstacles = obstacles
-        self._here = None
+        c, s = math.cos(self.theta), math.sin(self.theta)
+        x, y = self._trail[-1]
+        self._here_xy = (c * x + s * y, -s * x + c * y)
+        self._here = self.partitions.locate(*self._here_xy)
 
     def corner_map(self) -> CornerMap:
         """Lines, corners and boundaries of the current map (rebuilt if stale)."""

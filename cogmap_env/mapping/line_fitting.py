@@ -176,7 +176,7 @@ class Rectifier:
         min_length: float = 0.5,
         min_points: int = 6,
         max_chi2: float = 4.0,
-        freeze_length: float = 3.0,
+        freeze_length: float = 6.0,
     ) -> None:
         self.snap_tol = snap_tol
         self.min_length = min_length

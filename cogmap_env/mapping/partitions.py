@@ -162,8 +162,18 @@ class Partitions:
                 return p.id
         return None
 
-    def record_transition(self, p_from: int, p_to: int) -> None:
-        """Remember that the robot crossed from partition ``p_from`` to ``p_to``."""
+    def record_transition(
+        self,
+        p_from: int,
+        p_to: int,
+        where: tuple[tuple[float, float], tuple[float, float]] | None = None,
+    ) -> None:
+        """Remember that the robot crossed from partition ``p_from`` to ``p_to``; ``where``:
+        the robot's places (x, y) just before and after (default: either side of the
+        shared boundary's midpoint)."""
+        if where is not None:
+            self.transition_points.append((tuple(where[0]), tuple(where[1])))
+            return
         a, b = self.parts[p_from].rect, self.parts[p_to].rect
         seg = shared_boundary(a, b)
         if seg is None:
@@ -173,7 +183,7 @@ class Partitions:
             m = np.array([0.5 * (sx0 + sx1), 0.5 * (sy0 + sy1)])
             n = np.sign(np.array(self.parts[p_to].centre) - np.array(self.parts[p_from].centre))
             n = n * (np.array([sx0 == sx1, sy0 == sy1], dtype=float))
-            pa, pb = tuple(m - 1e-4 * n), tuple(m + 1e-4 * n)
+            pa, pb = tuple(m - 0.02 * n), tuple(m + 0.02 * n)
         self.transition_points.append((pa, pb))
 
     def transitions(self) -> set[tuple[int, int]]:

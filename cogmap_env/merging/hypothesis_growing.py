@@ -19,8 +19,9 @@ Candidate rotations: with both graphs rectified (``graph["theta"]`` set) the fou
 ``theta_a - theta_b + k pi/2``; otherwise the strongest modes of the direction differences of
 length-compatible edge pairs (``max_rotations`` at most).
 
-Hypotheses (and vote groups) of one rotation are clustered greedily by the shift that maps
-their centroids, largest first, within ``cluster_trans_tol`` (hash buckets, so linear time); the
+Hypotheses (and vote groups) of one rotation are clustered by the shift that maps their
+centroids: peaks of a histogram of those shifts weighted by hypothesis size (bins of
+``cluster_trans_tol``, 3 x 3 neighbourhoods), so linear time; the
 ``max_clusters`` clusters matching most distinct corners are refitted on the union of their
 matches and scored by their support: the corners of B that land within ``match_dist`` of an A
 corner of the same type (refitted twice on those). Clusters come back best supported first.
@@ -28,7 +29,7 @@ corner of the same type (refitted twice on those). Clusters come back best suppo
 Work, for N corners and E edges per map and R rotations: seeding O(R E^2) vectorised, growth
 O(R * max_seeds) as sparse connected components, plus O(max_seeds * max_hypothesis_size * d^2)
 breadth-first steps (corner degree d <= 2 on boundaries) where partners are ambiguous, voting
-O(R N^2) vectorised, clustering O(H) hash look-ups for H hypotheses, scoring
+O(R N^2) vectorised, clustering O(H + histogram bins) vectorised for H hypotheses, scoring
 O(max_clusters * N log N). ``max_seeds``, ``max_hypothesis_size`` and ``max_clusters`` cap it.
 """
 
@@ -306,6 +307,46 @@ def _refit(ga: CornerArrays, gb: CornerArrays, pairs: list[tuple[int, int]], phi
     return fit_shift(gb.pos[ib], ga.pos[ia], phi)
 
 
+def _neighbourhood(grid: np.ndarray, op: np.ufunc) -> np.ndarray:
+    """``op`` (e.g. np.add) over each cell's 3 x 3 neighbourhood, zero outside."""
+    h, w = grid.shape
+    padded = np.pad(grid, 1)
+    out = padded[:h, :w].copy()
+    for dx in range(3):
+        for dy in range(3):
+            if dx or dy:
+                op(out, padded[dx : dx + h, dy : dy + w], out=out)
+    return out
+
+
+def _shift_peaks(
+    shifts: np.ndarray, weight: np.ndarray, cell: float, max_peaks: int
+) -> list[tuple[np.ndarray, float]]:
+    """Cluster hypotheses by shift: peaks of the weighted 2D histogram (bins of ``cell`` m,
+    summed over 3 x 3 bins, non-maximum suppression); a peak's members are the hypotheses in
+    its 3 x 3 bins."""
+    idx = np.floor((shifts - shifts.min(axis=0)) / cell).astype(np.int64) + 1
+    shape = tuple(idx.max(axis=0) + 2)
+    if shape[0] * shape[1] > 4_000_000:  # absurd spread: coarser bins keep memory bounded
+        return _shift_peaks(shifts, weight, cell * 2.0, max_peaks)
+    hist = np.zeros(shape)
+    np.add.at(hist, (idx[:, 0], idx[:, 1]), weight)
+    summed = _neighbourhood(hist, np.add)
+    px, py = np.nonzero(hist)
+    suppressed = np.zeros(shape, dtype=bool)
+    out = []
+    for k in np.argsort(-summed[px, py], kind="stable").tolist():
+        x, y = int(px[k]), int(py[k])
+        if suppressed[x, y]:
+            continue
+        suppressed[x - 1 : x + 2, y - 1 : y + 2] = True
+        members = np.flatnonzero((np.abs(idx[:, 0] - x) <= 1) & (np.abs(idx[:, 1] - y) <= 1))
+        out.append((members, float(summed[x, y])))
+        if len(out) >= max_peaks:
+            break
+    return out
+
+
 def _arrays(graph: nx.Graph | CornerArrays) -> CornerArrays:
     return graph if isinstance(graph, CornerArrays) else CornerArrays(graph)
 
@@ -338,29 +379,10 @@ def match_corner_graphs(
         ca = np.column_stack([np.bincount(owner, ga.pos[pairs[:, 0], d]) for d in (0, 1)])
         cb = np.column_stack([np.bincount(owner, gb.pos[pairs[:, 1], d]) for d in (0, 1)])
         shifts = (ca - cb @ rotation(phi).T) / size[:, None]
-        keys = np.floor(shifts / tt).astype(int).tolist()
-        shift_list = shifts.tolist()
-        buckets: dict[tuple[int, int], list[dict]] = {}
-        for k in np.argsort(-size, kind="stable").tolist():
-            tx, ty = shift_list[k]
-            kx, ky = keys[k]
-            home = None
-            for cell in (
-                (kx, ky), (kx - 1, ky), (kx + 1, ky), (kx, ky - 1), (kx, ky + 1),
-                (kx - 1, ky - 1), (kx - 1, ky + 1), (kx + 1, ky - 1), (kx + 1, ky + 1),
-            ):  # fmt: skip
-                for c in buckets.get(cell, ()):
-                    if abs(c["shift"][0] - tx) < tt and abs(c["shift"][1] - ty) < tt:
-                        home = c
-                        break
-                if home is not None:
-                    break
-            if home is None:
-                home = {"shift": (tx, ty), "phi": phi, "hyps": [], "block": block, "weight": 0}
-                clusters.append(home)
-                buckets.setdefault((kx, ky), []).append(home)
-            home["hyps"].append(k)
-            home["weight"] += int(size[k])
+        for members, weight in _shift_peaks(shifts, size, tt, opt.max_clusters):
+            clusters.append(
+                {"phi": phi, "hyps": members.tolist(), "block": block, "weight": weight}
+            )
     # Only the best supported clusters (distinct corners matched) are scored in full.
     clusters.sort(key=lambda c: -c["weight"])
     clusters = clusters[: opt.max_clusters]

@@ -1,0 +1,225 @@
+"""Frames of the environment: the world on the left, the merged map on the right.
+
+`Renderer.frame` returns uint8 (H, W, 3) images drawn with numpy and Pillow (no pygame);
+the static world is drawn once. Left panel: floor, walls and obstacles, each robot's sonar
+cones out to their readings, trails and footprints with heading. Right panel: the merged map
+(unknown grey, free white, occupied black) with each robot's estimated pose. `HumanWindow`
+shows frames in a pygame window (the optional `render` extra).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+from PIL import Image, ImageDraw
+
+from cogmap_env.occupancy import FREE_LOGODDS, OCCUPIED_LOGODDS, OccupancyGrid
+from cogmap_env.robot import FOOTPRINT, SONAR_CONE, SONAR_MAX_RANGE, SONAR_POSES
+from cogmap_env.world import World
+
+#: Robot colours (RGB), cycled.
+ROBOT_COLOURS = [
+    (220, 50, 47),
+    (38, 139, 210),
+    (133, 153, 0),
+    (211, 54, 130),
+    (181, 137, 0),
+    (42, 161, 152),
+    (108, 113, 196),
+    (203, 75, 22),
+]
+BACKGROUND = (60, 60, 60)
+FLOOR = (250, 250, 250)
+SOLID_COLOUR = (40, 40, 40)
+UNKNOWN_COLOUR = (150, 150, 150)
+MAP_FREE = (255, 255, 255)
+MAP_OCCUPIED = (0, 0, 0)
+_MARGIN = 10
+_ARC_POINTS = 6
+
+
+def _pale(colour: tuple[int, int, int], amount: float = 0.75) -> tuple[int, int, int]:
+    return tuple(int(c + (255 - c) * amount) for c in colour)  # type: ignore[return-value]
+
+
+class Renderer:
+    """Draws frames of one world at `size` = (width, height) pixels, two panels side by side."""
+
+    def __init__(self, world: World, size: tuple[int, int] = (800, 600)) -> None:
+        self.world = world
+        self.size = (int(size[0]), int(size[1]))
+        w, h = self.size
+        self.panel = (w // 2, h)
+        xmin, ymin, xmax, ymax = world.bounds
+        t = float(world.wall_rectangles[:, 2].max() - xmax)  # enclosing wall thickness
+        self._view = (xmin - t, ymin - t, xmax + t, ymax + t)
+        vw, vh = self._view[2] - self._view[0], self._view[3] - self._view[1]
+        self.scale = min((self.panel[0] - 2 * _MARGIN) / vw, (self.panel[1] - 2 * _MARGIN) / vh)
+        self._offset = (
+            (self.panel[0] - vw * self.scale) / 2,
+            (self.panel[1] - vh * self.scale) / 2,
+        )
+        self._background, self._walls, self._outside = self._draw_static()
+        self._lut = np.array([UNKNOWN_COLOUR, MAP_FREE, MAP_OCCUPIED], dtype=np.uint8)
+        cone = np.linspace(-SONAR_CONE / 2, SONAR_CONE / 2, _ARC_POINTS)
+        self._cone_angles = SONAR_POSES[:, 2:3] + cone[None, :]  # (16, P) robot frame
+
+    # ------------------------------------------------------------------ geometry
+    def to_pixels(self, xy: np.ndarray) -> np.ndarray:
+        """Panel pixel coordinates (..., 2) of world points (..., 2) in metres."""
+        xy = np.asarray(xy, dtype=np.float64)
+        px = self._offset[0] + (xy[..., 0] - self._view[0]) * self.scale
+        py = self._offset[1] + (self._view[3] - xy[..., 1]) * self.scale
+        return np.stack([px, py], axis=-1)
+
+    def _polygon(self, pts: np.ndarray) -> list[tuple[float, float]]:
+        return [tuple(p) for p in self.to_pixels(pts).tolist()]
+
+    def _draw_static(self) -> tuple[Image.Image, Image.Image, Image.Image]:
+        """Background panel, mask of the solids and mask of what lies outside the walls."""
+        img = Image.new("RGB", self.panel, BACKGROUND)
+        mask = Image.new("L", self.panel, 0)
+        outside = Image.new("L", self.panel, 255)
+        draw, mdraw = ImageDraw.Draw(img), ImageDraw.Draw(mask)
+        xmin, ymin, xmax, ymax = self.world.bounds
+        floor = self._polygon(np.array([[xmin, ymin], [xmax, ymin], [xmax, ymax], [xmin, ymax]]))
+        draw.polygon(floor, fill=FLOOR)
+        x0, y0, x1, y1 = self._view
+        ImageDraw.Draw(outside).polygon(
+            self._polygon(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])), fill=0
+        )
+        rects = np.vstack([self.world.rectangles.reshape(-1, 4), self.world.wall_rectangles])
+        for x0, y0, x1, y1 in rects:
+            mdraw.polygon(
+                self._polygon(np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])), fill=255
+            )
+        for poly in self.world.polygons:
+            mdraw.polygon(self._polygon(poly), fill=255)
+        img.paste(SOLID_COLOUR, mask=mask)
+        return img, mask, outside
+
+    # ------------------------------------------------------------------ frames
+    def frame(
+        self,
+        true_poses: np.ndarray,
+        ranges: np.ndarray | None = None,
+        trails: Sequence[np.ndarray] | None = None,
+        merged_map: OccupancyGrid | None = None,
+        est_world_poses: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """One frame, uint8 (H, W, 3).
+
+        Args:
+            true_poses: (N, 3) true robot poses (world, m and rad).
+            ranges: (N, 16) sonar readings (m); cones are drawn out to them.
+            trails: per robot, (K, 2) past positions (m).
+            merged_map: merged occupancy grid in the world frame (right panel).
+            est_world_poses: (N, 3) each robot's estimated pose in the world frame.
+        """
+        poses = np.asarray(true_poses, dtype=np.float64).reshape(-1, 3)
+        out = Image.new("RGB", self.size, BACKGROUND)
+        out.paste(self._world_panel(poses, ranges, trails), (0, 0))
+        out.paste(self._map_panel(merged_map, est_world_poses), (self.panel[0], 0))
+        return np.asarray(out)
+
+    def _world_panel(
+        self, poses: np.ndarray, ranges: np.ndarray | None, trails: Sequence[np.ndarray] | None
+    ) -> Image.Image:
+        img = self._background.copy()
+        draw = ImageDraw.Draw(img)
+        if ranges is not None:
+            ranges = np.asarray(ranges, dtype=np.float64).reshape(len(poses), -1)
+            for i, pose in enumerate(poses):
+                colour = ROBOT_COLOURS[i % len(ROBOT_COLOURS)]
+                fill, echo = _pale(colour, 0.8), _pale(colour, 0.3)
+                for apex, arc, hit in self._cones(pose, ranges[i]):
+                    draw.polygon([tuple(apex), *map(tuple, arc)], fill=fill)
+                    if hit:
+                        draw.line([tuple(p) for p in arc], fill=echo, width=2)
+            img.paste(SOLID_COLOUR, mask=self._walls)  # solids stay on top of the cones
+            img.paste(BACKGROUND, mask=self._outside)
+        if trails is not None:
+            for i, trail in enumerate(trails):
+                if trail is not None and len(trail) > 1:
+                    colour = ROBOT_COLOURS[i % len(ROBOT_COLOURS)]
+                    draw.line(self._polygon(np.asarray(trail)[:, :2]), fill=colour, width=1)
+        for i, pose in enumerate(poses):
+            self._draw_robot(draw, pose, ROBOT_COLOURS[i % len(ROBOT_COLOURS)], filled=True)
+        return img
+
+    def _cones(self, pose: np.ndarray, ranges: np.ndarray):  # noqa: ANN202 - generator
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        origins = pose[:2] + SONAR_POSES[:, :2] @ np.array([[c, s], [-s, c]])
+        angles = self._cone_angles + pose[2]
+        r = np.minimum(ranges, SONAR_MAX_RANGE)[:, None]
+        arcs = origins[:, None, :] + r[..., None] * np.stack([np.cos(angles), np.sin(angles)], -1)
+        apex_px = self.to_pixels(origins)
+        arc_px = self.to_pixels(arcs)
+        hits = ranges < SONAR_MAX_RANGE - 1e-3
+        for k in range(len(origins)):
+            yield apex_px[k], arc_px[k], bool(hits[k])
+
+    def _draw_robot(
+        self,
+        draw: ImageDraw.ImageDraw,
+        pose: np.ndarray,
+        colour: tuple[int, int, int],
+        filled: bool,
+    ) -> None:
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        body = pose[:2] + FOOTPRINT @ np.array([[c, s], [-s, c]])
+        pts = self._polygon(body)
+        if filled:
+            draw.polygon(pts, fill=colour, outline=(0, 0, 0))
+        else:
+            draw.polygon(pts, outline=colour, width=2)
+        nose = pose[:2] + 0.3 * np.array([c, s])
+        draw.line(self._polygon(np.array([pose[:2], nose])), fill=(0, 0, 0), width=2)
+
+    def _map_panel(self, grid: OccupancyGrid | None, est: np.ndarray | None) -> Image.Image:
+        img = Image.new("RGB", self.panel, BACKGROUND)
+        if grid is not None:
+            lo = grid.logodds
+            idx = np.where(lo < FREE_LOGODDS, 1, np.where(lo > OCCUPIED_LOGODDS, 2, 0))
+            rgb = self._lut[idx[::-1]]  # row 0 of the image is the top (max y)
+            x0, y0, x1, y1 = grid.extent
+            (px0, py0), (px1, py1) = self.to_pixels(np.array([[x0, y1], [x1, y0]]))
+            w, h = max(1, round(px1 - px0)), max(1, round(py1 - py0))
+            img.paste(
+                Image.fromarray(rgb).resize((w, h), Image.Resampling.NEAREST),
+                (round(px0), round(py0)),
+            )
+        if est is not None:
+            draw = ImageDraw.Draw(img)
+            for i, pose in enumerate(np.asarray(est, dtype=np.float64).reshape(-1, 3)):
+                self._draw_robot(draw, pose, ROBOT_COLOURS[i % len(ROBOT_COLOURS)], filled=False)
+        return img
+
+
+class HumanWindow:
+    """A pygame window showing frames ("human" render mode); pygame is imported lazily."""
+
+    def __init__(self, size: tuple[int, int], title: str = "cogmap_env") -> None:
+        try:
+            import pygame
+        except ImportError as exc:
+            raise ImportError(
+                "render_mode='human' needs pygame: pip install cogmap-env[render]"
+            ) from exc
+        self._pygame = pygame
+        pygame.display.init()
+        pygame.display.set_caption(title)
+        self._screen = pygame.display.set_mode(size)
+
+    def show(self, frame: np.ndarray) -> None:
+        """Display one uint8 (H, W, 3) frame and process window events."""
+        pg = self._pygame
+        pg.surfarray.blit_array(self._screen, np.ascontiguousarray(frame.swapaxes(0, 1)))
+        pg.display.flip()
+        pg.event.pump()
+
+    def close(self) -> None:
+        """Close the window."""
+        self._pygame.display.quit()
