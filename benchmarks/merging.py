@@ -66,25 +66,33 @@ def accuracy(n_pairs: int, baseline: bool, seed: int = 0) -> None:
 
     acc = [r for r in rows if r["acc"]]
     print(f"== {n_pairs} pairs, overlap 10-90 %, noise {NOISE}")
-    print(f"ours     : accepted {share(r['acc'] for r in rows)}, "
-          f"false merges (accepted, > 20 cm or > 3 deg) {sum(r['wrong'] for r in acc)} "
-          f"= {share(r['wrong'] for r in acc)} of accepted; "
-          f"median {1e3 * np.median([r['t'] for r in rows]):.0f} ms/pair")
+    print(
+        f"ours     : accepted {share(r['acc'] for r in rows)}, "
+        f"false merges (accepted, > 20 cm or > 3 deg) {sum(r['wrong'] for r in acc)} "
+        f"= {share(r['wrong'] for r in acc)} of accepted; "
+        f"median {1e3 * np.median([r['t'] for r in rows]):.0f} ms/pair"
+    )
     if baseline:
         bacc = [r for r in rows if r["base_acc"]]
-        print(f"baseline : correct {share(not r['base_wrong'] for r in rows)} raw; "
-              f"with our verification accepted {share(r['base_acc'] for r in rows)}, "
-              f"false merges {sum(r['base_wrong'] for r in bacc)}; "
-              f"median {1e3 * np.median([r['base_t'] for r in rows]):.0f} ms/pair")
-    print("overlap bin | pairs | ours success | ours false | baseline correct (raw) | baseline verified")
+        print(
+            f"baseline : correct {share(not r['base_wrong'] for r in rows)} raw; "
+            f"with our verification accepted {share(r['base_acc'] for r in rows)}, "
+            f"false merges {sum(r['base_wrong'] for r in bacc)}; "
+            f"median {1e3 * np.median([r['base_t'] for r in rows]):.0f} ms/pair"
+        )
+    print("overlap bin | pairs | ours success | ours false | baseline correct (raw) | verified")
     for lo, hi in BINS:
         sel = [r for r in rows if lo <= r["overlap"] < hi]
-        line = (f"{lo:.0%}-{hi:.0%}     | {len(sel):5d} | "
-                f"{share(r['acc'] and not r['wrong'] for r in sel)}       | "
-                f"{sum(r['acc'] and r['wrong'] for r in sel):10d} |")
+        line = (
+            f"{lo:.0%}-{hi:.0%}     | {len(sel):5d} | "
+            f"{share(r['acc'] and not r['wrong'] for r in sel)}       | "
+            f"{sum(r['acc'] and r['wrong'] for r in sel):10d} |"
+        )
         if baseline:
-            line += (f" {share(not r['base_wrong'] for r in sel)}                 | "
-                     f"{share(r['base_acc'] and not r['base_wrong'] for r in sel)}")
+            line += (
+                f" {share(not r['base_wrong'] for r in sel)}                 | "
+                f"{share(r['base_acc'] and not r['base_wrong'] for r in sel)}"
+            )
         print(line)
 
 
@@ -111,9 +119,11 @@ def speed_two_maps(seed: int = 1) -> None:
         w, c = _best_time(lambda a=a, b=b: merge(a, b))
         walls.append(w)
         cpus.append(c)
-    print(f"== two maps of {np.mean(corners):.0f} corners on average (10 pairs, best of 5): "
-          f"median {1e3 * np.median(walls):.1f} ms wall, {1e3 * np.median(cpus):.1f} ms CPU, "
-          f"worst {1e3 * max(walls):.1f} ms wall (target < 50 ms)")
+    print(
+        f"== two maps of {np.mean(corners):.0f} corners on average (10 pairs, best of 5): "
+        f"median {1e3 * np.median(walls):.1f} ms wall, {1e3 * np.median(cpus):.1f} ms CPU, "
+        f"worst {1e3 * max(walls):.1f} ms wall (target < 50 ms)"
+    )
 
 
 def speed_eight_robots(seed: int = 2) -> None:
@@ -131,9 +141,11 @@ def speed_eight_robots(seed: int = 2) -> None:
         if t is not None
     ]
     bad = sum(_wrong(e) for e in errors)
-    print(f"== 8 robots, 40 x 40 m, {sum(m.corner_graph.number_of_nodes() for m in maps)} corners: "
-          f"{w:.2f} s wall, {c:.2f} s CPU (target < 1 s); groups {res.groups}, "
-          f"{len(errors)} robots in the reference frame, {bad} off by > 20 cm / 3 deg")
+    print(
+        f"== 8 robots, 40 x 40 m, {sum(m.corner_graph.number_of_nodes() for m in maps)} corners: "
+        f"{w:.2f} s wall, {c:.2f} s CPU (target < 1 s); groups {res.groups}, "
+        f"{len(errors)} robots in the reference frame, {bad} off by > 20 cm / 3 deg"
+    )
 
 
 def main() -> None:

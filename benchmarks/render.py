@@ -40,8 +40,10 @@ def main() -> None:
     for _ in range(args.frames):
         frame = renderer.frame(poses, ranges, trails, mapper.merged_map(), poses)
     dt = (time.perf_counter() - t0) / args.frames
-    print(f"render 800x600, {len(poses)} robots, world {world.name}: "
-          f"{dt * 1e3:.2f} ms/frame = {1 / dt:.0f} fps")
+    print(
+        f"render 800x600, {len(poses)} robots, world {world.name}: "
+        f"{dt * 1e3:.2f} ms/frame = {1 / dt:.0f} fps"
+    )
     if args.out:
         Image.fromarray(frame).save(args.out)
 

@@ -45,10 +45,19 @@ def _pale(colour: tuple[int, int, int], amount: float = 0.75) -> tuple[int, int,
 
 
 class Renderer:
-    """Draws frames of one world at `size` = (width, height) pixels, two panels side by side."""
+    """Draws frames of one world at `size` = (width, height) pixels, two panels side by side.
 
-    def __init__(self, world: World, size: tuple[int, int] = (800, 600)) -> None:
+    With mode="human", `frame` also shows each frame in a pygame window (`HumanWindow`).
+    """
+
+    def __init__(
+        self, world: World, size: tuple[int, int] = (800, 600), mode: str = "rgb_array"
+    ) -> None:
+        if mode not in ("rgb_array", "human"):
+            raise ValueError(f"render mode must be 'rgb_array' or 'human', got {mode!r}")
         self.world = world
+        self.mode = mode
+        self._window: HumanWindow | None = None
         self.size = (int(size[0]), int(size[1]))
         w, h = self.size
         self.panel = (w // 2, h)
@@ -122,7 +131,18 @@ class Renderer:
         out = Image.new("RGB", self.size, BACKGROUND)
         out.paste(self._world_panel(poses, ranges, trails), (0, 0))
         out.paste(self._map_panel(merged_map, est_world_poses), (self.panel[0], 0))
-        return np.asarray(out)
+        frame = np.asarray(out)
+        if self.mode == "human":
+            if self._window is None:
+                self._window = HumanWindow(self.size)
+            self._window.show(frame)
+        return frame
+
+    def close(self) -> None:
+        """Close the human-mode window, if one is open."""
+        if self._window is not None:
+            self._window.close()
+            self._window = None
 
     def _world_panel(
         self, poses: np.ndarray, ranges: np.ndarray | None, trails: Sequence[np.ndarray] | None

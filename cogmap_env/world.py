@@ -91,6 +91,57 @@ def _points_in_polygon(px: np.ndarray, py: np.ndarray, poly: np.ndarray) -> np.n
     return inside
 
 
+def _line_outline(edges: np.ndarray) -> list[tuple[float, float, float]]:
+    """Boundary intervals (a0, a1, c) on one line from edges (K, 3): a0, a1, side.
+
+    side +1: solid on the positive side of the line, -1: on the negative side. A point is on
+    the boundary when exactly one side is solid.
+    """
+    cuts = np.unique(edges[:, :2])
+    mids = 0.5 * (cuts[:-1] + cuts[1:])
+    cover = (edges[:, 0:1] < mids) & (edges[:, 1:2] > mids)  # (K, M)
+    pos = (cover & (edges[:, 2:3] > 0)).any(0)
+    neg = (cover & (edges[:, 2:3] < 0)).any(0)
+    side = np.where(pos & ~neg, 1, np.where(neg & ~pos, -1, 0))
+    out = []
+    start = 0
+    for m in range(1, len(mids) + 1):
+        if m == len(mids) or side[m] != side[start]:
+            if side[start] != 0:
+                out.append((cuts[start], cuts[m], float(side[start])))
+            start = m
+    return out
+
+
+def _rectangle_outline(rects: np.ndarray, decimals: int = 4) -> np.ndarray:
+    """Segments (W, 4) of the outline of a union of axis-aligned rectangles (K, 4).
+
+    Edges on the same line are swept together, so shared edges between touching rectangles
+    vanish. Overlapping rectangles may leave inner edges, which are harmless for rays.
+    """
+    r = np.round(rects, decimals)
+    segs: list[list[float]] = []
+    for axis in (1, 0):  # 1: horizontal lines y = const, 0: vertical lines x = const
+        lo, hi = (r[:, 0], r[:, 2]) if axis == 1 else (r[:, 1], r[:, 3])
+        c0, c1 = (r[:, 1], r[:, 3]) if axis == 1 else (r[:, 0], r[:, 2])
+        lines = np.concatenate([c0, c1])
+        edges = np.column_stack(
+            [
+                np.concatenate([lo, lo]),
+                np.concatenate([hi, hi]),
+                np.concatenate([np.ones(len(r)), -np.ones(len(r))]),
+            ]
+        )
+        order = np.argsort(lines, kind="stable")
+        lines, edges = lines[order], edges[order]
+        bounds = np.flatnonzero(np.diff(lines)) + 1
+        for idx in np.split(np.arange(len(lines)), bounds):
+            c = lines[idx[0]]
+            for a0, a1, _ in _line_outline(edges[idx]):
+                segs.append([a0, c, a1, c] if axis == 1 else [c, a0, c, a1])
+    return np.asarray(segs, dtype=np.float64).reshape(-1, 4)
+
+
 def _polygon_area(poly: np.ndarray) -> float:
     x, y = poly[:, 0], poly[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
@@ -262,22 +313,24 @@ class World:
     def segments(self) -> np.ndarray:
         """(W, 4) solid boundary segments x0, y0, x1, y1 (m) that sonar rays can hit.
 
-        The enclosing walls contribute their inner faces; edges shared by two touching
-        rectangles of the same line are kept (harmless for raycasting).
+        The outline of the union of the rectangles and the enclosing walls (edges shared by
+        touching rectangles are dropped: maps made of thousands of merged rectangles keep
+        only their real boundary), plus every polygon edge.
         """
+        rects = np.vstack([self.wall_rectangles, self.rectangles])
+        segs = _rectangle_outline(rects)
         xmin, ymin, xmax, ymax = self.bounds
-        segs = [
-            [xmin, ymin, xmax, ymin],
-            [xmax, ymin, xmax, ymax],
-            [xmax, ymax, xmin, ymax],
-            [xmin, ymax, xmin, ymin],
-        ]
-        for x0, y0, x1, y1 in self.rectangles:
-            segs += [[x0, y0, x1, y0], [x1, y0, x1, y1], [x1, y1, x0, y1], [x0, y1, x0, y0]]
+        eps = 1e-6
+        inside = (
+            (np.minimum(segs[:, 0], segs[:, 2]) >= xmin - eps)
+            & (np.maximum(segs[:, 0], segs[:, 2]) <= xmax + eps)
+            & (np.minimum(segs[:, 1], segs[:, 3]) >= ymin - eps)
+            & (np.maximum(segs[:, 1], segs[:, 3]) <= ymax + eps)
+        )
+        parts = [segs[inside]]
         for poly in self.polygons:
-            nxt = np.roll(poly, -1, axis=0)
-            segs += np.column_stack([poly, nxt]).tolist()
-        return np.asarray(segs, dtype=np.float64)
+            parts.append(np.column_stack([poly, np.roll(poly, -1, axis=0)]))
+        return np.ascontiguousarray(np.vstack(parts), dtype=np.float64)
 
     def solid_at(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
         """Whether world points (m) lie inside something solid or outside the bounds."""

@@ -52,7 +52,7 @@ def test_merge_aligned_close_lines_only():
 
 
 def test_rectifier_fixes_orientation_and_snaps():
-    r = Rectifier(snap_tol=np.deg2rad(10))
+    r = Rectifier(snap_tol=np.deg2rad(10), freeze_length=3.0)
     first = fit_line(_wall(np.deg2rad(30.0), 0.0, length=4.0))
     r.observe([first])
     assert r.frozen and np.isclose(r.theta, np.deg2rad(30.0))

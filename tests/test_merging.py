@@ -204,3 +204,19 @@ def test_as_merge_input_duck_typing() -> None:
     with pytest.raises(TypeError):
         as_merge_input(42)
     assert merge(CognitiveMapLike(), m).accepted
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_maps_without_free_cells_merge_and_reject(seed: int) -> None:
+    rng = np.random.default_rng(600 + seed)
+    world = random_world(rng)
+    region_a, region_b = overlapping_regions(rng, world.bounds, (10.0, 10.0), 0.6)
+    pose_a, pose_b = random_pose(rng), random_pose(rng)
+    map_a = make_map(world, region_a, pose_a, rng, with_free=False)
+    map_b = make_map(world, region_b, pose_b, rng, with_free=False)
+    result = merge(map_a, map_b)
+    assert result.accepted, result.reason
+    dist, ang = error_at_centroid(result.transform, true_transform(pose_a, pose_b), map_b)
+    assert dist < 0.1 and ang < 1.0 * DEG
+    stranger = make_map(random_world(rng), (1, 1, 15, 15), random_pose(rng), rng, with_free=False)
+    assert not merge(stranger, map_b).accepted

@@ -36,6 +36,8 @@ def test_three_robots_join_one_frame_and_a_stranger_stays_out() -> None:
         dist, ang = transform_error(result.transforms[i], truth, maps[i].occupied.mean(axis=0))
         assert dist < 0.1 and ang < 1.0 * DEG
     assert not any(result.pairwise[(i, 3)].accepted for i in range(3))
+    for dist, ang in result.loop_errors.values():  # the merges left out agree with the tree
+        assert dist < 0.1 and ang < 1.0 * DEG
 
 
 def test_fuse_collapses_shared_corners(tmp_path) -> None:

@@ -58,6 +58,9 @@ def test_human_window_with_dummy_driver(monkeypatch) -> None:
     window = HumanWindow((320, 240))
     window.show(frame)
     window.close()
+    renderer = Renderer(WORLD, size=(320, 240), mode="human")
+    assert renderer.frame(poses, ranges).shape == (240, 320, 3)
+    renderer.close()
 
 
 def test_recording(tmp_path) -> None:

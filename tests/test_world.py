@@ -63,3 +63,19 @@ def test_sampled_starts_are_seeded_and_clear():
     assert not np.allclose(a, env.robot_poses())
     for x, y, _ in a:
         assert env.world.clearance(x, y) > 0.5
+
+
+def test_segments_are_the_outline_of_touching_rectangles():
+    world = cogmap_env.World.from_dict(
+        # two touching boxes forming one 2 x 1 block, and a box touching the left wall
+        {"bounds": [0, 0, 6, 4], "rectangles": [[2, 1, 3, 2], [3, 1, 4, 2], [0, 3, 1, 3.5]]}
+    )
+    segs = world.segments
+    lengths = np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1])
+    # room: 4 faces, minus the 0.5 m of the left wall covered by the third box
+    assert np.isclose(lengths.sum(), (2 * 6 + 2 * 4 - 0.5) + 6 + (1 + 1 + 0.5))
+    assert len(segs) == 5 + 4 + 3
+    # a ray's view is unchanged: nothing is hit between the two touching boxes
+    env = cogmap_env.parallel_env(world=world, n_robots=1, sonar="ideal")
+    obs, _ = env.reset(options={"start_poses": [(3.0, 0.5, np.pi / 2)]})
+    assert obs["robot_0"][3] == pytest.approx(0.5 - 0.166, abs=0.02)

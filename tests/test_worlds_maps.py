@@ -166,7 +166,7 @@ def test_largest_map_loads_fast():
 def test_describe_and_command(capsys):
     rows = describe_worlds(["paper_single", "generated:maze"])
     assert rows[0]["name"] == "paper_single" and rows[0]["rectangles"] == 3
-    assert rows[1]["free_area"] > 0 and rows[1]["segments"] == 4 + 4 * rows[1]["rectangles"]
+    assert rows[1]["free_area"] > 0 and 4 < rows[1]["segments"] <= 4 + 4 * rows[1]["rectangles"]
     assert worlds_command(["paper_single", "aws_small_house"]) == 0
     out = capsys.readouterr().out
     assert "aws_small_house" in out and "free m2" in out

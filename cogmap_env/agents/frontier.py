@@ -41,9 +41,14 @@ from cogmap_env.agents.grid_planning import (
     traversal_cost,
 )
 from cogmap_env.agents.reactive import heading_error
-from cogmap_env.occupancy import OccupancyGrid, SensorModel, update_grid
+from cogmap_env.occupancy import ConeModel, OccupancyGrid, SensorModel, update_grid
 
 Pose = tuple[float, float, float]
+
+#: Readings at or beyond this (m) count as no echo: the env adds range noise to max-range
+#: readings (sigma 6 cm at 5 m), which a model with the true maximum would take for echoes
+#: near 5 m and clear through the walls that a specular miss skipped.
+NO_ECHO_RANGE = robot.SONAR_MAX_RANGE - 0.25
 
 
 @dataclass
@@ -68,6 +73,9 @@ class FrontierConfig:
     backoff_steps: int = 12
     exclude_radius: float = 0.6
     fuse_clamp: float = 5.0
+    teammate_radius: float = 0.55
+    escape_radius: float = 0.5
+    lethal_penalty: float = 20.0
 
 
 @dataclass
@@ -123,7 +131,8 @@ class Frontier:
         coordinate: fuse maps and spread goals over robots whose odometry frames are known
             in a common frame (from ``infos[agent]["start_pose"]`` or `set_transforms`).
         config: tuning (`FrontierConfig`).
-        model: inverse sonar model for the grids (default: occupancy's cone model).
+        model: inverse sonar model for the grids (default: the cone model with no-echo
+            readings from `NO_ECHO_RANGE` on).
         resolution: grid cell size (m).
     """
 
@@ -136,9 +145,10 @@ class Frontier:
     ) -> None:
         self.coordinate = coordinate
         self.config = config or FrontierConfig()
-        self.model = model
+        self.model = model or ConeModel(max_range=NO_ECHO_RANGE)
         self.resolution = resolution
         self._lethal = robot.BODY_RADIUS + self.config.margin
+        self._escape = int(math.ceil(self.config.escape_radius / resolution))
         n = int(math.ceil(0.8 * robot.BODY_RADIUS / resolution))
         gy, gx = np.mgrid[-n : n + 1, -n : n + 1]
         self._disk = np.hypot(gx, gy) * resolution <= 0.8 * robot.BODY_RADIUS
@@ -239,13 +249,25 @@ class Frontier:
             r = self._robots[agent]
             self._plan_group(crop_known(r.grid), {agent: _IDENTITY}, [agent])
         if shared and any(a in shared for a in due):
-            fused = None
-            for agent in shared:
-                part = crop_known(self._robots[agent].grid)
-                fused = part.resampled(self._transforms[agent], fused, self.config.fuse_clamp)
-            self._fused = crop_known(fused)
+            parts = [(crop_known(self._robots[a].grid), self._transforms[a]) for a in shared]
+            self._fused = fused = self._fuse_frame(parts)
+            for part, frame in parts:
+                part.resampled(frame, fused, self.config.fuse_clamp)
             frames = {a: self._transforms[a] for a in shared}
-            self._plan_group(self._fused, frames, [a for a in due if a in shared])
+            self._plan_group(fused, frames, [a for a in due if a in shared])
+
+    def _fuse_frame(self, parts: list[tuple[OccupancyGrid, np.ndarray]]) -> OccupancyGrid:
+        """An empty fixed grid in the common frame that holds every placed part."""
+        corners = []
+        for part, frame in parts:
+            x0, y0, x1, y1 = part.extent
+            box = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
+            corners.append(_from_frame(frame, box))
+        pts = np.vstack(corners)
+        res = self.resolution
+        lo = np.floor(pts.min(axis=0) / res) * res
+        shape = np.ceil((pts.max(axis=0) - lo) / res).astype(int) + 1
+        return OccupancyGrid((int(shape[1]), int(shape[0])), tuple(lo), res, False, "common")
 
     def _plan_group(
         self, grid: OccupancyGrid, frames: dict[str, np.ndarray], planners: list[str]
@@ -254,7 +276,16 @@ class Frontier:
         cfg = self.config
         res = grid.resolution
         labels = fill_gaps(grid.labels())
-        cost, lethal = traversal_cost(labels, res, self._lethal, cfg.soft_radius)
+        cost, lethal = traversal_cost(
+            labels, res, self._lethal, cfg.soft_radius, lethal_penalty=cfg.lethal_penalty
+        )
+        near_mate = {}
+        if len(frames) > 1:  # teammates are obstacles that the map does not hold
+            everywhere = grid.cell_centres()
+            for agent, frame in frames.items():
+                at = compose(frame, self._robots[agent].pose)[:2]
+                gap = np.hypot(everywhere[..., 0] - at[0], everywhere[..., 1] - at[1])
+                near_mate[agent] = gap < cfg.teammate_radius
         cells, cluster = frontier_clusters(labels, cfg.min_cluster)
         centres = grid.cell_centres(cells)
         n_clusters = int(cluster.max()) + 1 if cluster.size else 0
@@ -273,7 +304,13 @@ class Frontier:
             r = self._robots[agent]
             frame = frames[agent]
             here = compose(frame, r.pose)
-            dist, parent = distance_field(cost, lethal, tuple(grid.world_to_cell(here[:2])))
+            blocked, weights = lethal, cost
+            mates = [m for a, m in near_mate.items() if a != agent]
+            if mates:
+                blocked = lethal | np.logical_or.reduce(mates)
+                weights = np.where(blocked & np.isfinite(cost), 1.0 + cfg.lethal_penalty, cost)
+            start = tuple(grid.world_to_cell(here[:2]))
+            dist, parent = distance_field(weights, blocked, start, self._escape)
             d = dist[cells[:, 1], cells[:, 0]] * res
             ok = np.isfinite(d)
             if r.excluded and ok.any():
@@ -315,13 +352,15 @@ class Frontier:
             return self._back_off(sonar)
         if r.path is None:
             return np.zeros(2, dtype=np.float32)
-        if len(r.history) >= cfg.stuck_steps:
-            if math.dist(r.history[0], r.history[-1]) < cfg.stuck_distance:
-                r.excluded.append(r.goal.copy())
-                r.goal = r.path = None
-                r.history.clear()
-                r.recover = cfg.backoff_steps
-                return self._back_off(sonar)
+        if (
+            len(r.history) >= cfg.stuck_steps
+            and math.dist(r.history[0], r.history[-1]) < cfg.stuck_distance
+        ):
+            r.excluded.append(r.goal.copy())
+            r.goal = r.path = None
+            r.history.clear()
+            r.recover = cfg.backoff_steps
+            return self._back_off(sonar)
         x, y, th = r.pose
         path = r.path
         window = path[r.progress : r.progress + 30]

@@ -22,15 +22,16 @@ _STEP = np.array(
 
 
 def crop_known(grid: OccupancyGrid, margin: int = 2) -> OccupancyGrid:
-    """A fixed grid (a view, no copy) of the bounding box of `grid`'s touched cells plus `margin`.
+    """A fixed grid (a view, no copy) of the bounding box of `grid`'s labelled cells + `margin`.
 
-    Growable grids carry large untouched borders; planning on the crop is much cheaper.
+    Growable grids carry large unknown borders; planning on the crop is much cheaper.
     """
-    L = grid.logodds
-    rows = np.flatnonzero(L.any(axis=1))
+    labelled = grid.labels() != UNKNOWN_LABEL
+    rows = np.flatnonzero(labelled.any(axis=1))
     if rows.size == 0:
         return grid
-    cols = np.flatnonzero(L.any(axis=0))
+    cols = np.flatnonzero(labelled.any(axis=0))
+    L = grid.logodds
     ny, nx = L.shape
     y0, y1 = max(int(rows[0]) - margin, 0), min(int(rows[-1]) + margin + 1, ny)
     x0, x1 = max(int(cols[0]) - margin, 0), min(int(cols[-1]) + margin + 1, nx)
@@ -72,18 +73,25 @@ def fill_gaps(labels: np.ndarray) -> np.ndarray:
 
 
 @numba.njit(cache=True)
-def _costs(labels, reach, lethal_cells, soft_cells, soft_penalty, lethal_penalty, cost, lethal):
+def _costs(labels, lethal_cells, soft_cells, soft_penalty, lethal_penalty, cost, lethal):
     ny, nx = labels.shape
-    clear = np.full((ny, nx), np.inf)
+    clear = np.full((ny, nx), np.inf)  # chamfer (1, sqrt 2) distance to occupied, in cells
     for iy in range(ny):
         for ix in range(nx):
-            if labels[iy, ix] != OCCUPIED_LABEL:
-                continue
-            for jy in range(max(iy - reach, 0), min(iy + reach + 1, ny)):
-                for jx in range(max(ix - reach, 0), min(ix + reach + 1, nx)):
-                    d = math.sqrt((jy - iy) ** 2 + (jx - ix) ** 2)
-                    if d < clear[jy, jx]:
-                        clear[jy, jx] = d
+            if labels[iy, ix] == OCCUPIED_LABEL:
+                clear[iy, ix] = 0.0
+    for sweep in range(2):
+        for j in range(ny):
+            iy = j if sweep == 0 else ny - 1 - j
+            for i in range(nx):
+                ix = i if sweep == 0 else nx - 1 - i
+                best = clear[iy, ix]
+                for m in range(4):  # the neighbours already visited in this sweep
+                    k = m if sweep == 0 else 7 - m
+                    yy, xx = iy + _DY[k], ix + _DX[k]
+                    if 0 <= yy < ny and 0 <= xx < nx:
+                        best = min(best, clear[yy, xx] + _STEP[k])
+                clear[iy, ix] = best
     span = max(soft_cells - lethal_cells, 1e-6)
     for iy in range(ny):
         for ix in range(nx):
@@ -107,90 +115,105 @@ def traversal_cost(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Per-cell cost of entering a cell (float64, inf = impassable) and the lethal mask.
 
-    Only free cells are passable. A free cell whose centre is within `lethal_radius` (m) of an
-    occupied cell's centre is lethal (the robot would touch it): it costs 1 + `lethal_penalty`
-    and `distance_field` enters it only from another lethal cell (to escape after starting
-    there). Free cells within `soft_radius` cost up to 1 + `soft_penalty`, linearly.
+    Only free cells are passable. A free cell whose centre is within `lethal_radius` (m,
+    chamfer distance) of an occupied cell's centre is lethal (the robot would touch it): it
+    costs 1 + `lethal_penalty`, and `distance_field` enters it only to escape from where the
+    robot stands. Free cells within `soft_radius` cost up to 1 + `soft_penalty`, linearly.
     """
     lethal_cells, soft_cells = lethal_radius / resolution, soft_radius / resolution
-    reach = int(math.ceil(max(lethal_cells, soft_cells)))
     cost = np.empty(labels.shape)
     lethal = np.empty(labels.shape, dtype=np.bool_)
-    _costs(labels, reach, lethal_cells, soft_cells, soft_penalty, lethal_penalty, cost, lethal)
+    _costs(labels, lethal_cells, soft_cells, soft_penalty, lethal_penalty, cost, lethal)
     return cost, lethal
 
 
+#: Dial's algorithm works on integer edge weights: a cell cost c and a step of 1 or sqrt 2
+#: cells weigh round(c * _COST_SCALE) * (_ORTHO or _DIAG).
+_COST_SCALE = 4
+_ORTHO, _DIAG = 5, 7
+_UNREACHED = np.iinfo(np.int64).max
+
+
 @numba.njit(cache=True)
-def _dijkstra(cost, lethal, sy, sx, dist, parent):
-    """Dijkstra with a binary heap in flat arrays (lazy deletion)."""
+def _dial(cost, lethal, sy, sx, escape, dist, parent):
+    """Dijkstra with a circular bucket queue (Dial's algorithm) on integer edge weights."""
     ny, nx = cost.shape
-    cap = 8 * ny * nx + 1
-    keys = np.empty(cap)
-    vals = np.empty(cap, dtype=np.int64)
-    size = 1
-    keys[0] = 0.0
-    vals[0] = sy * nx + sx
-    dist[sy, sx] = 0.0
-    while size > 0:
-        d, k = keys[0], vals[0]
-        size -= 1
-        if size > 0:  # move the last item to the root and sift it down
-            key, val = keys[size], vals[size]
-            i = 0
-            while True:
-                c = 2 * i + 1
-                if c >= size:
-                    break
-                if c + 1 < size and keys[c + 1] < keys[c]:
-                    c += 1
-                if keys[c] >= key:
-                    break
-                keys[i], vals[i] = keys[c], vals[c]
-                i = c
-            keys[i], vals[i] = key, val
+    n = ny * nx
+    max_cost = 1
+    weight = np.zeros(n, dtype=np.int64)  # 0: impassable
+    for iy in range(ny):
+        for ix in range(nx):
+            c = cost[iy, ix]
+            if c != np.inf:
+                w = int(c * _COST_SCALE + 0.5)
+                weight[iy * nx + ix] = w
+                max_cost = max(max_cost, w)
+    n_buckets = max_cost * _DIAG + 1
+    head = np.full(n_buckets, -1, dtype=np.int64)
+    node = np.empty(8 * n + 1, dtype=np.int64)
+    after = np.empty(8 * n + 1, dtype=np.int64)
+    df = dist.ravel()
+    pf = parent.ravel()
+    start = sy * nx + sx
+    df[start] = 0
+    node[0], after[0], head[0] = start, -1, 0
+    used, pending, now = 1, 1, 0
+    while pending > 0:
+        bucket = now % n_buckets
+        e = head[bucket]
+        if e < 0:
+            now += 1
+            continue
+        head[bucket] = after[e]
+        pending -= 1
+        k = node[e]
+        if df[k] != now:  # stale entry: k was reached by a shorter path since
+            continue
         y = k // nx
         x = k - y * nx
-        if d > dist[y, x]:
-            continue
-        inside = lethal[y, x] or (y == sy and x == sx)
+        inside = lethal[y, x] or k == start
         for m in range(8):
             yy = y + _DY[m]
             xx = x + _DX[m]
             if yy < 0 or yy >= ny or xx < 0 or xx >= nx:
                 continue
-            c = cost[yy, xx]
-            if c == np.inf or (lethal[yy, xx] and not inside):
+            q = yy * nx + xx
+            w = weight[q]
+            if w == 0:
                 continue
-            nd = d + _STEP[m] * c
-            if nd < dist[yy, xx]:
-                dist[yy, xx] = nd
-                parent[yy, xx] = k
-                i = size  # push: sift up
-                size += 1
-                while i > 0:
-                    p = (i - 1) // 2
-                    if keys[p] <= nd:
-                        break
-                    keys[i], vals[i] = keys[p], vals[p]
-                    i = p
-                keys[i], vals[i] = nd, yy * nx + xx
+            if lethal[yy, xx] and not (
+                inside and abs(yy - sy) <= escape and abs(xx - sx) <= escape
+            ):
+                continue
+            nd = now + w * (_ORTHO if _DY[m] == 0 or _DX[m] == 0 else _DIAG)
+            if nd < df[q]:
+                df[q] = nd
+                pf[q] = k
+                b = nd % n_buckets
+                node[used], after[used], head[b] = q, head[b], used
+                used += 1
+                pending += 1
 
 
 def distance_field(
-    cost: np.ndarray, lethal: np.ndarray, start: tuple[int, int]
+    cost: np.ndarray, lethal: np.ndarray, start: tuple[int, int], escape: int = 5
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Dijkstra from cell `start` (ix, iy) over 8 neighbours: (dist, parent).
+    """Shortest paths from cell `start` (ix, iy) over 8 neighbours: (dist, parent).
 
-    `dist` (float64 [iy, ix], inf where unreachable) is in cost-weighted cells; `parent` holds
-    each reached cell's predecessor as a flat index (-1 for the start and unreached cells).
-    The start cell may itself be impassable (the robot stands where the map is wrong).
+    `dist` (float64 [iy, ix], inf where unreachable) is in cost-weighted cells (costs rounded
+    to 1/4, diagonal steps weigh 1.4); `parent` holds each reached cell's predecessor as a
+    flat index (-1 for the start and unreached cells). The start cell may itself be
+    impassable (the robot stands where the map is wrong). Lethal cells are entered only
+    from the start or another lethal cell, within `escape` cells (Chebyshev) of the start:
+    paths may leave a lethal zone the robot stands in, never cross one elsewhere.
     """
-    dist = np.full(cost.shape, np.inf)
+    steps = np.full(cost.shape, _UNREACHED, dtype=np.int64)
     parent = np.full(cost.shape, -1, dtype=np.int64)
     sx, sy = int(start[0]), int(start[1])
     ny, nx = cost.shape
     if 0 <= sx < nx and 0 <= sy < ny:
-        _dijkstra(cost, lethal, sy, sx, dist, parent)
+        _dial(cost, lethal, sy, sx, int(escape), steps, parent)
+    dist = np.where(steps == _UNREACHED, np.inf, steps / float(_COST_SCALE * _ORTHO))
     return dist, parent
 
 

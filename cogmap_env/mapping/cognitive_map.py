@@ -66,7 +66,6 @@ class CognitiveMap:
         self.partitions: Partitions | None = None
         self._obstacles: list[tuple[float, ...]] = []
         self._here: int | None = None
-        self._here_xy = (0.0, 0.0)
 
     @property
     def theta(self) -> float:
@@ -104,11 +103,10 @@ class CognitiveMap:
 
     def _track(self, xy: np.ndarray) -> None:
         c, s = math.cos(self.theta), math.sin(self.theta)
-        q = (c * xy[0] + s * xy[1], -s * xy[0] + c * xy[1])
-        here = self.partitions.locate(*q)
+        here = self.partitions.locate(c * xy[0] + s * xy[1], -s * xy[0] + c * xy[1])
         if here is not None and self._here is not None and here != self._here:
-            self.partitions.record_transition(self._here, here, (self._here_xy, q))
-        self._here, self._here_xy = here, q
+            self.partitions.record_transition(self._here, here)
+        self._here = here
 
     def _rebuild(self) -> None:
         if self._built_version == self.edges.version and self._map is not None:
@@ -145,8 +143,7 @@ class CognitiveMap:
         self._obstacles = obstacles
         c, s = math.cos(self.theta), math.sin(self.theta)
         x, y = self._trail[-1]
-        self._here_xy = (c * x + s * y, -s * x + c * y)
-        self._here = self.partitions.locate(*self._here_xy)
+        self._here = self.partitions.locate(c * x + s * y, -s * x + c * y)
 
     def corner_map(self) -> CornerMap:
         """Lines, corners and boundaries of the current map (rebuilt if stale)."""

@@ -16,8 +16,13 @@ import numpy as np
 @numba.njit(cache=True)
 def _integrate(count, sum_x, sum_y, ox, oy, res, cells, logodds, l_occ, l_free):
     """Erase the cells under local cells below ``l_free``, then add those above ``l_occ``;
-    returns the number added."""
+    returns the number added, or -1 (nothing done) when a cell falls outside the grid."""
     ny, nx = count.shape
+    for i in range(cells.shape[0]):
+        ix = int(np.floor((cells[i, 0] - ox) / res))
+        iy = int(np.floor((cells[i, 1] - oy) / res))
+        if not (0 <= ix < nx and 0 <= iy < ny):
+            return -1
     for i in range(cells.shape[0]):
         if logodds[i] < l_free:
             ix = int(np.floor((cells[i, 0] - ox) / res))
@@ -72,21 +77,13 @@ class EdgePointMap:
     ) -> None:
         """Fold in local-grid cells (centres ``cells_xy`` (N, 2) m, ``logodds`` (N,)):
         cells below ``l_free`` erase what they cover, then cells above ``l_occ`` add."""
-        lo = cells_xy.min(axis=0)
-        hi = cells_xy.max(axis=0)
-        self._grow(lo, hi)
-        added = _integrate(
-            self.count,
-            self.sum_x,
-            self.sum_y,
-            self.origin[0],
-            self.origin[1],
-            self.resolution,
-            cells_xy,
-            logodds,
-            l_occ,
-            l_free,
-        )
+        args = (cells_xy, logodds, l_occ, l_free)
+        added = _integrate(self.count, self.sum_x, self.sum_y, *self.origin, self.resolution, *args)
+        if added < 0:
+            self._grow(cells_xy.min(axis=0), cells_xy.max(axis=0))
+            added = _integrate(
+                self.count, self.sum_x, self.sum_y, *self.origin, self.resolution, *args
+            )
         if added:
             self.version += 1
 

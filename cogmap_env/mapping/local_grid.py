@@ -22,7 +22,7 @@ import numpy as np
 from cogmap_env.mapping.sensor_models import SONAR_GEOMETRY, SensorModel, _sensor_inputs, cone_model
 
 
-def bayes_update(l_prev: np.ndarray | float, p: np.ndarray | float, l0: float = 0.0):
+def bayes_update(l_prev: np.ndarray | float, p: np.ndarray | float, l0: float = 0.0) -> np.ndarray:
     """Eq. (1) in log-odds: ``l_t = l_{t-1} + log(p / (1 - p)) - l_0``.
 
     ``l_prev``: previous log-odds of occupancy, ``p``: P(occupied | current reading) from the

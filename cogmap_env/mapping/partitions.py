@@ -162,29 +162,27 @@ class Partitions:
                 return p.id
         return None
 
-    def record_transition(
-        self,
-        p_from: int,
-        p_to: int,
-        where: tuple[tuple[float, float], tuple[float, float]] | None = None,
-    ) -> None:
-        """Remember that the robot crossed from partition ``p_from`` to ``p_to``; ``where``:
-        the robot's places (x, y) just before and after (default: either side of the
-        shared boundary's midpoint)."""
-        if where is not None:
-            self.transition_points.append((tuple(where[0]), tuple(where[1])))
-            return
-        a, b = self.parts[p_from].rect, self.parts[p_to].rect
-        seg = shared_boundary(a, b)
+    def record_transition(self, p_from: int, p_to: int) -> None:
+        """Remember that the robot crossed from partition ``p_from`` to ``p_to``.
+
+        Kept as two places either side of the shared boundary's midpoint, up to 0.25 m deep
+        (less in thin partitions), so that later re-cuts of the partitions keep it.
+        """
+        pf, pt = self.parts[p_from], self.parts[p_to]
+        seg = shared_boundary(pf.rect, pt.rect)
         if seg is None:
-            pa, pb = self.parts[p_from].centre, self.parts[p_to].centre
-        else:
-            (sx0, sy0), (sx1, sy1) = seg
-            m = np.array([0.5 * (sx0 + sx1), 0.5 * (sy0 + sy1)])
-            n = np.sign(np.array(self.parts[p_to].centre) - np.array(self.parts[p_from].centre))
-            n = n * (np.array([sx0 == sx1, sy0 == sy1], dtype=float))
-            pa, pb = tuple(m - 0.02 * n), tuple(m + 0.02 * n)
-        self.transition_points.append((pa, pb))
+            self.transition_points.append((pf.centre, pt.centre))
+            return
+        (sx0, sy0), (sx1, sy1) = seg
+        m = np.array([0.5 * (sx0 + sx1), 0.5 * (sy0 + sy1)])
+        axis = 0 if sx0 == sx1 else 1  # the boundary's normal axis
+        sign = np.sign(pt.centre[axis] - pf.centre[axis])
+        depth_f = 0.45 * (pf.rect[axis + 2] - pf.rect[axis])
+        depth_t = 0.45 * (pt.rect[axis + 2] - pt.rect[axis])
+        a, b = m.copy(), m.copy()
+        a[axis] -= sign * min(0.25, depth_f)
+        b[axis] += sign * min(0.25, depth_t)
+        self.transition_points.append((tuple(a), tuple(b)))
 
     def transitions(self) -> set[tuple[int, int]]:
         """Remembered transitions as (from id, to id) of the current partitions."""

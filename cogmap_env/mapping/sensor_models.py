@@ -44,15 +44,15 @@ def cone_model(
     it only clears), unknown (0.5) beyond. Outside the cone: 0.5. ``s2`` is unused.
     """
     del s2
-    shape = np.shape(d)
-    out = np.empty(int(np.prod(shape)))
+    d = np.asarray(d, dtype=np.float64)
+    out = np.empty(d.shape)
     _cone(
-        np.ravel(np.asarray(s1, dtype=np.float64)),
-        np.ravel(np.asarray(theta, dtype=np.float64)),
-        np.ravel(np.asarray(d, dtype=np.float64)),
-        band, half_cone, p_free, p_occ, max_range, out,
+        np.asarray(s1, dtype=np.float64).reshape(-1),
+        np.asarray(theta, dtype=np.float64).reshape(-1),
+        d.reshape(-1),
+        band, half_cone, p_free, p_occ, max_range, out.reshape(-1),
     )  # fmt: skip
-    return out.reshape(shape)
+    return out
 
 
 @numba.njit(cache=True)

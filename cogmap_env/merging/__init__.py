@@ -1,4 +1,4 @@
-"""Cognitive map merging (the paper's section 3): corner-graph hypothesis growing, ICP, verification.
+"""Cognitive map merging (the paper's section 3): corner-graph hypothesis growing, ICP, checks.
 
 Public API: :func:`merge` two maps, :func:`merge_all` N robots into one frame, :func:`fuse` maps
 through transforms, :func:`as_merge_input` to adapt map objects; transforms are (x, y, theta)

@@ -17,7 +17,9 @@ from cogmap_env.merging.geometry import Transform, rotation, wrap
 from cogmap_env.merging.inputs import as_merge_input
 
 
-def _raster(points: np.ndarray, origin: np.ndarray, res: float, shape: tuple[int, int]) -> np.ndarray:
+def _raster(
+    points: np.ndarray, origin: np.ndarray, res: float, shape: tuple[int, int]
+) -> np.ndarray:
     img = np.zeros(shape)
     idx = np.floor((points - origin) / res).astype(int)
     ok = (idx[:, 0] >= 0) & (idx[:, 1] >= 0) & (idx[:, 0] < shape[1]) & (idx[:, 1] < shape[0])

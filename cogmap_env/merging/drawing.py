@@ -72,7 +72,7 @@ def draw_fused(fused, path: str | Path) -> Path:
     if len(fused.free):
         ax.plot(fused.free[:, 0], fused.free[:, 1], ",", color="0.85")
     _draw_graph(ax, fused.corner_graph, fused.occupied)
-    for n, d in fused.corner_graph.nodes(data=True):
+    for _, d in fused.corner_graph.nodes(data=True):
         if len(d.get("members", ())) > 1:
             ax.plot(*d["pos"], "x", color="tab:red", ms=5)
     ax.set_title("merged map (x: corners seen by several robots)")

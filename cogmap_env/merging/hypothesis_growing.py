@@ -21,14 +21,15 @@ length-compatible edge pairs (``max_rotations`` at most).
 
 Hypotheses (and vote groups) of one rotation are clustered by the shift that maps their
 centroids: peaks of a histogram of those shifts weighted by hypothesis size (bins of
-``cluster_trans_tol``, 3 x 3 neighbourhoods), so linear time; the
-``max_clusters`` clusters matching most distinct corners are refitted on the union of their
-matches and scored by their support: the corners of B that land within ``match_dist`` of an A
-corner of the same type (refitted twice on those). Clusters come back best supported first.
+``cluster_trans_tol``, 3 x 3 neighbourhoods), so linear time; the ``max_clusters`` heaviest
+clusters are refitted on the union of their matches (largest hypotheses first, each corner
+used once) and scored by their support: the corners of B that land within ``match_dist`` of an A
+corner of the same type (refitted once on those). Clusters come back best supported first.
 
 Work, for N corners and E edges per map and R rotations: seeding O(R E^2) vectorised, growth
 O(R * max_seeds) as sparse connected components, plus O(max_seeds * max_hypothesis_size * d^2)
-breadth-first steps (corner degree d <= 2 on boundaries) where partners are ambiguous, voting
+breadth-first steps (corner degree d <= 2 on boundaries) where partners are ambiguous (a
+hypothesis without ambiguity is one-to-one, so at most min(N_a, N_b) pairs), voting
 O(R N^2) vectorised, clustering O(H + histogram bins) vectorised for H hypotheses, scoring
 O(max_clusters * N log N). ``max_seeds``, ``max_hypothesis_size`` and ``max_clusters`` cap it.
 """
@@ -126,7 +127,9 @@ def _lengths_agree(la: np.ndarray, lb: np.ndarray, opt: GrowingOptions) -> np.nd
     return np.abs(la - lb) <= opt.length_abs_tol + opt.length_rel_tol * np.maximum(la, lb)
 
 
-def _edge_pairs(ga: CornerArrays, gb: CornerArrays, opt: GrowingOptions) -> tuple[np.ndarray, np.ndarray]:
+def _edge_pairs(
+    ga: CornerArrays, gb: CornerArrays, opt: GrowingOptions
+) -> tuple[np.ndarray, np.ndarray]:
     """Index pairs (edge of A, edge of B) with agreeing end types and lengths."""
     ea, eb = np.meshgrid(np.arange(len(ga.src)), gb.forward, indexing="ij")
     ea, eb = ea.ravel(), eb.ravel()
@@ -257,21 +260,27 @@ def _hypotheses(
     return np.concatenate(pairs), np.concatenate(owner), n_hyp
 
 
+def _vote_pairs(ga: CornerArrays, gb: CornerArrays) -> tuple[np.ndarray, np.ndarray]:
+    """Same-type pairs of real (degree >= 2) corners: (ia, ib) index arrays."""
+    ia, ib = np.meshgrid(np.flatnonzero(~ga.loose), np.flatnonzero(~gb.loose), indexing="ij")
+    ia, ib = ia.ravel(), ib.ravel()
+    ok = ga.kind[ia] == gb.kind[ib]
+    return ia[ok], ib[ok]
+
+
 def _votes(
-    ga: CornerArrays, gb: CornerArrays, phi: float, opt: GrowingOptions
+    ga: CornerArrays, gb: CornerArrays, vote_pairs: tuple, phi: float, opt: GrowingOptions
 ) -> tuple[np.ndarray, np.ndarray, int]:
     """Groups of single same-type corner pairs that agree on the shift under ``phi``, in the
     layout of :func:`_hypotheses`."""
-    ia, ib = np.meshgrid(np.arange(len(ga.nodes)), np.arange(len(gb.nodes)), indexing="ij")
-    ia, ib = ia.ravel(), ib.ravel()
-    ok = _kinds_agree(ga, ia, gb, ib) & ~ga.loose[ia] & ~gb.loose[ib]
-    ia, ib = ia[ok], ib[ok]
+    ia, ib = vote_pairs
     if len(ia) < 2:
         return np.zeros((0, 2), dtype=int), np.zeros(0, dtype=int), 0
     shifts = ga.pos[ia] - gb.pos[ib] @ rotation(phi).T
     cells = np.floor(shifts / opt.cluster_trans_tol).astype(np.int64)
-    flat = (cells[:, 0] << 32) + cells[:, 1]
-    _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
+    cells -= cells.min(axis=0)
+    inverse = cells[:, 0] * (int(cells[:, 1].max()) + 1) + cells[:, 1]
+    counts = np.bincount(inverse)
     top = np.argsort(-counts, kind="stable")[: opt.votes_per_rotation]
     top = top[counts[top] >= 2]
     rank = np.full(len(counts), -1)
@@ -299,7 +308,9 @@ def _support(
     return list(zip(ia[keep].tolist(), ib[keep].tolist(), strict=True)), residual
 
 
-def _refit(ga: CornerArrays, gb: CornerArrays, pairs: list[tuple[int, int]], phi: float) -> Transform:
+def _refit(
+    ga: CornerArrays, gb: CornerArrays, pairs: list[tuple[int, int]], phi: float
+) -> Transform:
     ia = np.array([p[0] for p in pairs])
     ib = np.array([p[1] for p in pairs])
     if len(pairs) >= 2:
@@ -364,9 +375,10 @@ def match_corner_graphs(
     clusters: list[dict] = []
     tt = opt.cluster_trans_tol
     edge_pairs = _edge_pairs(ga, gb, opt)
+    vote_pairs = _vote_pairs(ga, gb)
     for phi in candidate_rotations(ga, gb, edge_pairs, opt):
         pairs_h, owner_h, n_h = _hypotheses(ga, gb, edge_pairs, phi, opt)
-        pairs_v, owner_v, n_v = _votes(ga, gb, phi, opt)
+        pairs_v, owner_v, n_v = _votes(ga, gb, vote_pairs, phi, opt)
         if n_h + n_v == 0:
             continue
         owner = np.concatenate([owner_h, owner_v + n_h])
@@ -380,10 +392,11 @@ def match_corner_graphs(
         cb = np.column_stack([np.bincount(owner, gb.pos[pairs[:, 1], d]) for d in (0, 1)])
         shifts = (ca - cb @ rotation(phi).T) / size[:, None]
         for members, weight in _shift_peaks(shifts, size, tt, opt.max_clusters):
+            members = members[np.argsort(-size[members], kind="stable")]  # largest first
             clusters.append(
                 {"phi": phi, "hyps": members.tolist(), "block": block, "weight": weight}
             )
-    # Only the best supported clusters (distinct corners matched) are scored in full.
+    # Only the heaviest clusters (summed hypothesis sizes) are scored in full.
     clusters.sort(key=lambda c: -c["weight"])
     clusters = clusters[: opt.max_clusters]
 
@@ -401,9 +414,7 @@ def match_corner_graphs(
                     union.append((ia, ib))
         transform = _refit(ga, gb, union, c["phi"])
         pairs, residual = _support(ga, gb, tree, transform, opt)
-        for _ in range(2):
-            if not pairs:
-                break
+        if pairs:
             transform = _refit(ga, gb, pairs, c["phi"])
             pairs, residual = _support(ga, gb, tree, transform, opt)
         out.append(

@@ -71,10 +71,11 @@ def icp(
     src = np.asarray(source, dtype=float).reshape(-1, 2)
     transform = tuple(float(v) for v in initial)
     threshold = max_dist
-    it = 0
+    done = 0
     if len(src) == 0 or len(tgt.points) < 2:
         return IcpResult(transform, 0, 0.0, 0.0, 0)
-    for it in range(1, iterations + 1):
+    for _ in range(iterations):
+        done += 1
         moved = apply(transform, src)
         dist, idx = tgt.tree.query(moved, distance_upper_bound=threshold)
         ok = np.isfinite(dist)
@@ -104,5 +105,5 @@ def icp(
         int(ok.sum()),
         float(ok.mean()),
         rmse,
-        it,
+        done,
     )

@@ -3,10 +3,9 @@
 Pipeline for two maps: corner-graph hypothesis growing proposes transforms (best supported
 first); the top ``max_verify`` with at least ``rival_support_ratio`` of the best support are
 screened by a loose check on a sample of cells (``screen_*``), and those that pass are refined
-by ICP on occupied cells and verified on the
-overlap. The best accepted one wins, unless another clearly different transform is accepted
-with a similar score (``ambiguity_ratio``): then the merge is refused as ambiguous, since a
-wrong merge is worse than none.
+by ICP on occupied cells and verified on the overlap. The best accepted one wins, unless
+another clearly different transform is accepted with a similar score (``ambiguity_ratio``):
+then the merge is refused as ambiguous, since a wrong merge is worse than none.
 """
 
 from __future__ import annotations
@@ -17,7 +16,7 @@ import networkx as nx
 import numpy as np
 from scipy.spatial import cKDTree
 
-from cogmap_env.merging.geometry import Transform, apply, compose, invert, wrap
+from cogmap_env.merging.geometry import Transform, apply, compose, invert, transform_error, wrap
 from cogmap_env.merging.hypothesis_growing import (
     CornerArrays,
     GrowingOptions,
@@ -34,7 +33,7 @@ class MergeOptions:
     """Pipeline settings; ``merge(**options)`` also takes any GrowingOptions/VerifyOptions field."""
 
     min_matches: int = 2
-    max_verify: int = 4
+    max_verify: int = 8
     rival_support_ratio: float = 0.5
     ambiguity_ratio: float = 0.8
     distinct_trans: float = 0.5
@@ -83,9 +82,10 @@ class _Prepared:
 
 
 def _distinct(t: Transform, u: Transform, opt: MergeOptions) -> bool:
-    return np.hypot(t[0] - u[0], t[1] - u[1]) > opt.distinct_trans or abs(
-        wrap(t[2] - u[2])
-    ) > opt.distinct_rot
+    return (
+        np.hypot(t[0] - u[0], t[1] - u[1]) > opt.distinct_trans
+        or abs(wrap(t[2] - u[2])) > opt.distinct_rot
+    )
 
 
 def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeResult:
@@ -169,6 +169,9 @@ class MultiMergeResult:
     lowest index robot of the largest group; ``transforms[i]`` takes robot i's frame into the
     reference frame (None when i is not in that group); ``group_transforms[g][i]`` takes robot i
     into the frame of ``min(groups[g])``. ``unmerged`` are robots matching nobody.
+    ``loop_errors[(i, j)]`` is, for each accepted merge left out of the tree, how far (m at
+    robot j's map centroid, rad) its transform disagrees with the tree's: a large value flags
+    an inconsistent (probably false) pairwise merge.
     """
 
     reference: int
@@ -178,6 +181,7 @@ class MultiMergeResult:
     unmerged: list[int]
     tree_edges: list[tuple[int, int]]
     pairwise: dict[tuple[int, int], MergeResult]
+    loop_errors: dict[tuple[int, int], tuple[float, float]]
 
 
 def merge_all(maps: list, **options: object) -> MultiMergeResult:
@@ -194,7 +198,9 @@ def merge_all(maps: list, **options: object) -> MultiMergeResult:
             pairwise[(i, j)] = res
             if res.accepted:
                 graph.add_edge(i, j, weight=res.score)
-    groups = sorted((sorted(c) for c in nx.connected_components(graph)), key=lambda c: (-len(c), c[0]))
+    groups = sorted(
+        (sorted(c) for c in nx.connected_components(graph)), key=lambda c: (-len(c), c[0])
+    )
     group_transforms, tree_edges = [], []
     for comp in groups:
         tree = nx.maximum_spanning_tree(graph.subgraph(comp))
@@ -205,6 +211,15 @@ def merge_all(maps: list, **options: object) -> MultiMergeResult:
             into[v] = compose(into[u], t_uv)
             tree_edges.append((min(u, v), max(u, v)))
         group_transforms.append(into)
+    loop_errors = {}
+    for i, j in graph.edges:
+        i, j = min(i, j), max(i, j)
+        if (i, j) in tree_edges:
+            continue
+        into = next(g for g in group_transforms if i in g)
+        centre = prepared[j].map.occupied.mean(axis=0) if len(prepared[j].map.occupied) else None
+        direct = compose(into[i], pairwise[(i, j)].transform)
+        loop_errors[(i, j)] = transform_error(direct, into[j], centre)
     main = group_transforms[0] if groups else {}
     return MultiMergeResult(
         reference=groups[0][0] if groups else 0,
@@ -214,6 +229,7 @@ def merge_all(maps: list, **options: object) -> MultiMergeResult:
         unmerged=[c[0] for c in groups if len(c) == 1],
         tree_edges=tree_edges,
         pairwise=pairwise,
+        loop_errors=loop_errors,
     )
 
 
@@ -230,16 +246,16 @@ class FusedMap:
     resolution: float
 
 
-def fuse(
-    maps: list, transforms: list[Transform | None], match_dist: float = 0.3
-) -> FusedMap:
+def fuse(maps: list, transforms: list[Transform | None], match_dist: float = 0.3) -> FusedMap:
     """Join ``maps`` through ``transforms`` (robot frame -> common frame; None: left out).
 
     Cells are snapped to a common grid of the finest resolution; a cell occupied in any map is
     occupied. Corners of different robots of the same type within ``match_dist`` (m) collapse.
     """
     inputs = [as_merge_input(m) for m in maps]
-    used = [(k, m, t) for k, (m, t) in enumerate(zip(inputs, transforms, strict=True)) if t is not None]
+    used = [
+        (k, m, t) for k, (m, t) in enumerate(zip(inputs, transforms, strict=True)) if t is not None
+    ]
     res = min((m.resolution for _, m, _ in used), default=0.1)
 
     def snap(pts: list[np.ndarray]) -> set[tuple[int, int]]:

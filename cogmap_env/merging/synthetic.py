@@ -56,7 +56,10 @@ def random_world(
         y0 = rng.uniform(gap, h - gap - bh)
         cand = (x0, y0, x0 + bw, y0 + bh)
         if all(
-            cand[0] > b[2] + gap or cand[2] < b[0] - gap or cand[1] > b[3] + gap or cand[3] < b[1] - gap
+            cand[0] > b[2] + gap
+            or cand[2] < b[0] - gap
+            or cand[1] > b[3] + gap
+            or cand[3] < b[1] - gap
             for b in boxes
         ):
             boxes.append(cand)
@@ -86,9 +89,7 @@ def _clip(p: np.ndarray, q: np.ndarray, region) -> tuple[float, float] | None:
     return (t0, t1) if t1 - t0 > 1e-9 else None
 
 
-def visible_chains(
-    vertices: np.ndarray, region
-) -> list[tuple[list[np.ndarray], list[bool], bool]]:
+def visible_chains(vertices: np.ndarray, region) -> list[tuple[list[np.ndarray], list[bool], bool]]:
     """Parts of a closed outline inside ``region``: (points, is_real_corner, closed)."""
     n = len(vertices)
     x0, y0, x1, y1 = region
@@ -157,7 +158,9 @@ def make_map(
     map's dominant orientation ``theta`` (rad).
     """
     rng = rng or np.random.default_rng(0)
-    graph = nx.Graph(theta=float(wrap(pose[2] % (np.pi / 2.0) + theta_noise * rng.standard_normal())))
+    graph = nx.Graph(
+        theta=float(wrap(pose[2] % (np.pi / 2.0) + theta_noise * rng.standard_normal()))
+    )
     if graph.graph["theta"] >= np.pi / 4:
         graph.graph["theta"] -= np.pi / 2
     samples = []
@@ -174,7 +177,9 @@ def make_map(
                 else:
                     kind = str(rng.choice(["convex", "concave"]))
                 pos = apply(pose, p[None])[0] + corner_noise * rng.standard_normal(2)
-                graph.add_node(node, pos=(float(pos[0]), float(pos[1])), kind=kind, obstacle=chain_id)
+                graph.add_node(
+                    node, pos=(float(pos[0]), float(pos[1])), kind=kind, obstacle=chain_id
+                )
                 ids.append(node)
                 node += 1
             pairs = list(zip(ids, ids[1:])) + ([(ids[-1], ids[0])] if closed else [])
@@ -197,8 +202,17 @@ def make_map(
         occ = np.unique(np.floor(pts / res).astype(np.int64), axis=0)
     free = None
     if with_free:
-        corners = apply(pose, np.array([[region[0], region[1]], [region[2], region[1]],
-                                        [region[2], region[3]], [region[0], region[3]]]))
+        corners = apply(
+            pose,
+            np.array(
+                [
+                    [region[0], region[1]],
+                    [region[2], region[1]],
+                    [region[2], region[3]],
+                    [region[0], region[3]],
+                ]
+            ),
+        )
         lo = np.floor(corners.min(axis=0) / res).astype(int)
         hi = np.ceil(corners.max(axis=0) / res).astype(int)
         gx, gy = np.meshgrid(np.arange(lo[0], hi[0]), np.arange(lo[1], hi[1]))
@@ -255,7 +269,9 @@ def overlapping_regions(
     return a, b
 
 
-def random_pose(rng: np.random.Generator, shift: float = 10.0, right_angles: bool = False) -> Transform:
+def random_pose(
+    rng: np.random.Generator, shift: float = 10.0, right_angles: bool = False
+) -> Transform:
     """A random world -> map transform: any rotation (or a right angle) and a shift (m)."""
     theta = rng.integers(4) * np.pi / 2.0 if right_angles else rng.uniform(-np.pi, np.pi)
     x, y = rng.uniform(-shift, shift, size=2)

@@ -11,8 +11,10 @@ B's occupied and free cell centres are mapped into A's grid. Over the cells both
 and agree even for many wrong transforms, so the same index over the cells where at least one
 map has a wall, ``occupied_index``, must pass too. ``overlap`` is the share of the smaller
 map's known cells that land on known cells of the other. Without free cells (either map) only
-walls are compared: B walls within ``known_radius`` of A walls are in the overlap, and agree
-when within 1.5 cells of one. A merge that fails any threshold is refused.
+walls are compared, both ways: a map's walls inside the other's explored area (the convex hull
+of its walls; within ``known_radius`` of them if they have no hull) are in the overlap, and
+agree when within 1.5 cells of one of its walls. That check is weaker: give free cells.
+A merge that fails any threshold is refused.
 """
 
 from __future__ import annotations
@@ -21,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.ndimage import binary_dilation
-from scipy.spatial import cKDTree
+from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
-from cogmap_env.merging.geometry import Transform, apply
+from cogmap_env.merging.geometry import Transform, apply, invert
 from cogmap_env.merging.inputs import MergeInput
 
 UNKNOWN, FREE, OCCUPIED = 0, 1, 2
@@ -75,6 +77,19 @@ class Raster:
         self.known = int((self.labels != UNKNOWN).sum())
         self.tree = cKDTree(m.occupied) if len(m.occupied) else None
         self.has_free = m.free is not None and len(m.free) > 0
+        self.hull = None
+        if not self.has_free and len(m.occupied) >= 3:
+            try:
+                self.hull = Delaunay(m.occupied[ConvexHull(m.occupied).vertices])
+            except QhullError:  # all walls on one line: no area
+                self.hull = None
+
+    def explored(self, points: np.ndarray, radius: float) -> np.ndarray:
+        """Without free cells: which points lie in the explored area (hull of the walls, or
+        within ``radius`` of a wall when there is no hull)."""
+        if self.hull is not None:
+            return self.hull.find_simplex(points) >= 0
+        return np.isfinite(self.tree.query(points, distance_upper_bound=radius)[0])
 
     def cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """[iy, ix] indices of points (m), unclipped."""
@@ -122,13 +137,18 @@ def verify(
         agree, disagree = occ_agree + free_agree, occ_dis
         smaller = min(ra.known, rb.known)
     else:
-        if ra.tree is None or len(occ_b) == 0:
+        if ra.tree is None or rb.tree is None:
             return Verification(False, "no occupied cells to compare", 0.0, 0.0, 0.0, 0, 0, 0, 0)
-        dist, _ = ra.tree.query(occ_b, distance_upper_bound=opt.known_radius)
-        seen = np.isfinite(dist)
-        occ_agree = int((dist <= 1.5 * ra.resolution).sum())
-        occ_dis = int(seen.sum()) - occ_agree
-        agree, disagree, overlap_cells = occ_agree, occ_dis, int(seen.sum())
+        # Each map's walls inside the other's explored area (hull) must lie on its walls.
+        occ_a = apply(invert(transform), map_a.occupied)
+        occ_agree = occ_dis = 0
+        for pts, other in ((occ_b, ra), (occ_a, rb)):
+            seen = other.explored(pts, opt.known_radius)
+            near = other.tree.query(pts[seen], distance_upper_bound=1.5 * other.resolution)[0]
+            hits = int(np.isfinite(near).sum())
+            occ_agree += hits
+            occ_dis += int(seen.sum()) - hits
+        agree, disagree, overlap_cells = occ_agree, occ_dis, (occ_agree + occ_dis) // 2
         smaller = min(len(map_a.occupied), len(map_b.occupied))
     total = agree + disagree
     acceptance = agree / total if total else 0.0

@@ -1,0 +1,272 @@
+"""PPO baseline: SB3 vec env fixes (truncation bootstrapping, seeding), training, PPOPolicy."""
+
+from __future__ import annotations
+
+import importlib.util
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+pytest.importorskip("supersuit")
+
+import supersuit  # noqa: E402
+from stable_baselines3 import PPO  # noqa: E402
+from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+
+import cogmap_env  # noqa: E402
+from cogmap_env.agents import make_policy  # noqa: E402
+from cogmap_env.agents.ppo import PPOPolicy, load_policy_spec  # noqa: E402
+from cogmap_env.sb3_vec_env import (  # noqa: E402
+    EPISODE_INFO,
+    SuperSuitFix,
+    WorldFamilyEnv,
+    make_sb3_vec_env,
+)
+from cogmap_env.training import SCRIPT  # noqa: E402
+
+WORLD = "paper_two_robots"
+
+
+def _script():
+    spec = importlib.util.spec_from_file_location("train_ppo_under_test", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+train_ppo = _script()
+
+
+def _tiny_args(out: Path, *extra: str) -> list[str]:
+    return [
+        "--out", str(out), "--worlds", WORLD, "--n-envs", "1", "--max-cycles", "24",
+        "--n-steps", "32", "--batch-size", "32", "--n-epochs", "2", "--net-arch", "32,32",
+        "--total-timesteps", "256", "--checkpoint-freq", "128", "--no-progress", "--quiet",
+        *extra,
+    ]  # fmt: skip
+
+
+def _train(argv: list[str]) -> Path:
+    return train_ppo.train(train_ppo.parse_args(argv))
+
+
+def _zeros(env) -> np.ndarray:
+    return np.zeros((env.num_envs, 2), dtype=np.float32)
+
+
+# ------------------------------------------------------------------ vec env fixes
+@pytest.mark.parametrize("subprocesses", [False, True])
+def test_truncation_is_flagged_with_terminal_observation(subprocesses):
+    env = make_sb3_vec_env(
+        2, [WORLD], subprocesses, n_robots=2, max_cycles=5, random_starts=True, sonar="ideal"
+    )
+    try:
+        assert env.num_envs == 4
+        env.seed(1)
+        env.reset()
+        for _ in range(4):
+            obs, _, dones, infos = env.step(_zeros(env))
+            assert not dones.any()
+            assert all("TimeLimit.truncated" not in i for i in infos)
+        last_obs = obs
+        obs, _, dones, infos = env.step(_zeros(env))
+        assert dones.all()
+        for i, info in enumerate(infos):
+            assert info["TimeLimit.truncated"] is True
+            terminal = info["terminal_observation"]
+            assert terminal.shape == (21,) and terminal.dtype == np.float32
+            # the robot stood still: its terminal observation is its own, not the reset one
+            np.testing.assert_allclose(terminal[:16], last_obs[i, :16], atol=1e-3)
+            assert not np.allclose(obs[i, :16], terminal[:16], atol=1e-3)
+            assert isinstance(info[EPISODE_INFO]["coverage"], float)
+            assert "episode" not in info
+        obs, _, dones, _ = env.step(_zeros(env))
+        assert not dones.any()
+    finally:
+        env.close()
+
+
+def test_termination_is_not_flagged_as_truncation():
+    env = make_sb3_vec_env(1, [WORLD], n_robots=2, max_cycles=50, coverage_goal=0.01)
+    try:
+        env.seed(0)
+        env.reset()
+        _, _, dones, infos = env.step(_zeros(env))
+        assert dones.all()
+        assert [i["TimeLimit.truncated"] for i in infos] == [False, False]
+    finally:
+        env.close()
+
+
+class _RecordRewards(BaseCallback):
+    """Keeps the env's raw rewards and dones of each step and the rollout buffer's rewards."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.raw: list[np.ndarray] = []
+        self.dones: list[np.ndarray] = []
+        self.buffer: np.ndarray | None = None
+
+    def _on_step(self) -> bool:
+        self.raw.append(self.locals["rewards"].copy())
+        self.dones.append(self.locals["dones"].copy())
+        return True
+
+    def _on_rollout_end(self) -> None:
+        if self.buffer is None:
+            self.buffer = self.model.rollout_buffer.rewards.copy()
+
+
+def test_ppo_bootstraps_truncations():
+    env = make_sb3_vec_env(1, [WORLD], n_robots=2, max_cycles=6, random_starts=True)
+    try:
+        model = PPO("MlpPolicy", env, n_steps=12, batch_size=12, n_epochs=1, seed=0, device="cpu")
+        rec = _RecordRewards()
+        model.learn(12, callback=rec)
+    finally:
+        env.close()
+    raw, dones, buffer = np.array(rec.raw), np.array(rec.dones), rec.buffer
+    assert dones[5].all() and dones[11].all() and dones.sum() == 4
+    np.testing.assert_allclose(buffer[~dones], raw[~dones], rtol=1e-6)
+    # at each truncation SB3 added gamma * V(terminal observation)
+    assert np.all(np.abs(buffer[dones] - raw[dones]) > 1e-6)
+
+
+def test_copies_get_distinct_seeds_in_subprocesses():
+    env = make_sb3_vec_env(3, [WORLD], subprocesses=True, n_robots=1, random_starts=True)
+    try:
+        env.seed(5)
+        obs = env.reset()
+    finally:
+        env.close()
+    assert len({tuple(np.round(o, 4)) for o in obs}) == 3
+
+
+def test_several_copies_per_process_are_refused():
+    par = WorldFamilyEnv([WORLD], n_robots=2)
+    venv = supersuit.concat_vec_envs_v1(
+        supersuit.pettingzoo_env_to_vec_env_v1(par), 4, num_cpus=2, base_class="stable_baselines3"
+    )
+    try:
+        with pytest.raises(ValueError, match="overlapping"):
+            SuperSuitFix(venv, n_agents=2)
+    finally:
+        venv.close()
+
+
+def test_world_family_env_draws_worlds_from_the_reset_seed():
+    env = WorldFamilyEnv(["generated:rooms", "generated:maze"], n_robots=2, max_cycles=10)
+    drawn = []
+    for seed in range(6):
+        env.reset(seed=seed)
+        drawn.append((env.env.world_spec, env.env.world.bounds, env.env.start_poses.tobytes()))
+    again = WorldFamilyEnv(["generated:rooms", "generated:maze"], n_robots=2, max_cycles=10)
+    for seed in range(6):
+        again.reset(seed=seed)
+        key = (again.env.world_spec, again.env.world.bounds, again.env.start_poses.tobytes())
+        assert key == drawn[seed]
+    assert {d[0] for d in drawn} == {"generated:rooms", "generated:maze"}
+
+
+# ------------------------------------------------------------------ training and policy
+def _parameters(path: Path) -> dict[str, np.ndarray]:
+    model = PPO.load(path, device="cpu")
+    return {k: v.detach().numpy().copy() for k, v in model.policy.state_dict().items()}
+
+
+def test_same_seed_gives_identical_training(tmp_path):
+    runs = {
+        "a": _tiny_args(tmp_path / "a", "--seed", "3"),
+        "b": _tiny_args(tmp_path / "b", "--seed", "3"),
+        "c": _tiny_args(tmp_path / "c", "--seed", "4"),
+    }
+    params = {
+        name: _parameters(train_ppo.train(train_ppo.parse_args(a))) for name, a in runs.items()
+    }
+    for key, value in params["a"].items():
+        np.testing.assert_array_equal(value, params["b"][key])
+    assert any(not np.array_equal(v, params["c"][k]) for k, v in params["a"].items())
+
+
+def test_subprocess_copies_train_like_in_process_copies(tmp_path):
+    extra = ("--n-envs", "2", "--seed", "1")
+    inproc = train_ppo.train(
+        train_ppo.parse_args(_tiny_args(tmp_path / "i", *extra, "--no-subprocesses"))
+    )
+    procs = train_ppo.train(train_ppo.parse_args(_tiny_args(tmp_path / "p", *extra)))
+    a, b = _parameters(inproc), _parameters(procs)
+    for key in a:
+        np.testing.assert_array_equal(a[key], b[key])
+
+
+def test_smoke_train_save_reload_act(tmp_path):
+    argv = _tiny_args(tmp_path, "--worlds", "generated:rooms,generated:obstacles")
+    for option, value in [
+        ("--total-timesteps", "1536"),
+        ("--max-cycles", "100"),
+        ("--n-steps", "128"),
+        ("--batch-size", "128"),
+        ("--n-envs", "2"),
+        ("--checkpoint-freq", "512"),
+    ]:
+        argv[argv.index(option) + 1] = value
+    path = _train(argv)
+    assert path == tmp_path / "policy.zip" and path.is_file()
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir())[0].startswith("ppo_")
+    assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
+    assert (tmp_path / "config.json").is_file()
+
+    for policy in (
+        PPOPolicy.load(path),
+        load_policy_spec(f"ppo:{path}"),
+        make_policy(f"ppo:{path}"),
+    ):
+        env = cogmap_env.parallel_env(
+            world="generated:maze", world_seed=2, n_robots=2, max_cycles=5
+        )
+        obs, _ = env.reset(seed=0)
+        policy.reset(seed=0)
+        first = policy.act(obs)
+        assert policy.maps() == {}
+        while env.agents:
+            actions = policy.act(obs)
+            assert set(actions) == set(env.agents)
+            assert all(a.shape == (2,) and np.all(np.abs(a) <= 1.0) for a in actions.values())
+            obs, *_ = env.step(actions)
+        env.reset(seed=0)
+        obs, _ = env.reset(seed=0)
+        for agent in first:  # deterministic by default
+            np.testing.assert_array_equal(policy.act(obs)[agent], first[agent])
+
+
+def test_cli_entry_point_trains(tmp_path):
+    from cogmap_env.training import main
+
+    assert main(_tiny_args(tmp_path, "--total-timesteps", "64")) == 0
+    assert (tmp_path / "policy.zip").is_file()
+
+
+def test_bad_specs_and_paths(tmp_path):
+    with pytest.raises(ValueError, match="ppo:PATH"):
+        load_policy_spec("ppo:")
+    with pytest.raises(ValueError, match="ppo:PATH"):
+        load_policy_spec("frontier")
+    with pytest.raises(FileNotFoundError, match="no PPO policy"):
+        PPOPolicy.load(tmp_path / "missing.zip")
+
+
+def test_missing_train_extra_is_explained(tmp_path, monkeypatch):
+    monkeypatch.setitem(sys.modules, "stable_baselines3", None)
+    (tmp_path / "p.zip").write_bytes(b"")
+    with pytest.raises(ImportError, match=r"pip install cogmap-env\[train\]"):
+        PPOPolicy.load(tmp_path / "p.zip")
+
+
+def test_agent_module_imports_no_torch():
+    code = "import sys, cogmap_env.agents.ppo; print('torch' in sys.modules)"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"
