@@ -47,11 +47,15 @@ EPISODE_KEYS = ("coverage", "coverage_area", "accuracy", "collisions", "distance
 
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
-    p = argparse.ArgumentParser(prog="cogmap train", description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(
+        prog="cogmap train",
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.ArgumentDefaultsHelpFormatter,
+    )
     p.add_argument("--out", type=Path, default=Path("runs/ppo"), help="output directory")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--total-timesteps", type=int, default=1_000_000, help="robot steps")
-    p.add_argument("--n-envs", type=int, default=4, help="env copies (one process each)")
+    p.add_argument("--n-envs", type=int, default=2, help="env copies (one process each)")
     p.add_argument("--no-subprocesses", action="store_true", help="run copies in-process")
     p.add_argument(
         "--worlds",

@@ -143,6 +143,7 @@ class SuperSuitFix(VecEnvWrapper):
                 "seeds: use num_cpus equal to the number of copies (or 0)"
             )
         self._inner = inner
+        self._n_agents = int(n_agents)
         self._seed: int | None = None
         super().__init__(venv)
 
@@ -153,11 +154,15 @@ class SuperSuitFix(VecEnvWrapper):
         return self.venv.get_attr(attr_name, indices)
 
     def seed(self, seed: int | None = None) -> list[int | None]:
-        """Seed the next ``reset()``: copy k gets ``seed * SEED_STRIDE + k``."""
+        """Seed the next ``reset()``: copy k gets ``seed * SEED_STRIDE + k``.
+
+        Returns the reset seed of each SB3 index (the robots of a copy share it).
+        """
         self._seed = None if seed is None else int(seed)
         if seed is None:
             return [None] * self.num_envs
-        return [self._seed * SEED_STRIDE + k for k in range(self.num_envs)]
+        base = self._seed * SEED_STRIDE
+        return [base + i // self._n_agents for i in range(self.num_envs)]
 
     def reset(self) -> np.ndarray:
         """Reset every copy (seeded once after `seed`); infos go to ``reset_infos``."""

@@ -201,6 +201,8 @@ def test_as_merge_input_duck_typing() -> None:
     occ, free = points_from_labels(GridLike().labels(), (0.0, 0.0), 1.0)
     assert len(occ) == 2 and len(free) == 3
     assert as_merge_input({"corner_graph": m.corner_graph, "occupied": m.occupied}).free is None
+    pair = as_merge_input((m.corner_graph, CognitiveMapLike()))
+    assert pair.corner_graph is m.corner_graph and len(pair.occupied) == len(m.occupied)
     with pytest.raises(TypeError):
         as_merge_input(42)
     assert merge(CognitiveMapLike(), m).accepted

@@ -312,7 +312,10 @@ class Frontier:
             start = tuple(grid.world_to_cell(here[:2]))
             dist, parent = distance_field(weights, blocked, start, self._escape)
             d = dist[cells[:, 1], cells[:, 0]] * res
-            ok = np.isfinite(d)
+            # cells at the robot itself (unseen ring under the sonars) would be reached at once
+            ok = np.isfinite(d) & (
+                np.hypot(centres[:, 0] - here[0], centres[:, 1] - here[1]) > cfg.reach_tolerance
+            )
             if r.excluded and ok.any():
                 bad = _from_frame(frame, np.asarray(r.excluded))
                 near = np.hypot(*(centres[:, None, :] - bad[None, :, :]).transpose(2, 0, 1))

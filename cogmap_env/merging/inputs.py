@@ -84,12 +84,20 @@ def as_merge_input(obj: object) -> MergeInput:
     and ``occupied_points()`` methods (and optionally ``free_points()`` and a ``resolution``
     attribute), e.g. the paper agent's CognitiveMap; an object with ``labels()`` plus ``origin``,
     ``resolution`` and ``corner_graph()`` (an occupancy grid carrying its corners). The label
-    values used are ``obj.OCCUPIED_VALUES`` / ``obj.FREE_VALUES`` when present, else 1 / 0.
+    values used are ``obj.OCCUPIED_VALUES`` / ``obj.FREE_VALUES`` when present, else 1 / 0;
+    or a pair ``(corners, grid)``: ``corners`` a corner graph or an object with
+    ``corner_graph()`` (CognitiveMap), ``grid`` an object with ``occupied_points()``,
+    ``free_points()`` and ``resolution`` (OccupancyGrid) in the same frame.
     """
     if isinstance(obj, MergeInput):
         return obj
     if isinstance(obj, dict):
         return MergeInput(**obj)
+    if isinstance(obj, tuple) and len(obj) == 2:
+        corners, grid = obj
+        graph = corners if isinstance(corners, nx.Graph) else corners.corner_graph()
+        free = grid.free_points() if hasattr(grid, "free_points") else None
+        return MergeInput(graph, grid.occupied_points(), free, getattr(grid, "resolution", 0.1))
     resolution = float(getattr(obj, "resolution", 0.1))
     if hasattr(obj, "corner_graph") and hasattr(obj, "occupied_points"):
         free = obj.free_points() if hasattr(obj, "free_points") else None
