@@ -19,9 +19,10 @@ def test_dict_observation_passes_parallel_api_test():
     o = obs["robot_0"]
     assert o["map"].shape == (1, 64, 64) and o["map"].dtype == np.uint8
     assert o["vector"].shape == (21,)
-    # the map knows free space (255) right after the first scan, mostly around the robot
-    assert (o["map"] == 255).sum() > 100
-    assert (o["map"][0, 16:48, 16:48] == 255).mean() > (o["map"][0] == 255).mean()
+    # robot_0 starts in a corner facing the open room: the first scan knows free space
+    # (255) ahead of it (rows 0-31), little behind it, where the walls are
+    free = o["map"][0] == 255
+    assert free.sum() > 100 and free[:32].sum() > 3 * free[32:].sum()
 
 
 def test_dict_observation_sb3_check_env():

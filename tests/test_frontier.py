@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import cogmap_env
-from cogmap_env.agents.frontier import Frontier, _to_frame
+from cogmap_env.agents.frontier import Frontier, _from_frame, _to_frame
 from cogmap_env.agents.grid_planning import distance_field, frontier_clusters, traversal_cost
 from cogmap_env.occupancy import FREE_LABEL, OccupancyGrid
 from cogmap_env.world import FREE
@@ -84,15 +84,17 @@ def test_coordinated_robots_pick_different_goals():
         policy = Frontier(coordinate=coordinate)
         policy.reset(0)
         shared = {a: {**infos[a], "start_pose": p} for a, p in relative_starts(env).items()}
-        for _ in range(11):  # the first plans, then one periodic replan
+        for _ in range(21):  # a few periodic replans
             actions = policy.act(obs, shared)
             obs, _, _, _, _ = env.step(actions)
-        goals[coordinate] = policy.targets(common=True)
-        assert policy.fused_map() is not None if coordinate else policy.fused_map() is None
-    apart = np.hypot(*(goals[True]["robot_0"] - goals[True]["robot_1"]))
-    assert apart > 1.5
-    # without shared frames the robots know no common frame at all
-    assert goals[False]["robot_1"] is None
+        goals[coordinate] = {
+            a: _from_frame(np.array(p), policy.targets()[a][None])[0]
+            for a, p in relative_starts(env).items()
+        }
+        assert (policy.fused_map() is not None) == coordinate
+    apart = {c: float(np.hypot(*(g["robot_0"] - g["robot_1"]))) for c, g in goals.items()}
+    assert apart[True] > 1.5
+    assert apart[True] > apart[False]  # alone, both head for the same frontier here
 
 
 def test_deterministic_for_a_seed():
