@@ -8,6 +8,10 @@
    target 0), success by overlap bin; the same for brute-force correlation, raw and verified.
 2. Time per merge of two maps of about 50 corners (target < 50 ms).
 3. Time to merge 8 robots in a 40 x 40 m world (target < 1 s).
+4. ``--real`` real env pairs (``--no-real`` skips): two robots' sonar grids after an episode
+   (world, policy, odometry, sonar below), merged with the grid thresholds; correct when within
+   20 cm / 3 deg of the truth from the start poses; then every pair of maps of different worlds
+   (must all be refused).
 """
 
 from __future__ import annotations
@@ -17,7 +21,9 @@ import time
 
 import numpy as np
 
-from cogmap_env.merging import merge, merge_all
+import cogmap_env
+from cogmap_env.agents import make_policy
+from cogmap_env.merging import merge, merge_all, true_relative_transform
 from cogmap_env.merging.correlation_baseline import correlation_merge
 from cogmap_env.merging.geometry import transform_error
 from cogmap_env.merging.synthetic import (
@@ -148,14 +154,78 @@ def speed_eight_robots(seed: int = 2) -> None:
     )
 
 
+#: (world, world_seed, policy, max_cycles, odometry, sonar) of the real-env pairs.
+REAL_EPISODES = [
+    ("paper_two_robots", None, "wall", 2000, "none", "ideal"),
+    ("paper_two_robots", None, "frontier", 2000, "none", "ideal"),
+    ("paper_two_robots", None, "wall", 2000, "none", "pioneer"),
+    ("paper_two_robots", None, "wall", 2000, "pioneer", "pioneer"),
+    ("paper_two_robots", None, "frontier", 2000, "none", "pioneer"),
+    ("paper_two_robots", None, "frontier", 2000, "pioneer", "pioneer"),
+    ("generated:obstacles", 0, "frontier", 2000, "none", "ideal"),
+    ("generated:obstacles", 1, "frontier", 2000, "pioneer", "pioneer"),
+    ("generated:rooms", 1, "frontier", 2000, "none", "ideal"),
+]
+
+
+def _episode_maps(world, world_seed, policy, cycles, odometry, sonar):
+    env = cogmap_env.parallel_env(
+        world=world, max_cycles=cycles, odometry=odometry, sonar=sonar, world_seed=world_seed
+    )
+    team = make_policy(policy)
+    obs, infos = env.reset(seed=0)
+    team.reset(0)
+    while env.agents:
+        obs, _, _, _, infos = env.step(team.act(obs, infos))
+    u = env.unwrapped
+    return u.robot_maps(), u.start_poses.copy(), u.mapper.coverage
+
+
+def real_pairs() -> None:
+    print("== real env pairs (2 robots, seed 0): accepted / error at B's centroid / time")
+    episodes = []
+    for spec in REAL_EPISODES:
+        maps, starts, cov = _episode_maps(*spec)
+        t0 = time.perf_counter()
+        res = merge(maps[0], maps[1])
+        dt = time.perf_counter() - t0
+        truth = true_relative_transform(starts[0], starts[1])
+        centre = maps[1].occupied_points().mean(axis=0)
+        err = transform_error(res.transform, truth, centre) if res.transform else None
+        verdict = "refused" if not res.accepted else ("WRONG" if _wrong(err) else "correct")
+        shown = f"{err[0]:.2f} m {np.rad2deg(err[1]):.1f} deg" if err else "-"
+        print(
+            f"  {spec[0]:<20} {spec[2]:<8} odom {spec[4]:<7} sonar {spec[5]:<7} known-pose cov "
+            f"{cov:.2f}: {verdict:<7} (best {shown}, {dt:.2f} s) {res.reason}"
+        )
+        episodes.append((spec[0], spec[1], maps, verdict, dt))
+    n = len(episodes)
+    print(
+        f"  same world: {sum(e[3] == 'correct' for e in episodes)}/{n} correct, "
+        f"{sum(e[3] == 'WRONG' for e in episodes)} wrong, "
+        f"median {np.median([e[4] for e in episodes]):.2f} s/merge"
+    )
+    false, total = 0, 0
+    for i, a in enumerate(episodes):
+        for b in episodes[i + 1 :]:
+            if (a[0], a[1]) == (b[0], b[1]):
+                continue
+            total += 1
+            false += merge(a[2][0], b[2][1]).accepted
+    print(f"  different worlds: {false}/{total} pairs wrongly accepted")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=100)
     parser.add_argument("--no-baseline", action="store_true")
+    parser.add_argument("--no-real", action="store_true")
     args = parser.parse_args()
     accuracy(args.pairs, not args.no_baseline)
     speed_two_maps()
     speed_eight_robots()
+    if not args.no_real:
+        real_pairs()
 
 
 if __name__ == "__main__":

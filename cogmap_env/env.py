@@ -386,6 +386,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
             i = self._index[a]
             info = dict(team)
             info["collisions"] = int(self.physics.collisions[i])
+            info["wall_collisions"] = int(self.physics.wall_collisions[i])
             info["distance"] = float(self.distance[i])
             if self.share_start_poses:
                 info["start_pose"] = self._start_pose_in_team_frame(i)
@@ -415,6 +416,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         summary["known_pose_coverage"] = m.coverage
         summary["overlap"] = m.overlap()
         summary["collisions"] = int(self.physics.collisions.sum())
+        summary["wall_collisions"] = int(self.physics.wall_collisions.sum())
         summary["distance"] = float(self.distance.sum())
         summary["steps"] = self.num_cycles
         summary.update(self._merge_report)

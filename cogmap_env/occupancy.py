@@ -254,41 +254,82 @@ def _sensor_pose(x, y, th, sp):
 
 
 @numba.njit(cache=True, inline="always")
-def _row_span(sx, sy, edges, reach, cy, ox, res, nx):
-    """ix range [a, b) of the cells of row centre y = cy whose centres lie in the sector.
+def _edges(sth, half):
+    return (math.cos(sth - half), math.sin(sth - half), math.cos(sth + half), math.sin(sth + half))
 
-    The sector (apex (sx, sy), radius reach, wedge between the unit edge vectors
-    edges = (e1x, e1y, e2x, e2y), counter-clockwise, angle < 180 deg) meets a horizontal
-    line in one interval: the disc's chord cut by the wedge's two half-planes
-    cross(e1, p) >= 0 and cross(p, e2) >= 0, p = (dx, dy).
+
+@numba.njit(cache=True, inline="always")
+def _wedge_lines(edges):
+    """The wedge's two edges as bounds on x along a horizontal line: per edge k, kind[k]
+    (+1: an upper bound x <= sx + slope[k] * dy, -1: a lower bound, 0: horizontal edge,
+    then sign[k] * dy >= 0 must hold) and slope[k].
+
+    The wedge lies between the unit edge vectors edges = (e1x, e1y, e2x, e2y),
+    counter-clockwise, angle < 180 deg: the half-planes cross(e1, p) >= 0 and
+    cross(p, e2) >= 0, p = (dx, dy), i.e. s*ey*dx <= s*ex*dy with s = +1, -1.
     """
-    dy = cy - sy
-    if abs(dy) > reach:
-        return 0, 0
-    w = math.sqrt(reach * reach - dy * dy)
-    lo, hi = sx - w, sx + w
+    k1, m1, k2, m2 = 0, 0.0, 0, 0.0
     for k in range(2):
         sign = 1.0 if k == 0 else -1.0
         ex, ey = edges[2 * k], edges[2 * k + 1]
-        # sign * (ex*dy - ey*dx) >= 0  <=>  sign*ey*dx <= sign*ex*dy
         c = sign * ey
-        rhs = sign * ex * dy
-        if c > 1e-12:
-            hi = min(hi, sx + rhs / c)
-        elif c < -1e-12:
-            lo = max(lo, sx + rhs / c)
-        elif rhs < 0.0:
-            return 0, 0
+        kind = 1 if c > 1e-12 else (-1 if c < -1e-12 else 0)
+        slope = ex / ey if kind != 0 else sign * ex
+        if k == 0:
+            k1, m1 = kind, slope
+        else:
+            k2, m2 = kind, slope
+    return k1, m1, k2, m2
+
+
+@numba.njit(cache=True, inline="always")
+def _wedge(sx, lines, dy):
+    """x interval (lo, hi) of the wedge (`_wedge_lines`) on the line dy above its apex;
+    lo > hi when the line misses it."""
+    lo, hi = -math.inf, math.inf
+    for k in range(2):
+        kind, m = (lines[0], lines[1]) if k == 0 else (lines[2], lines[3])
+        if kind > 0:
+            hi = min(hi, sx + m * dy)
+        elif kind < 0:
+            lo = max(lo, sx + m * dy)
+        elif m * dy < 0.0:
+            return math.inf, -math.inf
+    return lo, hi
+
+
+@numba.njit(cache=True, inline="always")
+def _chord_span(sx, wlo, whi, dy, r2, ox, inv_res, nx):
+    """ix range [a, b) (clipped to [0, nx)) of the cells of a row whose centres lie in the
+    sector of squared radius r2 whose wedge meets the row's centre line in [wlo, whi];
+    (0, 0) if none."""
+    w2 = r2 - dy * dy
+    if w2 < 0.0:
+        return 0, 0
+    w = math.sqrt(w2)
+    lo, hi = max(sx - w, wlo), min(sx + w, whi)
     if hi < lo:
         return 0, 0
-    a = int(math.ceil((lo - ox) / res - 0.5))
-    b = int(math.floor((hi - ox) / res - 0.5)) + 1
+    a = int(math.ceil((lo - ox) * inv_res - 0.5))
+    b = int(math.floor((hi - ox) * inv_res - 0.5)) + 1
     return max(a, 0), min(b, nx)
 
 
 @numba.njit(cache=True, inline="always")
-def _edges(sth, half):
-    return (math.cos(sth - half), math.sin(sth - half), math.cos(sth + half), math.sin(sth + half))
+def _sector_rows(sy, edges, radius, oy, res, ny):
+    """Row range [iy0, iy1) (clipped to [0, ny)) holding the sector's cells: its y extent
+    spans the apex, the two edge ends and the arc's top or bottom when the wedge holds it."""
+    e1x, e1y, e2x, e2y = edges
+    ymin = min(0.0, radius * e1y, radius * e2y)
+    ymax = max(0.0, radius * e1y, radius * e2y)
+    if e1x >= 0.0 and e2x <= 0.0:  # the wedge holds straight up
+        ymax = radius
+    if e1x <= 0.0 and e2x >= 0.0:  # ... straight down
+        ymin = -radius
+    slack = 1e-6  # m: rows are then tested exactly by their chord spans
+    iy0 = max(int(math.floor((sy + ymin - slack - oy) / res)), 0)
+    iy1 = min(int(math.floor((sy + ymax + slack - oy) / res)) + 1, ny)
+    return iy0, iy1
 
 
 #: Layout of the ConeModel parameter vector passed to the kernels.
@@ -322,21 +363,86 @@ def _cone_limits(pose, sp, r, cone):
     return sx, sy, sth, hit, r, r
 
 
+@numba.njit(cache=True, inline="always")
+def _clear_run(L, truth, iy, a, b, l_free, lowest, track):
+    """Free increments on L[iy, a:b] (not below `lowest`, never raising a cell); with
+    `track`, returns how many truth-FREE cells became labelled free."""
+    gain = 0
+    if b <= a:
+        return gain
+    # unsigned indices: numba then skips its negative-index wraparound, which otherwise
+    # costs several ns per cell here
+    uy = np.uint64(iy)
+    if track:
+        for ix in range(np.uint64(a), np.uint64(b)):
+            before = L[uy, ix]
+            x = before + l_free
+            x = x if x > lowest else lowest
+            after = x if x < before else before
+            L[uy, ix] = after
+            if after < FREE_LOGODDS <= before and truth[uy, ix] == _TRUTH_FREE:
+                gain += 1
+    else:
+        for ix in range(np.uint64(a), np.uint64(b)):
+            before = L[uy, ix]
+            x = before + l_free
+            x = x if x > lowest else lowest
+            L[uy, ix] = x if x < before else before
+    return gain
+
+
+@numba.njit(cache=True, inline="always")
+def _echo_run(L, truth, iy, a, b, l_occ, clamp, floor, track):
+    """Occupied increments on L[iy, a:b] (up to `clamp`; cells below `floor` are left
+    alone); with `track`, returns how many truth-FREE cells lost their free label."""
+    lost = 0
+    if b <= a:
+        return lost
+    uy = np.uint64(iy)
+    for ix in range(np.uint64(a), np.uint64(b)):
+        before = L[uy, ix]
+        if before < floor:
+            continue
+        after = min(before + l_occ, clamp)
+        L[uy, ix] = after
+        if track and before < FREE_LOGODDS <= after and truth[uy, ix] == _TRUTH_FREE:
+            lost += 1
+    return lost
+
+
+@numba.njit(cache=True, inline="always")
+def _mark_run(explored, truth, iy, a, b, bit):
+    """OR `bit` into explored[iy, a:b]; returns how many truth-FREE cells were marked first."""
+    count = 0
+    if b <= a:
+        return count
+    uy = np.uint64(iy)
+    for ix in range(np.uint64(a), np.uint64(b)):
+        seen = explored[uy, ix]
+        if seen & bit == 0:
+            if seen == 0 and truth[uy, ix] == _TRUTH_FREE:
+                count += 1
+            explored[uy, ix] = seen | bit
+    return count
+
+
 @numba.njit(cache=True)
 def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explored, bit):
     """Apply all sonar cones of one robot to log-odds L; return the tracked counts.
 
     `cone` is ConeModel.params. Per row of a cone, the cells nearer than r - band form one run
-    (free), the cells of the echo band the runs on either side of it (occupied).
+    (free), the cells of the echo band the runs on either side of it (occupied); only the
+    rows the sector spans are visited.
     With `truth` of L's shape (else an empty array), returns the net change in the number
     of truth-FREE cells labelled free; with `explored` (uint32, L's shape; else empty) ORs
     `bit` into the cones' free regions and returns how many truth-FREE cells it marked first.
     """
     ny, nx = L.shape
     track = truth.shape[0] == ny and truth.shape[1] == nx
-    mark = explored.shape[0] == ny and explored.shape[1] == nx
+    mark = track and explored.shape[0] == ny and explored.shape[1] == nx
     l_free, l_occ, half, clamp = cone[_L_FREE], cone[_L_OCC], cone[_HALF], cone[_CLAMP]
     floor = cone[_OCC_FLOOR]
+    inv_res = 1.0 / res
     gain = 0
     new_explored = 0
     for k in range(sonar_poses.shape[0]):
@@ -347,38 +453,27 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
         edges = _edges(sth, half)
         # no-echo readings (often specular misses) clear only down to the no-echo floor
         lowest = -clamp if hit else cone[_NOECHO_FLOOR]
-        iy0 = max(int(math.floor((sy - reach - oy) / res)), 0)
-        iy1 = min(int(math.floor((sy + reach - oy) / res)) + 1, ny)
+        # a floor at or above the free threshold cannot label a cell free
+        track_free = track and lowest < FREE_LOGODDS
+        lines = _wedge_lines(edges)
+        reach2, free2 = reach * reach, free_lim * free_lim
+        iy0, iy1 = _sector_rows(sy, edges, reach, oy, res, ny)
         for iy in range(iy0, iy1):
-            cy = oy + (iy + 0.5) * res
-            fa, fb = _row_span(sx, sy, edges, free_lim, cy, ox, res, nx)
-            for ix in range(fa, fb):
-                before = L[iy, ix]
-                after = min(max(before + l_free, lowest), before)
-                L[iy, ix] = after
-                if track and truth[iy, ix] == _TRUTH_FREE and after < FREE_LOGODDS <= before:
-                    gain += 1
-                if mark:
-                    seen = explored[iy, ix]
-                    if seen & bit == 0:
-                        if seen == 0 and track and truth[iy, ix] == _TRUTH_FREE:
-                            new_explored += 1
-                        explored[iy, ix] = seen | bit
+            dy = oy + (iy + 0.5) * res - sy
+            wlo, whi = _wedge(sx, lines, dy)
+            if whi < wlo:
+                continue
+            fa, fb = _chord_span(sx, wlo, whi, dy, free2, ox, inv_res, nx)
+            gain += _clear_run(L, truth, iy, fa, fb, l_free, lowest, track_free)
+            if mark:
+                new_explored += _mark_run(explored, truth, iy, fa, fb, bit)
             if not hit:
                 continue
-            a, b = _row_span(sx, sy, edges, reach, cy, ox, res, nx)
+            a, b = _chord_span(sx, wlo, whi, dy, reach2, ox, inv_res, nx)
             if fb <= fa:
                 fa, fb = b, b
-            for part in range(2):
-                lo, hi = (a, fa) if part == 0 else (fb, b)
-                for ix in range(lo, hi):
-                    before = L[iy, ix]
-                    if before < floor:
-                        continue
-                    after = min(before + l_occ, clamp)
-                    L[iy, ix] = after
-                    if track and truth[iy, ix] == _TRUTH_FREE and before < FREE_LOGODDS <= after:
-                        gain -= 1
+            gain -= _echo_run(L, truth, iy, a, fa, l_occ, clamp, floor, track)
+            gain -= _echo_run(L, truth, iy, fb, b, l_occ, clamp, floor, track)
     return gain, new_explored
 
 
@@ -387,6 +482,7 @@ def _mark_free_region(explored, ox, oy, res, pose, ranges, sonar_poses, cone, tr
     """OR `bit` into the cones' free regions in `explored` (uint32); return how many
     truth-FREE cells were marked for the first time."""
     ny, nx = explored.shape
+    inv_res = 1.0 / res
     count = 0
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
@@ -396,18 +492,16 @@ def _mark_free_region(explored, ox, oy, res, pose, ranges, sonar_poses, cone, tr
         if free_lim <= 0.0:
             continue
         edges = _edges(sth, cone[_HALF])
-        iy0 = max(int(math.floor((sy - free_lim - oy) / res)), 0)
-        iy1 = min(int(math.floor((sy + free_lim - oy) / res)) + 1, ny)
+        lines = _wedge_lines(edges)
+        free2 = free_lim * free_lim
+        iy0, iy1 = _sector_rows(sy, edges, free_lim, oy, res, ny)
         for iy in range(iy0, iy1):
-            cy = oy + (iy + 0.5) * res
-            a, b = _row_span(sx, sy, edges, free_lim, cy, ox, res, nx)
-            for ix in range(a, b):
-                seen = explored[iy, ix]
-                if seen & bit != 0:
-                    continue
-                explored[iy, ix] = seen | bit
-                if seen == 0 and truth[iy, ix] == _TRUTH_FREE:
-                    count += 1
+            dy = oy + (iy + 0.5) * res - sy
+            wlo, whi = _wedge(sx, lines, dy)
+            if whi < wlo:
+                continue
+            a, b = _chord_span(sx, wlo, whi, dy, free2, ox, inv_res, nx)
+            count += _mark_run(explored, truth, iy, a, b, bit)
     return count
 
 
@@ -427,6 +521,22 @@ def _apply_increments(L, iy, ix, dl, clamp, truth):
         if track and truth[j, i] == _TRUTH_FREE:
             gain += int(after < FREE_LOGODDS) - int(before < FREE_LOGODDS)
     return gain
+
+
+@numba.njit(cache=True)
+def _keep_free(L, before, truth):
+    """Undo every rise of a cell labelled free in `before` (L after an update); returns how
+    many truth-FREE cells thereby got their free label back."""
+    ny, nx = L.shape
+    regained = 0
+    for iy in range(ny):
+        for ix in range(nx):
+            b = before[iy, ix]
+            if b < FREE_LOGODDS and L[iy, ix] > b:
+                if L[iy, ix] >= FREE_LOGODDS and truth[iy, ix] == _TRUTH_FREE:
+                    regained += 1
+                L[iy, ix] = b
+    return regained
 
 
 # Kernels of the metric mapper live here too: numba caches a kernel by its own file only,

@@ -72,9 +72,10 @@ class Physics:
             self.bodies.append(body)
             self._controls.append(control)
             self._robot_of_shape[shape] = i
-        self.collisions = np.zeros(n_robots, dtype=np.int64)
-        self.space.on_collision(ROBOT_TYPE, WALL_TYPE, begin=self._on_begin)
-        self.space.on_collision(ROBOT_TYPE, ROBOT_TYPE, begin=self._on_begin)
+        self.wall_collisions = np.zeros(n_robots, dtype=np.int64)
+        self.robot_collisions = np.zeros(n_robots, dtype=np.int64)
+        self.space.on_collision(ROBOT_TYPE, WALL_TYPE, begin=self._on_wall)
+        self.space.on_collision(ROBOT_TYPE, ROBOT_TYPE, begin=self._on_robot)
         self.command = np.zeros((n_robots, 2))
 
     def _add_walls(self) -> None:
@@ -92,11 +93,22 @@ class Physics:
             s.friction = 0.0
         self.space.add(*shapes)
 
-    def _on_begin(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+    def _count(self, arbiter: pymunk.Arbiter, counts: np.ndarray) -> None:
         for shape in arbiter.shapes:
             index = self._robot_of_shape.get(shape)
             if index is not None:
-                self.collisions[index] += 1
+                counts[index] += 1
+
+    def _on_wall(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self._count(arbiter, self.wall_collisions)
+
+    def _on_robot(self, arbiter: pymunk.Arbiter, space: pymunk.Space, data: object) -> None:
+        self._count(arbiter, self.robot_collisions)
+
+    @property
+    def collisions(self) -> np.ndarray:
+        """Contacts begun per robot (N,), with walls and with other robots."""
+        return self.wall_collisions + self.robot_collisions
 
     def reset(self, poses: np.ndarray) -> None:
         """Place the robots at world poses (N, 3), at rest, with zeroed collision counts."""
@@ -108,7 +120,8 @@ class Physics:
                 b.angular_velocity = 0.0
             self.space.reindex_shapes_for_body(body)
         self.command[:] = 0.0
-        self.collisions[:] = 0
+        self.wall_collisions[:] = 0
+        self.robot_collisions[:] = 0
 
     def step(self, target: np.ndarray, dt: float = robot.CONTROL_PERIOD) -> None:
         """Advance one control period with target (v m/s, omega rad/s) per robot, (N, 2).

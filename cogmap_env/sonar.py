@@ -3,7 +3,8 @@
 Each transducer's cone is sampled by `rays` rays spread evenly over its width; a ray whose
 incidence on the surface it hits exceeds `specular_angle` from the normal returns no echo;
 the reading is the nearest echo of the cone, plus Gaussian range noise, then clamped to
-[min_range, max_range] (blanking below, "no echo" reads max_range). Other robots block rays.
+[min_range, max_range] (blanking below); "no echo" reads exactly max_range, so a reading
+of max_range always means no echo. Other robots block rays.
 """
 
 from __future__ import annotations
@@ -160,12 +161,13 @@ class SonarRing:
         """Sonar readings (N, 16) in metres, ARIA order, with the model's errors."""
         m = self.model
         ranges = self.echoes(poses)
-        np.minimum(ranges, m.max_range, out=ranges)
+        no_echo = ranges >= m.max_range
         if m.noise_base or m.noise_per_metre:
-            sigma = m.noise_base + m.noise_per_metre * ranges
-            ranges += sigma * rng.standard_normal(ranges.shape)
+            noise = rng.standard_normal(ranges.shape)
+            ranges += np.where(no_echo, 0.0, (m.noise_base + m.noise_per_metre * ranges) * noise)
         if m.dropout:
-            ranges[rng.random(ranges.shape) < m.dropout] = m.max_range
+            no_echo |= rng.random(ranges.shape) < m.dropout
+        ranges[no_echo] = m.max_range  # "no echo" reads exactly max_range, without noise
         np.minimum(ranges, m.max_range, out=ranges)
         np.maximum(ranges, m.min_range, out=ranges)
         return ranges

@@ -77,16 +77,17 @@ def test_no_collision_spikes(world, n):
 def test_coordinated_robots_pick_different_goals():
     world = cogmap_env.World.from_dict({"name": "open", "bounds": [0, 0, 8, 6], "starts": []})
     options = {"start_poses": [[1.0, 2.6, 0.0], [1.0, 3.4, 0.0]]}
-    env = cogmap_env.parallel_env(world=world, n_robots=2, max_cycles=50, odometry="none")
+    env = cogmap_env.parallel_env(
+        world=world, n_robots=2, max_cycles=50, odometry="none", share_start_poses=True
+    )
     goals = {}
     for coordinate in (False, True):
         obs, infos = env.reset(seed=0, options=options)
+        assert np.allclose(infos["robot_1"]["start_pose"], relative_starts(env)["robot_1"])
         policy = Frontier(coordinate=coordinate)
         policy.reset(0)
-        shared = {a: {**infos[a], "start_pose": p} for a, p in relative_starts(env).items()}
         for _ in range(21):  # a few periodic replans
-            actions = policy.act(obs, shared)
-            obs, _, _, _, _ = env.step(actions)
+            obs, _, _, _, infos = env.step(policy.act(obs, infos))
         goals[coordinate] = {
             a: _from_frame(np.array(p), policy.targets()[a][None])[0]
             for a, p in relative_starts(env).items()

@@ -48,6 +48,7 @@ def run_sweep(
     seed: int = 0,
     sonar: str = "pioneer",
     model: ConeModel | None = None,
+    protect: bool = True,
 ) -> tuple[MetricMapper, list]:
     paths = [
         sweep(BOX.starts[0], [(0.6, 0.6), (1.2, 2.4), (2.0, 0.6)]),
@@ -57,7 +58,7 @@ def run_sweep(
     truth = BOX.raster(0.1)
     ring = SonarRing(BOX.segments, SONAR_PRESETS[sonar])
     rng = np.random.default_rng(seed)
-    mapper = MetricMapper(2, truth, sensor_model=model)
+    mapper = MetricMapper(2, truth, sensor_model=model, protect_free_merged=protect)
     odo = Odometry(2, odometry or OdometryModel())
     mapper.reset(BOX.starts)
     odo.reset(BOX.starts, rng)
@@ -77,8 +78,9 @@ def exact_run() -> tuple[MetricMapper, list]:
 
 
 @pytest.fixture(scope="module")
-def protected_run() -> tuple[MetricMapper, list]:
-    return run_sweep(model=ConeModel(protect_free=True))
+def plain_run() -> tuple[MetricMapper, list]:
+    """The merged map with the plain additive model (free labels not protected)."""
+    return run_sweep(protect=False)
 
 
 def test_coverage_is_zero_at_reset() -> None:
@@ -88,8 +90,8 @@ def test_coverage_is_zero_at_reset() -> None:
     assert metrics.coverage(mapper.merged_map().labels(), BOX.raster(0.1)) == 0.0
 
 
-def test_protected_coverage_never_decreases(protected_run) -> None:
-    mapper, series = protected_run
+def test_coverage_never_decreases(exact_run) -> None:
+    mapper, series = exact_run
     cov = np.array([s[0] for s in series])
     assert np.all(np.diff(cov) >= 0.0), "coverage decreased with exact odometry"
     assert cov[-1] > 0.9
@@ -100,8 +102,7 @@ def test_sweep_coverage_grows_and_matches_metrics(exact_run) -> None:
     mapper, series = exact_run
     cov = np.array([s[0] for s in series])
     explored = np.array([s[1] for s in series])
-    # the classic model lets echo arcs flip known floor back, so coverage may dip
-    assert cov[-1] > 0.8
+    assert cov[-1] > 0.9
     assert np.all(explored >= cov - 1e-12) and np.all(np.diff(explored) >= 0.0)
     truth = BOX.raster(0.1)
     labels = mapper.merged_map().labels()
@@ -113,8 +114,10 @@ def test_sweep_coverage_grows_and_matches_metrics(exact_run) -> None:
     assert metrics.steps_to(cov, 0.5) < metrics.steps_to(cov, 0.9) <= len(cov)
 
 
-def test_robot_maps_placed_by_true_starts_match_the_merged_map(exact_run) -> None:
-    mapper, _ = exact_run
+def test_robot_maps_placed_by_true_starts_match_the_plain_merged_map(plain_run) -> None:
+    mapper, series = plain_run
+    # the plain model lets echo arcs flip known floor back, so coverage may dip
+    assert np.array([s[0] for s in series])[-1] > 0.8
     truth = BOX.raster(0.1)
     fused = None
     for grid, start in zip(mapper.robot_maps(), BOX.starts, strict=True):
@@ -126,6 +129,17 @@ def test_robot_maps_placed_by_true_starts_match_the_merged_map(exact_run) -> Non
 
 def _world_grid(truth: GroundTruth) -> OccupancyGrid:
     return OccupancyGrid.like(truth)
+
+
+def test_protected_merged_map_keeps_free_labels(exact_run, plain_run) -> None:
+    protected, _ = exact_run
+    plain, _ = plain_run
+    assert protected.coverage >= plain.coverage
+    free_plain = plain.merged_map().labels() == 0
+    assert np.all(protected.merged_map().labels()[free_plain] == 0)
+    # the robots' own grids do not depend on the merged map's protection
+    for a, b in zip(protected.robot_maps(), plain.robot_maps(), strict=True):
+        assert np.array_equal(a.logodds, b.logodds)
 
 
 def test_accuracy_drops_with_large_drift(exact_run) -> None:

@@ -96,3 +96,16 @@ def test_pioneer_odometry_drifts_a_few_percent():
     travelled = true[0] - 1.0
     error = math.hypot(obs["robot_0"][16] - travelled, obs["robot_0"][17])
     assert 0.0 < error < 0.1 * travelled
+
+
+def test_no_echo_reads_exactly_max_range_even_with_noise():
+    env = cogmap_env.parallel_env(world="paper_single", n_robots=1, sonar="harsh")
+    readings = []
+    obs, _ = env.reset(seed=0, options={"start_poses": [(4.0, 3.0, 0.3)]})
+    for _ in range(50):
+        obs, *_ = env.step({"robot_0": np.array([0.0, 1.0])})
+        readings.append(obs["robot_0"][:16])
+    r = np.concatenate(readings)
+    assert (r == np.float32(5.0)).any()
+    # noise never pushes an echo past max range nor a missing echo just below it
+    assert not ((r > 4.9) & (r < 5.0)).any()

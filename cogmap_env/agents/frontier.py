@@ -381,7 +381,9 @@ class Frontier:
         front = float(np.min(sonar[2:6]))
         speed = min(speed, cfg.max_speed * float(np.clip((front - cfg.stop_distance) / 0.6, 0, 1)))
         left, right = float(np.min(sonar[0:3])), float(np.min(sonar[5:8]))
-        turn += 2.0 * (max(0.0, 0.45 - right) - max(0.0, 0.45 - left))
+        turn += 2.5 * (max(0.0, 0.5 - right) - max(0.0, 0.5 - left))
+        if min(left, right) < 0.2:  # brushing something beside: creep while turning away
+            speed = min(speed, 0.2)
         if front < cfg.stop_distance and abs(alpha) < 0.3:
             turn = 0.8 if left >= right else -0.8
         return np.array([speed, float(np.clip(turn, -1.0, 1.0))], dtype=np.float32)

@@ -26,7 +26,14 @@ import networkx as nx
 import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
-from cogmap_env.agents.reactive import avoid, follow_wall, front_distance, heading_error
+from cogmap_env.agents.reactive import (
+    SafetyFilter,
+    WallFollowing,
+    avoid,
+    front_distance,
+    heading_error,
+    keep_off_flanks,
+)
 from cogmap_env.mapping.cognitive_map import CognitiveMap
 from cogmap_env.mapping.topological_graph import shortest_path, waypoints
 
@@ -76,6 +83,8 @@ class PaperRobot:
     visits: dict[tuple[int, int], int] = field(default_factory=dict)
     history: list[np.ndarray] = field(default_factory=list)
     escape_turn: float = 1.0
+    follower: WallFollowing | None = None
+    safety: SafetyFilter = field(default_factory=SafetyFilter)
     failed_targets: list[np.ndarray] = field(default_factory=list)
 
     # ------------------------------------------------------------------ step
@@ -94,7 +103,7 @@ class PaperRobot:
             GOTO: self._goto,
             ESCAPE: self._escape,
         }[self.state]
-        return handler(sonar, pose)
+        return self.safety.filter(sonar, pose, handler(sonar, pose))
 
     def _enter(self, state: str) -> None:
         self.state = state
@@ -131,6 +140,7 @@ class PaperRobot:
 
     def _start_follow(self, pose: np.ndarray) -> None:
         self._enter(FOLLOW)
+        self.follower = WallFollowing(self.config.follow_side, self.config.follow_distance)
         self.follow_path = [pose[:2].copy()]
         self.follow_length = 0.0
 
@@ -146,11 +156,11 @@ class PaperRobot:
             self.follow_length > cfg.loop_min_length
             and math.dist(start, pose[:2]) < cfg.loop_close_distance
         )
-        if closed or self.timer > cfg.follow_timeout:
+        action, event = self.follower.step(sonar, pose)
+        if closed or event == "lost" or self.timer > cfg.follow_timeout:
             self.loops.append(Loop(np.array(self.follow_path), closed))
             self._enter(PLAN)
             return np.zeros(2)
-        action, _ = follow_wall(sonar, cfg.follow_side, cfg.follow_distance)
         return action
 
     def _plan(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -193,7 +203,7 @@ class PaperRobot:
         if escape is not None:
             return escape
         err = heading_error(heading, float(pose[2]))
-        turn = float(np.clip(2.0 * err, -1.0, 1.0))
+        turn = float(np.clip(2.0 * err + keep_off_flanks(sonar), -1.0, 1.0))
         room = min(1.0, max(0.0, (front_distance(sonar) - 0.3) / 0.8))
         speed = max(0.0, math.cos(err)) ** 2 * room
         return np.array([speed, turn])
@@ -230,10 +240,7 @@ class PaperRobot:
     def _known_obstacle(self, pose: np.ndarray) -> bool:
         """Whether the robot is next to a boundary it already followed."""
         margin = self.config.known_obstacle_margin
-        for loop in self.loops:
-            if np.min(np.hypot(*(loop.path - pose[:2]).T)) < margin:
-                return True
-        return False
+        return any(np.min(np.hypot(*(loop.path - pose[:2]).T)) < margin for loop in self.loops)
 
     def _route_to_unvisited_partition(self, pose: np.ndarray) -> list[np.ndarray]:
         """Axis-parallel waypoints (odometry frame) to the nearest unvisited free partition."""

@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
-from cogmap_env.agents.reactive import avoid, heading_error
+from cogmap_env.agents.reactive import SafetyFilter, avoid, heading_error, keep_off_flanks
 
 
 class RandomWalkController:
@@ -20,6 +20,7 @@ class RandomWalkController:
         self.rng = rng
         self.target = 0.0
         self.hold = 0
+        self.safety = SafetyFilter()
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         sonar, heading = obs[:16], float(obs[18])
@@ -30,11 +31,11 @@ class RandomWalkController:
         escape = avoid(sonar)
         if escape is not None:
             self.hold = 0
-            return escape
+            return self.safety.filter(sonar, obs[16:19], escape)
         err = heading_error(self.target, heading)
-        turn = float(np.clip(2.0 * err, -1.0, 1.0))
+        turn = float(np.clip(2.0 * err + keep_off_flanks(sonar), -1.0, 1.0))
         speed = max(0.0, math.cos(err)) * min(1.0, (float(np.min(sonar[2:6])) - 0.3) / 1.0)
-        return np.array([max(speed, 0.0), turn])
+        return self.safety.filter(sonar, obs[16:19], np.array([max(speed, 0.0), turn]))
 
 
 class RandomWalk(ControllerTeam):

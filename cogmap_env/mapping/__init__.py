@@ -5,7 +5,12 @@ from cogmap_env.mapping.cognitive_map import CognitiveMap
 from cogmap_env.mapping.corners import corner_graph_from_points
 from cogmap_env.mapping.local_grid import LocalGrid, bayes_update
 from cogmap_env.mapping.sensor_models import cone_model, sensor_inputs
-from cogmap_env.mapping.sensor_network import SensorNetwork, train
+from cogmap_env.mapping.sensor_network import (
+    SensorNetwork,
+    load_default,
+    network_sensor_model,
+    train,
+)
 
 __all__ = [
     "CognitiveMap",
@@ -13,6 +18,8 @@ __all__ = [
     "SensorNetwork",
     "bayes_update",
     "cone_model",
+    "load_default",
+    "network_sensor_model",
     "corner_graph_from_points",
     "sensor_inputs",
     "train",

@@ -166,8 +166,10 @@ class Rectifier:
     While not ``frozen``, :meth:`observe` sets ``theta`` to the length-weighted mean
     (modulo pi/2) of the reliable lines it is shown (at least ``min_length`` long,
     ``min_points`` points, chi2 per point <= ``max_chi2``); it freezes once they total
-    ``freeze_length`` metres: the first reliable lines fix the orientation. :meth:`snap`
-    turns a line parallel or perpendicular to ``theta`` when within ``snap_tol``.
+    ``freeze_length`` metres: the first reliable lines fix the orientation. (10 m: lines fitted
+    while a wall is still seen from one end only can be a few degrees off; 6 m froze a 2 x 2 m
+    box's map at 3 deg in the env.) :meth:`snap` turns a line parallel or perpendicular to
+    ``theta`` when within ``snap_tol``.
     """
 
     def __init__(
@@ -176,7 +178,7 @@ class Rectifier:
         min_length: float = 0.5,
         min_points: int = 6,
         max_chi2: float = 4.0,
-        freeze_length: float = 6.0,
+        freeze_length: float = 10.0,
     ) -> None:
         self.snap_tol = snap_tol
         self.min_length = min_length
@@ -310,6 +312,20 @@ def _bands(occ: np.ndarray, max_gap: int, min_cells: int) -> list[tuple[int, int
     return out
 
 
+def _densest_strip(idx: np.ndarray, across: np.ndarray, w: np.ndarray, res: float) -> np.ndarray:
+    """The points ``idx`` within 0.75 ``res`` of the heaviest two-cell strip of their
+    ``across`` coordinate: the wall itself, without the ends of perpendicular walls and the
+    scattered cells that a band's bounding box also holds."""
+    v, wv = across[idx], w[idx]
+    bins = np.floor((v - v.min()) / res).astype(np.int64)
+    hist = np.bincount(bins, weights=wv)
+    pair = hist + np.append(hist[1:], 0.0)
+    k = int(np.argmax(pair))
+    inside = (bins == k) | (bins == k + 1)
+    centre = float(np.average(v[inside], weights=wv[inside]))
+    return idx[np.abs(v - centre) <= 0.75 * res]
+
+
 def extract_lines(
     points: np.ndarray,
     resolution: float,
@@ -323,9 +339,10 @@ def extract_lines(
 
     The points are rotated by ``-theta`` and rasterised at ``resolution`` (m); runs of at
     least ``min_length`` (m) with gaps of at most ``max_gap`` cells are grown along rows and
-    columns, only on boundary cells (a filled obstacle contributes its outline); each run's
-    points are fitted by :func:`fit_line` (with up to two passes of outlier rejection) in the
-    input frame.
+    columns, only on boundary cells (a filled obstacle contributes its outline; cells that
+    continue across a run on both sides belong to a perpendicular wall); each run's densest
+    strip across its direction (the wall, not the ends of walls joining it) is fitted by
+    :func:`fit_line` (with up to two passes of outlier rejection) in the input frame.
     """
     points = np.asarray(points, dtype=np.float64)
     if len(points) < 2:
@@ -349,11 +366,17 @@ def extract_lines(
     for transposed in (False, True):
         grid = edge.T if transposed else edge
         a, b = (0, 1) if transposed else (1, 0)
-        for r0, r1, c0, c1 in _bands(grid, max_gap, min_cells):
+        # cells continued on both sides across the run direction belong to a perpendicular
+        # edge: a smeared wall (two or three cells thick) must not make runs across itself
+        across = np.zeros_like(grid)
+        across[1:-1] = grid[:-2] & grid[2:]
+        for r0, r1, c0, c1 in _bands(grid & ~across, max_gap, min_cells):
             sel = keep & (ij[:, a] >= r0) & (ij[:, a] <= r1) & (ij[:, b] >= c0) & (ij[:, b] <= c1)
             if sel.sum() < 2:
                 continue
-            idx = np.flatnonzero(sel)
+            idx = _densest_strip(np.flatnonzero(sel), q[:, 1 - b], w, resolution)
+            if len(idx) < 2:
+                continue
             line = fit_line(points[idx], w[idx], sigma)
             for _ in range(2):
                 off = np.abs(line.offset(points[idx]))

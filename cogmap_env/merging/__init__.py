@@ -1,12 +1,23 @@
 """Cognitive map merging (the paper's section 3): corner-graph hypothesis growing, ICP, checks.
 
 Public API: :func:`merge` two maps, :func:`merge_all` N robots into one frame, :func:`fuse` maps
-through transforms, :func:`as_merge_input` to adapt map objects; transforms are (x, y, theta)
-taking the second map's frame into the first's (m, rad).
+through transforms, :func:`as_merge_input` to adapt map objects (robot grids, cognitive maps),
+:class:`TopologicalMerger` for the env, :func:`save_merge_figure` to draw; transforms are
+(x, y, theta) taking the second map's frame into the first's (m, rad).
 """
 
-from cogmap_env.merging.inputs import MergeInput, MergeResult, as_merge_input, points_from_labels
+from cogmap_env.merging.drawing import draw_fused, draw_match, save_merge_figure
+from cogmap_env.merging.env_merger import TopologicalMerger, true_relative_transform
+from cogmap_env.merging.inputs import (
+    MergeInput,
+    MergeResult,
+    as_merge_input,
+    cognitive_map_merge_input,
+    grid_merge_input,
+    points_from_labels,
+)
 from cogmap_env.merging.merge import (
+    GRID_OPTIONS,
     FusedMap,
     MergeOptions,
     MultiMergeResult,
@@ -16,14 +27,22 @@ from cogmap_env.merging.merge import (
 )
 
 __all__ = [
+    "GRID_OPTIONS",
     "FusedMap",
     "MergeInput",
     "MergeOptions",
     "MergeResult",
     "MultiMergeResult",
+    "TopologicalMerger",
     "as_merge_input",
+    "cognitive_map_merge_input",
+    "draw_fused",
+    "draw_match",
     "fuse",
+    "grid_merge_input",
     "merge",
     "merge_all",
     "points_from_labels",
+    "save_merge_figure",
+    "true_relative_transform",
 ]

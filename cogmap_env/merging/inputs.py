@@ -22,12 +22,15 @@ class MergeInput:
 
     ``occupied`` (K, 2) and ``free`` (F, 2) are the centres of occupied and free grid cells of
     size ``resolution`` (m). ``free`` is optional but makes verification much stronger.
+    ``source`` is "grid" for a sonar occupancy grid (see :func:`grid_merge_input`): merging two
+    of them uses the thresholds calibrated on real grids (``merge.GRID_OPTIONS``).
     """
 
     corner_graph: nx.Graph
     occupied: np.ndarray
     free: np.ndarray | None = None
     resolution: float = 0.1
+    source: str = "points"
 
     def __post_init__(self) -> None:
         self.occupied = np.asarray(self.occupied, dtype=float).reshape(-1, 2)
@@ -77,12 +80,36 @@ def points_from_labels(
     return centres(np.isin(labels, occupied_values)), centres(np.isin(labels, free_values))
 
 
+def grid_merge_input(grid: object, max_typing_points: int = 20000) -> MergeInput:
+    """A robot's :class:`~cogmap_env.occupancy.OccupancyGrid` as a merge input.
+
+    Occupied and free cells are the grid's labels; the corner graph is the cognitive-map
+    builder's (``corner_graph_from_points``), its corners typed with (at most
+    ``max_typing_points``, evenly subsampled) free cells.
+    """
+    from cogmap_env.mapping.corners import corner_graph_from_points
+
+    occupied, free = grid.occupied_points(), grid.free_points()
+    typing = free[:: max(1, int(np.ceil(len(free) / max_typing_points)))]
+    graph = corner_graph_from_points(occupied, grid.resolution, free_points=typing)
+    return MergeInput(graph, occupied, free, grid.resolution, source="grid")
+
+
+def cognitive_map_merge_input(cmap: object) -> MergeInput:
+    """The paper agent's CognitiveMap as a merge input: its corner graph, its edge points
+    (occupied) and its trail (free: places the robot has been)."""
+    occupied, _ = cmap.edges.points(cmap.min_hits)
+    return MergeInput(cmap.corner_graph(), occupied, cmap.trail, cmap.line_resolution)
+
+
 def as_merge_input(obj: object) -> MergeInput:
     """Adapt a map object to a :class:`MergeInput` by duck typing.
 
-    Accepted: a ``MergeInput``; a dict with its field names; an object with ``corner_graph()``
-    and ``occupied_points()`` methods (and optionally ``free_points()`` and a ``resolution``
-    attribute), e.g. the paper agent's CognitiveMap; an object with ``labels()`` plus ``origin``,
+    Accepted: a ``MergeInput``; a dict with its field names; an occupancy grid (``logodds``,
+    ``occupied_points()``, ``free_points()``: :func:`grid_merge_input`); a CognitiveMap
+    (``corner_graph()``, ``edges``, ``trail``: :func:`cognitive_map_merge_input`); an object
+    with ``corner_graph()`` and ``occupied_points()`` methods (and optionally ``free_points()``
+    and a ``resolution`` attribute); an object with ``labels()`` plus ``origin``,
     ``resolution`` and ``corner_graph()`` (an occupancy grid carrying its corners). The label
     values used are ``obj.OCCUPIED_VALUES`` / ``obj.FREE_VALUES`` when present, else 1 / 0;
     or a pair ``(corners, grid)``: ``corners`` a corner graph or an object with
@@ -97,7 +124,14 @@ def as_merge_input(obj: object) -> MergeInput:
         corners, grid = obj
         graph = corners if isinstance(corners, nx.Graph) else corners.corner_graph()
         free = grid.free_points() if hasattr(grid, "free_points") else None
-        return MergeInput(graph, grid.occupied_points(), free, getattr(grid, "resolution", 0.1))
+        source = "grid" if hasattr(grid, "logodds") else "points"
+        res = getattr(grid, "resolution", 0.1)
+        return MergeInput(graph, grid.occupied_points(), free, res, source)
+    if hasattr(obj, "corner_graph") and hasattr(obj, "edges") and hasattr(obj, "trail"):
+        return cognitive_map_merge_input(obj)
+    is_grid = hasattr(obj, "logodds") and hasattr(obj, "free_points")
+    if is_grid and hasattr(obj, "occupied_points") and not hasattr(obj, "corner_graph"):
+        return grid_merge_input(obj)
     resolution = float(getattr(obj, "resolution", 0.1))
     if hasattr(obj, "corner_graph") and hasattr(obj, "occupied_points"):
         free = obj.free_points() if hasattr(obj, "free_points") else None

@@ -6,6 +6,12 @@ screened by a loose check on a sample of cells (``screen_*``), and those that pa
 by ICP on occupied cells and verified on the overlap. The best accepted one wins, unless
 another clearly different transform is accepted with a similar score (``ambiguity_ratio``):
 then the merge is refused as ambiguous, since a wrong merge is worse than none.
+
+Sonar occupancy grids give poor corner graphs (walls as arcs, rounded corners), so when no
+corner hypothesis is accepted and both maps have free cells, transforms from image
+correlation (:mod:`cogmap_env.merging.grid_correlation`) are refined and verified the same
+way (``correlation``: "fallback", "always" or "never"). Two grids (``MergeInput.source ==
+"grid"``) are verified with ``GRID_OPTIONS`` unless the caller overrides them.
 """
 
 from __future__ import annotations
@@ -17,7 +23,9 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from cogmap_env.merging.geometry import Transform, apply, compose, invert, transform_error, wrap
+from cogmap_env.merging.grid_correlation import CorrelationOptions, correlation_candidates
 from cogmap_env.merging.hypothesis_growing import (
+    Candidate,
     CornerArrays,
     GrowingOptions,
     corner_matches,
@@ -44,15 +52,18 @@ class MergeOptions:
     icp_max_points: int = 1500
     icp_max_dist: float = 0.6
     icp_min_dist: float = 0.15
+    correlation: str = "fallback"
     growing: GrowingOptions = field(default_factory=GrowingOptions)
     verify: VerifyOptions = field(default_factory=VerifyOptions)
+    image: CorrelationOptions = field(default_factory=CorrelationOptions)
 
     @classmethod
     def from_kwargs(cls, **options: object) -> MergeOptions:
         """Options from keyword arguments named after any field of the three option classes."""
-        own = {f.name for f in fields(cls)} - {"growing", "verify"}
+        own = {f.name for f in fields(cls)} - {"growing", "verify", "image"}
         grow = {f.name for f in fields(GrowingOptions)}
         ver = {f.name for f in fields(VerifyOptions)}
+        img = {f.name for f in fields(CorrelationOptions)}
         kw = {k: v for k, v in options.items() if k in own}
         out = cls(**kw)
         for k, v in options.items():
@@ -62,6 +73,8 @@ class MergeOptions:
                 setattr(out.growing, k, v)
             elif k in ver:
                 setattr(out.verify, k, v)
+            elif k in img:
+                setattr(out.image, k, v)
             else:
                 raise TypeError(f"unknown merge option {k!r}")
         return out
@@ -88,35 +101,58 @@ def _distinct(t: Transform, u: Transform, opt: MergeOptions) -> bool:
     )
 
 
-def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeResult:
-    a, b = pa.map, pb.map
-    candidates = match_corner_graphs(pa.corners, pb.corners, opt.growing)
-    candidates = [c for c in candidates if c.support >= opt.min_matches]
-    if candidates:
-        floor = opt.rival_support_ratio * candidates[0].support
-        candidates = [c for c in candidates if c.support >= floor]
-    if not candidates:
-        return MergeResult(None, reason=f"no corner hypothesis with >= {opt.min_matches} matches")
-    screen = replace(
+def _verify_candidates(
+    pa: _Prepared, pb: _Prepared, cands: list[Candidate], opt: MergeOptions, screen: bool
+) -> tuple[list, tuple | None]:
+    """Screen (optionally), refine by ICP and verify candidates; distinct transforms only.
+
+    Returns the verified (transform, candidate, verification) triples and the first refused at
+    screening (None if none)."""
+    loose = replace(
         opt.verify,
         min_acceptance=opt.screen_acceptance,
         min_occupied_index=opt.screen_occupied_index,
         min_overlap_cells=0,
         min_overlap=0.0,
     )
-    tried: list[tuple[Transform, object, object]] = []
+    tried: list[tuple[Transform, Candidate, object]] = []
     refused = None
-    for cand in candidates[: opt.max_verify]:
+    for cand in cands:
         t = cand.transform
-        quick = verify(a, pb.screen, t, screen, pa.raster, pb.raster)
-        if not quick.accepted:
-            refused = refused or (t, cand, replace(quick, reason=f"{quick.reason} (screen)"))
-            continue
+        if screen:
+            quick = verify(pa.map, pb.screen, t, loose, pa.raster, pb.raster)
+            if not quick.accepted:
+                refused = refused or (t, cand, replace(quick, reason=f"{quick.reason} (screen)"))
+                continue
         if opt.use_icp:
             t = icp(pa.target, pb.sample, t, opt.icp_max_dist, opt.icp_min_dist).transform
         if any(not _distinct(t, u, opt) for u, _, _ in tried):
             continue
-        tried.append((t, cand, verify(a, b, t, opt.verify, pa.raster, pb.raster)))
+        tried.append((t, cand, verify(pa.map, pb.map, t, opt.verify, pa.raster, pb.raster)))
+    return tried, refused
+
+
+def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeResult:
+    candidates = match_corner_graphs(pa.corners, pb.corners, opt.growing)
+    candidates = [c for c in candidates if c.support >= opt.min_matches]
+    if candidates:
+        floor = opt.rival_support_ratio * candidates[0].support
+        candidates = [c for c in candidates if c.support >= floor]
+    tried, refused = _verify_candidates(pa, pb, candidates[: opt.max_verify], opt, screen=True)
+    corner_ok = any(x[2].accepted for x in tried)
+    if opt.correlation == "always" or (opt.correlation == "fallback" and not corner_ok):
+        images = [
+            Candidate(t, [], 0, 0, residual=score)
+            for t, score in correlation_candidates(pa.map, pb.map, options=opt.image)
+        ]
+        more, _ = _verify_candidates(pa, pb, images, opt, screen=False)
+        tried += [x for x in more if all(_distinct(x[0], u, opt) for u, _, _ in tried)]
+    if not tried and refused is None:
+        return MergeResult(
+            None,
+            reason=f"no corner hypothesis with >= {opt.min_matches} matches"
+            + ("" if opt.correlation == "never" else " and no image match"),
+        )
     if not tried:
         tried = [refused]
     accepted = [x for x in tried if x[2].accepted]
@@ -142,11 +178,32 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
             "occupied_index": ver.occupied_index,
             "support": cand.support,
             "hypotheses": cand.hypotheses,
+            "source": "corners" if cand.hypotheses else "image",
             "candidates": len(candidates),
             "verified": len(tried),
             "overlap_cells": ver.overlap_cells,
+            "rivals": [
+                (x[0], x[2].acceptance_index, x[2].occupied_index) for x in tried if x is not pick
+            ],
         },
     )
+
+
+#: Verification thresholds for two sonar occupancy grids, calibrated on real env maps (22
+#: same-world pairs, 21 cross-world pairs; see benchmarks/merging.py): wrong transforms and
+#: maps of other worlds reach acceptance 0.96 and wall agreement 0.6-0.97 on few wall cells,
+#: so all three must pass. ``merge(**options)`` overrides them.
+GRID_OPTIONS: dict[str, object] = {
+    "min_acceptance": 0.94,
+    "min_occupied_index": 0.7,
+    "min_wall_agree": 100,
+}
+
+
+def _options(inputs: list[MergeInput], options: dict) -> MergeOptions:
+    if inputs and all(m.source == "grid" for m in inputs):
+        options = {**GRID_OPTIONS, **options}
+    return MergeOptions.from_kwargs(**options)
 
 
 def merge(map_a: object, map_b: object, **options: object) -> MergeResult:
@@ -155,10 +212,9 @@ def merge(map_a: object, map_b: object, **options: object) -> MergeResult:
     Maps are anything :func:`as_merge_input` adapts; options are :class:`MergeOptions`,
     :class:`GrowingOptions` or :class:`VerifyOptions` fields by name.
     """
-    opt = MergeOptions.from_kwargs(**options)
-    pa = _Prepared(as_merge_input(map_a), opt.icp_max_points)
-    pb = _Prepared(as_merge_input(map_b), opt.icp_max_points)
-    return _merge_prepared(pa, pb, opt)
+    a, b = as_merge_input(map_a), as_merge_input(map_b)
+    opt = _options([a, b], options)
+    return _merge_prepared(_Prepared(a, opt.icp_max_points), _Prepared(b, opt.icp_max_points), opt)
 
 
 @dataclass
@@ -186,8 +242,9 @@ class MultiMergeResult:
 
 def merge_all(maps: list, **options: object) -> MultiMergeResult:
     """Merge every pair of ``maps`` and join them into one frame per connected group."""
-    opt = MergeOptions.from_kwargs(**options)
-    prepared = [_Prepared(as_merge_input(m), opt.icp_max_points) for m in maps]
+    inputs = [as_merge_input(m) for m in maps]
+    opt = _options(inputs, options)
+    prepared = [_Prepared(m, opt.icp_max_points) for m in inputs]
     n = len(prepared)
     pairwise: dict[tuple[int, int], MergeResult] = {}
     graph = nx.Graph()

@@ -14,7 +14,7 @@ map's known cells that land on known cells of the other. Without free cells (eit
 walls are compared, both ways: a map's walls inside the other's explored area (the convex hull
 of its walls; within ``known_radius`` of them if they have no hull) are in the overlap, and
 agree when within 1.5 cells of one of its walls. That check is weaker: give free cells.
-A merge that fails any threshold is refused.
+A merge that fails any threshold (``min_wall_agree``: agreeing wall cells) is refused.
 """
 
 from __future__ import annotations
@@ -39,6 +39,7 @@ class VerifyOptions:
     min_occupied_index: float = 0.8
     min_overlap: float = 0.05
     min_overlap_cells: int = 100
+    min_wall_agree: int = 0
     known_radius: float = 1.0
 
 
@@ -162,6 +163,8 @@ def verify(
         reason = f"acceptance index {acceptance:.3f} < {opt.min_acceptance}"
     elif occupied_index < opt.min_occupied_index:
         reason = f"wall agreement {occupied_index:.3f} < {opt.min_occupied_index}"
+    elif occ_agree < opt.min_wall_agree:
+        reason = f"only {occ_agree} wall cells agree (< {opt.min_wall_agree})"
     return Verification(
         reason == "accepted",
         reason,

@@ -1,0 +1,103 @@
+"""Topological merging on real env maps: episode report, accepted and refused merges, N robots.
+
+The accepted cases use the "ideal" sonar and no odometry noise: with the default Pioneer sonar
+(specular loss, cone-model arcs) the grids are too poor for the calibrated thresholds and
+merges are mostly refused (benchmarks/merging.py reports the rates).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cogmap_env
+from cogmap_env.agents import make_policy
+from cogmap_env.merging import (
+    TopologicalMerger,
+    as_merge_input,
+    merge,
+    save_merge_figure,
+    true_relative_transform,
+)
+from cogmap_env.merging.geometry import transform_error
+from cogmap_env.occupancy import OccupancyGrid
+
+
+def run(world: str, policy: str, n_robots: int, cycles: int, **kwargs):
+    """One episode; returns the env (unwrapped) and the last step's episode info."""
+    env = cogmap_env.parallel_env(world=world, n_robots=n_robots, max_cycles=cycles, **kwargs)
+    team = make_policy(policy)
+    obs, infos = env.reset(seed=0)
+    team.reset(0)
+    while env.agents:
+        obs, _, _, _, infos = env.step(team.act(obs, infos))
+    return env.unwrapped, next(iter(infos.values()))["episode"]
+
+
+@pytest.fixture(scope="module")
+def paper_episode():
+    return run(
+        "paper_two_robots", "wall", 2, 2000, odometry="none", sonar="ideal", merge="topological"
+    )
+
+
+@pytest.fixture(scope="module")
+def other_world_maps():
+    env, _ = run("generated:obstacles", "frontier", 2, 1500, world_seed=0)
+    return env.robot_maps()
+
+
+def test_episode_reports_topological_merge(paper_episode) -> None:
+    env, ep = paper_episode
+    for key in ("known_pose_coverage", "merge_coverage", "merge_errors", "merge_seconds"):
+        assert key in ep
+    assert ep["merge_accepted"] == 1.0 and ep["merge_accepted_robots"] == [0, 1]
+    assert ep["merge_unmerged"] == []
+    dist, deg = ep["merge_errors"][1]
+    assert dist < 0.2 and deg < 3.0
+    # the paper's case: robot_1 starts facing pi, so its map is rotated by 180 deg
+    assert abs(abs(ep["merge_transforms"][1][2]) - np.pi) < np.deg2rad(3.0)
+    assert abs(ep["merge_coverage"] - ep["known_pose_coverage"]) < 0.08
+    merged = env.merger.last_map
+    assert isinstance(merged, OccupancyGrid) and merged.shape == env.truth.labels.shape
+
+
+def test_two_robot_grids_merge_directly(paper_episode, tmp_path) -> None:
+    env, _ = paper_episode
+    a, b = env.robot_maps()
+    assert as_merge_input(a).source == "grid"
+    res = merge(a, b)
+    assert res.accepted, res.reason
+    truth = true_relative_transform(env.start_poses[0], env.start_poses[1])
+    dist, ang = transform_error(res.transform, truth, b.occupied_points().mean(axis=0))
+    assert dist < 0.2 and np.rad2deg(ang) < 3.0
+    path = save_merge_figure(res, a, b, tmp_path / "merge.png")
+    assert path.stat().st_size > 10_000
+
+
+def test_maps_of_different_worlds_are_refused(paper_episode, other_world_maps) -> None:
+    env, _ = paper_episode
+    paper = env.robot_maps()
+    for a, b in ((paper[0], other_world_maps[1]), (other_world_maps[0], paper[1])):
+        res = merge(a, b)
+        assert not res.accepted, res.reason
+
+
+def test_failed_merge_contributes_nothing(paper_episode, other_world_maps) -> None:
+    env, _ = paper_episode
+    maps = [env.robot_maps()[0], other_world_maps[1]]
+    report = TopologicalMerger().evaluate(maps, env.start_poses, env.truth)
+    assert report["merge_accepted"] == 0.5 and report["merge_errors"] == {}
+    alone = TopologicalMerger().evaluate(maps[:1], env.start_poses[:1], env.truth)
+    assert alone["merge_accepted"] == 1.0  # one robot: trivially merged
+    assert report["merge_coverage"] == pytest.approx(alone["merge_coverage"])
+
+
+def test_three_robots_merge_into_one_frame() -> None:
+    env, ep = run(
+        "paper_two_robots", "wall", 3, 2000, odometry="none", sonar="ideal", merge="topological"
+    )
+    assert ep["merge_accepted_robots"] == [0, 1, 2], env.merger.last_result.pairwise
+    for i in (1, 2):
+        dist, deg = ep["merge_errors"][i]
+        assert dist < 0.2 and deg < 3.0
