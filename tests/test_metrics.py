@@ -142,10 +142,12 @@ def test_protected_merged_map_keeps_free_labels(exact_run, plain_run) -> None:
         assert np.array_equal(a.logodds, b.logodds)
 
 
-def test_accuracy_drops_with_large_drift(exact_run) -> None:
-    exact, _ = exact_run
+def test_accuracy_drops_with_large_drift(plain_run) -> None:
+    # with protected free labels the drifted merged map hardly loses accuracy in this small
+    # box (see tests/test_metric_pipeline_env.py), so the plain model is checked here
+    exact, _ = plain_run
     drift = OdometryModel(0.02, 0.005, 0.02, 0.005, 0.15, 0.25)
-    drifted, series = run_sweep(drift, seed=3)
+    drifted, series = run_sweep(drift, seed=3, protect=False)
     assert drifted.accuracy() < exact.accuracy() - 0.05
     assert drifted.acceptance_index() < exact.acceptance_index()
     # explored uses true poses: drift does not change it much
