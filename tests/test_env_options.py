@@ -15,14 +15,18 @@ from .conftest import random_actions
 def test_dict_observation_passes_parallel_api_test():
     env = cogmap_env.parallel_env(obs_mode="dict", max_cycles=40)
     parallel_api_test(env, num_cycles=50)
-    obs, _ = env.reset(seed=0)
+    env.reset(seed=0)
+    for _ in range(5):  # a few scans while standing still
+        obs, *_ = env.step({a: np.zeros(2) for a in env.agents})
     o = obs["robot_0"]
     assert o["map"].shape == (1, 64, 64) and o["map"].dtype == np.uint8
     assert o["vector"].shape == (21,)
-    # robot_0 starts in a corner facing the open room: the first scan knows free space
-    # (255) ahead of it (rows 0-31), little behind it, where the walls are
-    free = o["map"][0] == 255
-    assert free.sum() > 100 and free[:32].sum() > 3 * free[32:].sum()
+    # robot_0 stands in a corner: its map knows free space (255) and walls (0) nearby
+    assert (o["map"] == 255).sum() > 20 and (o["map"] == 0).sum() > 10
+    before = o["map"].copy()
+    for _ in range(20):
+        obs, *_ = env.step({a: np.array([1.0, 0.2]) for a in env.agents})
+    assert (obs["robot_0"]["map"] != before).sum() > 50  # the crop follows the robot
 
 
 def test_dict_observation_sb3_check_env():

@@ -10,8 +10,9 @@ then the merge is refused as ambiguous, since a wrong merge is worse than none.
 Sonar occupancy grids give poor corner graphs (walls as arcs, rounded corners), so when no
 corner hypothesis is accepted and both maps have free cells, transforms from image
 correlation (:mod:`cogmap_env.merging.grid_correlation`) are refined and verified the same
-way (``correlation``: "fallback", "always" or "never"). Two grids (``MergeInput.source ==
-"grid"``) are verified with ``GRID_OPTIONS`` unless the caller overrides them.
+way (``correlation``: "fallback", "always" or "never"; default "never", "fallback" for grids).
+Two grids (``MergeInput.source == "grid"``) use ``GRID_OPTIONS`` (image fallback, calibrated
+thresholds) unless the caller overrides them.
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ class MergeOptions:
     icp_max_points: int = 1500
     icp_max_dist: float = 0.6
     icp_min_dist: float = 0.15
-    correlation: str = "fallback"
+    correlation: str = "never"
     growing: GrowingOptions = field(default_factory=GrowingOptions)
     verify: VerifyOptions = field(default_factory=VerifyOptions)
     image: CorrelationOptions = field(default_factory=CorrelationOptions)
@@ -197,6 +198,7 @@ GRID_OPTIONS: dict[str, object] = {
     "min_acceptance": 0.94,
     "min_occupied_index": 0.7,
     "min_wall_agree": 100,
+    "correlation": "fallback",
 }
 
 
