@@ -36,10 +36,14 @@ class OdometryModel:
     scale_rotation: float = 0.0
 
 
+#: "pioneer": the Pioneer manual's "dead reckoning holds for several meters and one or two
+#: revolutions", i.e. a calibrated robot: scale bias within +/-1 % (3.6 deg per revolution at
+#: worst). "harsh": Stage's own bounds (+/-1.5 % translation, +/-2.5 % rotation) with 5x the
+#: random noise, an uncalibrated robot.
 ODOMETRY_PRESETS: dict[str, OdometryModel] = {
     "none": OdometryModel(),
-    "pioneer": OdometryModel(0.002, 0.0005, 0.002, 0.0005, 0.015, 0.025),
-    "harsh": OdometryModel(0.01, 0.002, 0.01, 0.002, 0.04, 0.06),
+    "pioneer": OdometryModel(0.002, 0.0005, 0.002, 0.0005, 0.01, 0.01),
+    "harsh": OdometryModel(0.01, 0.0025, 0.01, 0.0025, 0.015, 0.025),
 }
 
 
