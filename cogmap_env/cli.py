@@ -46,19 +46,6 @@ def _eval(args: argparse.Namespace) -> None:
     print(f"wrote {args.out}/results.csv, results.md, coverage.png")
 
 
-def _worlds(args: argparse.Namespace) -> None:
-    from cogmap_env.world_catalog import describe_worlds
-
-    rows = describe_worlds()
-    print(f"{'name':<24}{'size (m)':>14}{'free m^2':>10}{'segments':>10}  description")
-    for r in rows:
-        size = f"{r['width']:.1f} x {r['height']:.1f}"
-        print(
-            f"{r['name']:<24}{size:>14}{r['free_area']:>10.1f}{r['segments']:>10}  "
-            f"{r['description']}"
-        )
-
-
 def _render(args: argparse.Namespace) -> None:
     import cogmap_env
     from cogmap_env.agents import make_policy
@@ -87,6 +74,10 @@ def main(argv: list[str] | None = None) -> None:
     if argv and argv[0] == "train":
         _train(argv[1:])
         return
+    if argv and argv[0] == "worlds":
+        from cogmap_env.world_catalog import worlds_command
+
+        sys.exit(worlds_command(argv[1:]))
     parser = argparse.ArgumentParser(prog="cogmap", description=__doc__)
     sub = parser.add_subparsers(dest="command", required=True)
 
@@ -109,12 +100,12 @@ def main(argv: list[str] | None = None) -> None:
     ev.add_argument("--workers", type=int, default=None)
     ev.add_argument("--merge", default="known_poses")
     ev.add_argument("--out", default="eval_out")
-    sub.add_parser("worlds", help="list the built-in worlds")
+    sub.add_parser("worlds", help="list the built-in worlds (see `cogmap worlds --help`)")
     sub.add_parser("train", help="train a PPO explorer (see `cogmap train --help`)")
     rd = sub.add_parser("render", help="watch an episode in a window")
     episode_args(rd, "paper", 2, 3000)
     args = parser.parse_args(argv)
-    {"demo": _demo, "eval": _eval, "worlds": _worlds, "render": _render}[args.command](args)
+    {"demo": _demo, "eval": _eval, "render": _render}[args.command](args)
 
 
 if __name__ == "__main__":

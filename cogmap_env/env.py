@@ -7,6 +7,7 @@ import warnings
 from typing import Any
 
 import gymnasium
+import numba
 import numpy as np
 from gymnasium import spaces
 from gymnasium.utils import EzPickle
@@ -33,6 +34,8 @@ ODOM_POSITION_LIMIT = 500.0
 ODOM_SPEED_LIMIT = 2.0 * robot.MAX_SPEED
 ODOM_TURN_LIMIT = 2.0 * robot.MAX_TURN_RATE
 OBS_SIZE = robot.N_SONARS + 5
+#: Full-scale commands (m/s, rad/s) that actions in [-1, 1] are fractions of.
+_COMMAND_SCALE = (float(robot.MAX_SPEED), float(robot.MAX_TURN_RATE))
 
 
 def _observation_space() -> spaces.Box:
@@ -52,6 +55,27 @@ def _observation_space() -> spaces.Box:
         ]
     )
     return spaces.Box(low.astype(np.float32), high.astype(np.float32), dtype=np.float32)
+
+
+@numba.njit(cache=True)
+def _pack_observations(ranges, estimate, velocity, low, high):
+    """float32 (N, 21) rows [ranges, estimate, velocity] clipped to [low, high]."""
+    n, s = ranges.shape
+    out = np.empty((n, s + 5), dtype=np.float32)
+    for i in range(n):
+        for k in range(s + 5):
+            if k < s:
+                v = ranges[i, k]
+            elif k < s + 3:
+                v = estimate[i, k - s]
+            else:
+                v = velocity[i, k - s - 3]
+            if v < low[k]:
+                v = low[k]
+            if v > high[k]:
+                v = high[k]
+            out[i, k] = v
+    return out
 
 
 class CogMapEnv(ParallelEnv, EzPickle):
@@ -289,31 +313,37 @@ class CogMapEnv(ParallelEnv, EzPickle):
         if not self.agents:
             raise RuntimeError("step() called with no live agents: call reset() first")
         target = self._targets(actions)
-        self.physics.step(target)
-        poses = self.physics.poses()
-        self.distance += np.hypot(*(poses[:, :2] - self._poses[:, :2]).T)
+        physics = self.physics
+        physics.step(target)
+        poses = physics.poses()
+        d = poses[:, :2] - self._poses[:, :2]
+        self.distance += np.hypot(d[:, 0], d[:, 1])
         self.odometry.update(poses, self._rng, robot.CONTROL_PERIOD)
         self._poses = poses
         if self.num_cycles % TRAIL_EVERY == 0:
             for trail, p in zip(self.trails, poses, strict=True):
                 trail.append((p[0], p[1]))
         self._ranges = self.sonar.read(poses, self._rng)
-        gains = self.mapper.update(self.odometry.estimate, self._ranges, poses)
+        mapper = self.mapper
+        gains = mapper.update(self.odometry.estimate, self._ranges, poses)
         self.num_cycles += 1
-        self._coverage_series.append(self.mapper.coverage)
-        collisions = self.physics.collisions
+        coverage = mapper.coverage
+        self._coverage_series.append(coverage)
+        collisions = physics.collisions
         reward_values = self.reward_config.rewards(gains, collisions - self._collisions_seen)
-        self._collisions_seen = collisions.copy()
+        self._collisions_seen = collisions
         if self.merger is not None and self.merge_every and self.num_cycles % self.merge_every == 0:
             self._run_merger()
         truncated = self.num_cycles >= self.max_cycles
-        goal = self.coverage_goal is not None and self.mapper.coverage >= self.coverage_goal
+        goal = self.coverage_goal is not None and coverage >= self.coverage_goal
         agents = self.agents
-        rewards = {a: float(reward_values[self._index[a]]) for a in agents}
+        values = reward_values.tolist()
+        index = self._index
+        rewards = {a: values[index[a]] for a in agents}
         observations = self._observations()
         infos = self._infos()
-        terminations = {a: goal for a in agents}
-        truncations = {a: truncated and not goal for a in agents}
+        terminations = dict.fromkeys(agents, goal)
+        truncations = dict.fromkeys(agents, truncated and not goal)
         if truncated or goal:
             if self.merger is not None:
                 self._run_merger()
@@ -323,21 +353,31 @@ class CogMapEnv(ParallelEnv, EzPickle):
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
-    def _targets(self, actions: Any) -> np.ndarray:
+    def _targets(self, actions: Any) -> list[list[float]]:
+        """Validated, clipped and scaled commands [v (m/s), omega (rad/s)] per robot."""
         if not isinstance(actions, dict):
             raise ValueError(f"actions must be a dict keyed by agent, got {type(actions).__name__}")
-        if len(actions) != len(self.agents) or any(a not in actions for a in self.agents):
+        agents = self.agents
+        if len(actions) != len(agents) or not all(map(actions.__contains__, agents)):
             self._explain_agents(actions)
         try:
-            target = np.array([actions[a] for a in self.agents], dtype=np.float64)
-            valid = target.shape == (self.n_robots, 2) and np.isfinite(target).all()
+            target = np.array([actions[a] for a in agents], dtype=np.float64)
+            valid = target.shape == (self.n_robots, 2)
         except (TypeError, ValueError):
             valid = False
+        if valid:
+            v_max, w_max = _COMMAND_SCALE
+            isfinite = math.isfinite
+            out = []
+            for v, w in target.tolist():
+                if not (isfinite(v) and isfinite(w)):
+                    valid = False
+                    break
+                out.append([min(max(v, -1.0), 1.0) * v_max, min(max(w, -1.0), 1.0) * w_max])
         if not valid:
-            for agent in self.agents:
+            for agent in agents:
                 self._check_action(agent, actions[agent])
-        np.clip(target, -1.0, 1.0, out=target)
-        return target * self._scale
+        return out
 
     def _explain_agents(self, actions: dict) -> None:
         for agent in actions:
@@ -359,25 +399,32 @@ class CogMapEnv(ParallelEnv, EzPickle):
             raise ValueError(f"{agent}: action holds NaN or infinite values: {a.tolist()}")
 
     def _observations(self) -> dict[str, Any]:
-        raw = np.concatenate([self._ranges, self.odometry.estimate, self.odometry.velocity], axis=1)
-        obs = np.minimum(np.maximum(raw, self._obs_low), self._obs_high).astype(np.float32)
+        odometry = self.odometry
+        obs = _pack_observations(
+            self._ranges, odometry.estimate, odometry.velocity, self._obs_low, self._obs_high
+        )
+        index = self._index
         if self.obs_mode == "vector":
-            return {a: obs[self._index[a]] for a in self.agents}
+            return {a: obs[index[a]] for a in self.agents}
         grids = self.mapper.robot_maps()
         out = {}
         for a in self.agents:
-            i = self._index[a]
-            crop = egocentric_crop(grids[i], self.odometry.estimate[i], self.map_size)
+            i = index[a]
+            crop = egocentric_crop(grids[i], odometry.estimate[i], self.map_size)
             out[a] = {"vector": obs[i], "map": crop[None]}
         return out
 
     def _infos(self) -> dict[str, dict]:
         m = self.mapper
+        physics = self.physics
+        walls = physics.wall_collisions.tolist()
+        collisions = [w + r for w, r in zip(walls, physics.robot_collisions.tolist(), strict=True)]
+        distance = self.distance.tolist()
         team = {
             "coverage": m.coverage,
             "coverage_area": m.coverage_area,
             "explored": m.explored,
-            "team_collisions": int(self.physics.collisions.sum()),
+            "team_collisions": sum(collisions),
             "team_distance": float(self.distance.sum()),
             "step": self.num_cycles,
         }
@@ -385,9 +432,9 @@ class CogMapEnv(ParallelEnv, EzPickle):
         for a in self.agents:
             i = self._index[a]
             info = dict(team)
-            info["collisions"] = int(self.physics.collisions[i])
-            info["wall_collisions"] = int(self.physics.wall_collisions[i])
-            info["distance"] = float(self.distance[i])
+            info["collisions"] = collisions[i]
+            info["wall_collisions"] = walls[i]
+            info["distance"] = distance[i]
             if self.share_start_poses:
                 info["start_pose"] = self._start_pose_in_team_frame(i)
             infos[a] = info

@@ -16,6 +16,7 @@ import math
 import numpy as np
 import pymunk
 import pymunk.autogeometry
+from pymunk._chipmunk_cffi import lib as _cp
 
 from cogmap_env import robot
 from cogmap_env.world import World
@@ -34,6 +35,13 @@ def _ramp(current: float, target: float, up: float, down: float) -> float:
     """Move `current` toward `target` by at most `up` when speeding up, `down` otherwise."""
     step = up if abs(target) > abs(current) and target * current >= 0.0 else down
     return current + min(max(target - current, -step), step)
+
+
+# The per-step loop talks to Chipmunk through Pymunk's cffi `lib` on the bodies' `_body`
+# pointers: the Body property wrappers and Space.step's Python bookkeeping (deferred
+# add/remove, post-step callbacks: unused here, the collision callbacks only count) cost
+# about half of a 2-robot step. Pinned to pymunk 7.4's internals; tests/test_physics.py
+# covers the behaviour.
 
 
 class Physics:
@@ -76,7 +84,11 @@ class Physics:
         self.robot_collisions = np.zeros(n_robots, dtype=np.int64)
         self.space.on_collision(ROBOT_TYPE, WALL_TYPE, begin=self._on_wall)
         self.space.on_collision(ROBOT_TYPE, ROBOT_TYPE, begin=self._on_robot)
-        self.command = np.zeros((n_robots, 2))
+        self.space.step(0.0)  # runs Pymunk's one-off body checks before the raw steps below
+        self._space_ptr = self.space._space
+        self._body_ptrs = [b._body for b in self.bodies]
+        self._control_ptrs = [c._body for c in self._controls]
+        self._command = [[0.0, 0.0] for _ in range(n_robots)]
 
     def _add_walls(self) -> None:
         static = self.space.static_body
@@ -106,6 +118,12 @@ class Physics:
         self._count(arbiter, self.robot_collisions)
 
     @property
+    def command(self) -> np.ndarray:
+        """Current commands (N, 2): forward speed (m/s) and turn rate (rad/s) after the
+        acceleration limits (a copy)."""
+        return np.array(self._command, dtype=np.float64).reshape(self.n_robots, 2)
+
+    @property
     def collisions(self) -> np.ndarray:
         """Contacts begun per robot (N,), with walls and with other robots."""
         return self.wall_collisions + self.robot_collisions
@@ -119,12 +137,13 @@ class Physics:
                 b.velocity = (0.0, 0.0)
                 b.angular_velocity = 0.0
             self.space.reindex_shapes_for_body(body)
-        self.command[:] = 0.0
+        self._command = [[0.0, 0.0] for _ in range(self.n_robots)]
         self.wall_collisions[:] = 0
         self.robot_collisions[:] = 0
 
-    def step(self, target: np.ndarray, dt: float = robot.CONTROL_PERIOD) -> None:
-        """Advance one control period with target (v m/s, omega rad/s) per robot, (N, 2).
+    def step(self, target: np.ndarray | list, dt: float = robot.CONTROL_PERIOD) -> None:
+        """Advance one control period with target (v m/s, omega rad/s) per robot, (N, 2)
+        (an array or a list of pairs).
 
         The control bodies move along the chord of each robot's arc (heading at mid-period),
         which is exact for a constant command.
@@ -134,24 +153,30 @@ class Physics:
             robot.DECELERATION * dt,
             robot.TURN_ACCELERATION * dt,
         )
-        commands = self.command.tolist()
-        for i, ((v, w), (tv, tw)) in enumerate(zip(commands, target.tolist(), strict=True)):
+        targets = target.tolist() if isinstance(target, np.ndarray) else target
+        if len(targets) != self.n_robots:
+            raise ValueError(f"expected {self.n_robots} targets, got {len(targets)}")
+        commands = self._command
+        cos, sin, half_dt = math.cos, math.sin, 0.5 * dt
+        for i, (tv, tw) in enumerate(targets):
+            v, w = commands[i]
             v = _ramp(v, tv, up, down)
             w = _ramp(w, tw, turn, turn)
             commands[i] = [v, w]
-            a = self.bodies[i].angle + 0.5 * w * dt
-            control = self._controls[i]
-            control.velocity = (v * math.cos(a), v * math.sin(a))
-            control.angular_velocity = w
-        self.command[:] = commands
+            a = _cp.cpBodyGetAngle(self._body_ptrs[i]) + half_dt * w
+            control = self._control_ptrs[i]
+            _cp.cpBodySetVelocity(control, (v * cos(a), v * sin(a)))
+            _cp.cpBodySetAngularVelocity(control, w)
         h = dt / self.substeps
+        space = self._space_ptr
         for _ in range(self.substeps):
-            self.space.step(h)
+            _cp.cpSpaceStep(space, h)
 
     def poses(self) -> np.ndarray:
         """True world poses (N, 3): x, y (m), theta (rad, wrapped to [-pi, pi])."""
-        out = np.empty((self.n_robots, 3))
-        for i, body in enumerate(self.bodies):
-            x, y = body.position
-            out[i] = x, y, math.remainder(body.angle, math.tau)
-        return out
+        out = []
+        tau, remainder = math.tau, math.remainder
+        for body in self._body_ptrs:
+            p = _cp.cpBodyGetPosition(body)
+            out.append((p.x, p.y, remainder(_cp.cpBodyGetAngle(body), tau)))
+        return np.array(out, dtype=np.float64)

@@ -26,11 +26,10 @@ class RewardConfig:
 
     def rewards(self, gains: np.ndarray, new_collisions: np.ndarray) -> np.ndarray:
         """Per-robot rewards (N,) from coverage gains (m^2) and new collision counts."""
-        own = self.coverage * gains - self.collision * new_collisions - self.time
         if self.shared:
             team = self.coverage * gains.sum() - self.collision * new_collisions.sum() - self.time
             return np.full(len(gains), team)
-        return own
+        return self.coverage * gains - self.collision * new_collisions - self.time
 
 
 def reward_config(spec: RewardConfig | dict | None) -> RewardConfig:

@@ -27,6 +27,8 @@ import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
 from cogmap_env.agents.reactive import (
+    PAIR_BASELINE,
+    SIDE_PAIRS,
     SafetyFilter,
     WallFollowing,
     avoid,
@@ -56,14 +58,67 @@ class PaperConfig:
     stuck_distance: float = 0.05
     visit_cell: float = 0.5
     known_obstacle_margin: float = 0.5
+    #: Heading correction: gain per wall observation and the largest residual (rad) used.
+    heading_gain: float = 0.05
+    heading_window: float = math.radians(10.0)
 
 
 @dataclass
 class Loop:
-    """An obstacle boundary the robot followed: its odometry path and whether it closed."""
+    """An obstacle boundary the robot followed: its path (corrected odometry frame, m),
+    whether it closed, and the convex corners (K, 2) mapped along it when it closed."""
 
     path: np.ndarray
     closed: bool
+    corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+
+
+class HeadingFilter:
+    """Kalman filter of the heading (rad) and the odometry's rotation scale (true/odometry).
+
+    ``predict`` integrates one odometry increment (rotation rad, translation m) with the
+    Pioneer preset's noise; ``correct`` applies a heading residual (estimate - measurement,
+    rad) of sonar standard deviation ``sigma`` (rad), gated at ``gate`` sigmas and at
+    ``window`` (rad).
+    """
+
+    def __init__(
+        self,
+        sigma: float = math.radians(8.0),
+        scale_sd: float = 0.025,
+        gate: float = 2.5,
+        window: float = math.radians(12.0),
+    ) -> None:
+        self.scale = 1.0
+        self.translation_scale = 1.0
+        self.p = [[1e-6, 0.0], [0.0, scale_sd**2]]
+        self.r = sigma**2
+        self.gate = gate
+        self.window = window
+
+    @property
+    def heading_sd(self) -> float:
+        """Standard deviation (rad) of the heading estimate."""
+        return math.sqrt(self.p[0][0])
+
+    def predict(self, heading: float, rotation: float, translation: float) -> float:
+        (a, b), (_, d) = self.p
+        q = 0.002 * rotation * rotation + 0.0005 * translation * translation
+        self.p = [
+            [a + 2 * rotation * b + rotation * rotation * d + q, b + rotation * d],
+            [b + rotation * d, d + 1e-10],
+        ]
+        return heading + self.scale * rotation
+
+    def correct(self, heading: float, residual: float) -> float:
+        (a, b), (_, d) = self.p
+        s = a + self.r
+        if residual * residual > min(self.gate * self.gate * s, self.window**2):
+            return heading
+        k0, k1 = a / s, b / s
+        self.scale = min(max(self.scale - k1 * residual, 0.95), 1.05)
+        self.p = [[(1 - k0) * a, (1 - k0) * b], [(1 - k0) * b, d - k1 * b]]
+        return heading - k0 * residual
 
 
 @dataclass
@@ -86,10 +141,16 @@ class PaperRobot:
     follower: WallFollowing | None = None
     safety: SafetyFilter = field(default_factory=SafetyFilter)
     failed_targets: list[np.ndarray] = field(default_factory=list)
+    pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    heading_filter: HeadingFilter = field(default_factory=lambda: HeadingFilter())
+    _odom: np.ndarray | None = None
+    _lines_of: object = None
+    _line_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     # ------------------------------------------------------------------ step
     def act(self, obs: np.ndarray) -> np.ndarray:
-        sonar, pose = np.asarray(obs[:16], dtype=np.float64), np.asarray(obs[16:19], float)
+        sonar = np.asarray(obs[:16], dtype=np.float64)
+        pose = self._correct(sonar, np.asarray(obs[16:19], dtype=np.float64), float(obs[20]))
         self.cmap.update(sonar, pose)
         self._visit(pose)
         self.timer += 1
@@ -103,7 +164,77 @@ class PaperRobot:
             GOTO: self._goto,
             ESCAPE: self._escape,
         }[self.state]
-        return self.safety.filter(sonar, pose, handler(sonar, pose))
+        return self.safety.filter(sonar, pose, handler(sonar, pose), self._obstacle_points(pose))
+
+    def _obstacle_points(self, pose: np.ndarray, reach: float = 1.0) -> np.ndarray:
+        """Remembered obstacle points (K, 2) near the robot: the map's edge points and its
+        lines (sampled, extended past their ends to cover corners that sonar misses when
+        approached diagonally)."""
+        cm = self.cmap.last_corner_map
+        if cm is not None and cm is not self._lines_of:
+            self._lines_of = cm
+            pts = [np.zeros((0, 2))]
+            for ln in cm.lines:
+                t = np.arange(ln.t0 - 0.1, ln.t1 + 0.1 + 1e-9, 0.05)
+                pts.append(ln.centre + t[:, None] * ln.direction)
+            self._line_points = np.vstack(pts)
+        lp = self._line_points
+        near = lp[(np.abs(lp[:, 0] - pose[0]) < reach) & (np.abs(lp[:, 1] - pose[1]) < reach)]
+        return np.vstack([self._near_edges(pose, reach), near])
+
+    def _near_edges(self, pose: np.ndarray, reach: float = 1.0) -> np.ndarray:
+        """The cognitive map's edge points (K, 2) within `reach` m (box) of the robot."""
+        e = self.cmap.edges
+        res = e.resolution
+        ny, nx = e.count.shape
+        ix0 = max(0, int((pose[0] - reach - e.origin[0]) / res))
+        iy0 = max(0, int((pose[1] - reach - e.origin[1]) / res))
+        ix1 = min(nx, int((pose[0] + reach - e.origin[0]) / res) + 1)
+        iy1 = min(ny, int((pose[1] + reach - e.origin[1]) / res) + 1)
+        count = e.count[iy0:iy1, ix0:ix1]
+        iy, ix = np.nonzero(count >= self.cmap.min_hits)
+        c = count[iy, ix]
+        return np.column_stack(
+            [e.sum_x[iy0:iy1, ix0:ix1][iy, ix] / c, e.sum_y[iy0:iy1, ix0:ix1][iy, ix] / c]
+        )
+
+    def _correct(self, sonar: np.ndarray, odom: np.ndarray, omega: float) -> np.ndarray:
+        """The pose estimate (start frame): odometry increments re-integrated along a
+        heading that a small Kalman filter corrects whenever a side pair sees a straight wall.
+
+        Walls are parallel or perpendicular to the map's dominant orientation (the paper's
+        rectification), so a straight wall's direction in the map frame measures the heading
+        modulo 90 degrees. The filter's state is the heading and the odometry's rotation
+        scale (Stage-like constant bias), so the heading also stays right between walls.
+        """
+        if self._odom is None:
+            self._odom = odom.copy()
+            self.pose = odom.copy()
+            return self.pose.copy()
+        last, self._odom = self._odom, odom.copy()
+        c, s = math.cos(last[2]), math.sin(last[2])
+        dx, dy = odom[0] - last[0], odom[1] - last[1]
+        fx, fy = c * dx + s * dy, -s * dx + c * dy
+        kf = self.heading_filter
+        th = float(self.pose[2])
+        c, s = math.cos(th), math.sin(th)
+        self.pose[0] += kf.scale * (c * fx - s * fy)
+        self.pose[1] += kf.scale * (s * fx + c * fy)
+        th = kf.predict(th, heading_error(float(odom[2]), float(last[2])), math.hypot(fx, fy))
+        rect = self.cmap.rectifier
+        if rect.frozen and abs(omega) < 0.5:
+            for side, sign in (("left", 1.0), ("right", -1.0)):
+                front, rear = SIDE_PAIRS[side]
+                a, b = float(sonar[front]), float(sonar[rear])
+                if not (0.15 < a < 0.9 and 0.15 < b < 0.9):
+                    continue
+                phi = math.atan2(a - b, PAIR_BASELINE)
+                if abs(phi) > math.radians(12.0):
+                    continue
+                residual = math.remainder(th + sign * phi - rect.theta, math.pi / 2)
+                th = kf.correct(th, residual)
+        self.pose[2] = math.remainder(th, math.tau)
+        return self.pose.copy()
 
     def _enter(self, state: str) -> None:
         self.state = state

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 
+import numba
 import numpy as np
 
 from cogmap_env import robot
@@ -141,99 +142,161 @@ class WallFollowing:
         return np.array([v, float(np.clip(turn, -1.0, 1.0))])
 
 
+@numba.njit(cache=True)
+def _clearance(pts, planes, x, y, th):
+    """Smallest distance (m, 0 inside) from points (K, 2) to the body at pose (x, y, th);
+    the body is the intersection of half-planes (a, b, c): a*x + b*y <= c (robot frame)."""
+    c, s = math.cos(th), math.sin(th)
+    best = math.inf
+    for i in range(pts.shape[0]):
+        dx, dy = pts[i, 0] - x, pts[i, 1] - y
+        lx, ly = c * dx + s * dy, -s * dx + c * dy
+        d = -math.inf
+        for j in range(planes.shape[0]):
+            d = max(d, planes[j, 0] * lx + planes[j, 1] * ly - planes[j, 2])
+        best = min(best, max(d, 0.0))
+    return best
+
+
+@numba.njit(cache=True)
+def _ramp(current, target, up, down):
+    step = up if abs(target) > abs(current) and target * current >= 0.0 else down
+    return current + min(max(target - current, -step), step)
+
+
+@numba.njit(cache=True)
+def _rollouts(pts, planes, commands, v0, w0, steps, dt, up, down, turn):
+    """Smallest clearance (m) along each command's (C, 2: m/s, rad/s) rollout of `steps`
+    periods `dt` from the current velocities (v0, w0) under the drive's acceleration limits."""
+    out = np.empty(commands.shape[0])
+    for k in range(commands.shape[0]):
+        v, w, x, y, th = v0, w0, 0.0, 0.0, 0.0
+        low = math.inf
+        for _ in range(steps):
+            v = _ramp(v, commands[k, 0], up, down)
+            w = _ramp(w, commands[k, 1], turn, turn)
+            a = th + 0.5 * dt * w
+            x += v * dt * math.cos(a)
+            y += v * dt * math.sin(a)
+            th += w * dt
+            low = min(low, _clearance(pts, planes, x, y, th))
+        out[k] = low
+    return out
+
+
+def _body_planes() -> np.ndarray:
+    """The footprint octagon as half-planes (8, 3): unit normal (a, b) and offset c."""
+    fp = robot.FOOTPRINT
+    rows = []
+    for i in range(len(fp)):
+        p, q = fp[i], fp[(i + 1) % len(fp)]
+        n = np.array([q[1] - p[1], p[0] - q[0]])
+        n /= np.hypot(*n)
+        if n @ (p - fp.mean(axis=0)) < 0:
+            n = -n
+        rows.append((n[0], n[1], n @ p))
+    return np.array(rows)
+
+
 class SafetyFilter:
-    """A last-resort collision filter over recent sonar echoes (a small dynamic window).
+    """A last-resort collision filter over remembered echoes (a small dynamic window).
 
     Echo points of the last `memory` steps are kept in the odometry frame (sonar misses a
-    wall seen at a grazing angle, but it saw it earlier from elsewhere). An action is
-    simulated for `horizon` seconds; if the body, inflated by `margin` metres, would touch
-    a remembered point, the closest safe action of a small candidate set is used instead
-    (stopping, at worst).
+    wall seen at a grazing angle, but it saw it earlier from elsewhere); callers may add
+    more obstacle points (e.g. a map's edge points). Each candidate command is rolled out
+    for `horizon` seconds from the current velocities under the Pioneer's acceleration
+    limits. A command is safe when the footprint stays `margin` m clear of every point, or,
+    when the robot is already closer, does not get closer. The wanted action is kept if
+    safe, else the nearest safe candidate is used; when none is safe, the candidate that
+    keeps the most clearance (moving away from the nearest point rather than freezing).
     """
 
-    def __init__(self, memory: int = 20, horizon: float = 0.6, margin: float = 0.04) -> None:
-        self.memory, self.horizon, self.margin = memory, horizon, margin
+    def __init__(self, memory: int = 20, horizon: float = 1.0, margin: float = 0.05) -> None:
+        self.memory, self.margin = memory, margin
+        self.steps = max(1, int(round(horizon / robot.CONTROL_PERIOD)))
         self._points: list[np.ndarray] = []
         sp = robot.SONAR_POSES
-        arc = np.array([0.0])  # the beam axis: the most likely place of the echo
-        self._dirs = (sp[:, 2:3] + arc[None, :]).ravel()
-        self._origins = np.repeat(sp[:, :2], len(arc), axis=0)
-        self._index = np.repeat(np.arange(16), len(arc))
-        body = robot.FOOTPRINT
-        self._box = (body[:, 0].min(), body[:, 0].max(), body[:, 1].min(), body[:, 1].max())
+        self._dirs = sp[:, 2].copy()
+        self._origins = sp[:, :2].copy()
+        self._planes = _body_planes()
         speeds = np.array([0.0, 0.3, 0.6, 1.0, -0.3])
         turns = np.array([-1.0, -0.5, 0.0, 0.5, 1.0])
         self._candidates = np.array([(v, w) for v in speeds for w in turns])
+        self._scale = np.array([robot.MAX_SPEED, robot.MAX_TURN_RATE])
+        self._command = np.zeros(2)  # the drive's current (v m/s, omega rad/s)
+        self.clearance = math.inf
 
     def reset(self) -> None:
         self._points = []
+        self._command = np.zeros(2)
 
-    def _observe(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
-        r = sonar[self._index]
-        keep = r < 1.5
+    def forget(self) -> None:
+        """Drop the remembered echoes (e.g. after an escape manoeuvre)."""
+        self._points = []
+
+    def _observe(self, sonar: np.ndarray, pose: np.ndarray, extra: np.ndarray | None):
+        keep = sonar < 1.5
         c, s = math.cos(pose[2]), math.sin(pose[2])
-        ox, oy = self._origins[keep, 0], self._origins[keep, 1]
+        r = sonar[keep]
         a = self._dirs[keep]
-        px = ox + r[keep] * np.cos(a)
-        py = oy + r[keep] * np.sin(a)
+        px = self._origins[keep, 0] + r * np.cos(a)
+        py = self._origins[keep, 1] + r * np.sin(a)
         world = np.column_stack([pose[0] + c * px - s * py, pose[1] + s * px + c * py])
         self._points.append(world)
         if len(self._points) > self.memory:
             self._points.pop(0)
-        pts = np.vstack(self._points)
-        # back into the current robot frame, keeping what is near
+        pts = np.vstack(self._points if extra is None else [*self._points, extra])
         dx, dy = pts[:, 0] - pose[0], pts[:, 1] - pose[1]
         local = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
-        return local[np.hypot(local[:, 0], local[:, 1]) < 0.9]
+        return local[(np.abs(local[:, 0]) < 1.0) & (np.abs(local[:, 1]) < 1.0)]
 
-    def _inside(self, pts: np.ndarray, m: float) -> np.ndarray:
-        x0, x1, y0, y1 = self._box
-        return (
-            (pts[:, 0] > x0 - m)
-            & (pts[:, 0] < x1 + m)
-            & (pts[:, 1] > y0 - m)
-            & (pts[:, 1] < y1 + m)
+    def filter(
+        self,
+        sonar: np.ndarray,
+        pose: np.ndarray,
+        action: np.ndarray,
+        extra: np.ndarray | None = None,
+    ) -> np.ndarray:
+        """`action` (fractions), or the nearest safe candidate; `extra`: more obstacle
+        points (K, 2) in the odometry frame."""
+        sonar = np.asarray(sonar, dtype=np.float64)
+        pts = self._observe(sonar, np.asarray(pose, dtype=np.float64), extra)
+        wanted = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        choice = wanted
+        if len(pts):
+            here = _clearance(pts, self._planes, 0.0, 0.0, 0.0)
+            self.clearance = here
+            need = min(self.margin, here - 0.005)
+            cand = np.vstack([wanted[None], self._candidates])
+            low = _rollouts(
+                pts,
+                self._planes,
+                cand * self._scale,
+                self._command[0],
+                self._command[1],
+                self.steps,
+                robot.CONTROL_PERIOD,
+                robot.ACCELERATION * robot.CONTROL_PERIOD,
+                robot.DECELERATION * robot.CONTROL_PERIOD,
+                robot.TURN_ACCELERATION * robot.CONTROL_PERIOD,
+            )
+            if low[0] < need:
+                safe = np.nonzero(low[1:] >= need)[0]
+                if len(safe):
+                    d = (cand[1 + safe, 0] - wanted[0]) ** 2 + 0.5 * (
+                        cand[1 + safe, 1] - wanted[1]
+                    ) ** 2
+                    choice = cand[1 + safe[int(np.argmin(d))]]
+                else:
+                    choice = cand[int(np.argmax(low))]
+        else:
+            self.clearance = math.inf
+        dt = robot.CONTROL_PERIOD
+        target = choice * self._scale
+        self._command = np.array(
+            [
+                _ramp(self._command[0], target[0], robot.ACCELERATION * dt, robot.DECELERATION * dt),
+                _ramp(self._command[1], target[1], robot.TURN_ACCELERATION * dt, robot.TURN_ACCELERATION * dt),
+            ]
         )
-
-    def _time_to_contact(
-        self, pts: np.ndarray, v: float, w: float, m: float | None = None
-    ) -> float:
-        """Seconds until the body inflated by `m` touches a point along the arc (inf: clear)."""
-        if len(pts) == 0:
-            return math.inf
-        x0, x1, y0, y1 = self._box
-        m = self.margin if m is None else m
-        vm, wm = v * robot.MAX_SPEED, w * robot.MAX_TURN_RATE
-        for t in np.linspace(self.horizon / 4, self.horizon, 4):
-            th = wm * t
-            if abs(wm) > 1e-6:
-                px, py = vm / wm * math.sin(th), vm / wm * (1 - math.cos(th))
-            else:
-                px, py = vm * t, 0.0
-            c, s = math.cos(th), math.sin(th)
-            dx, dy = pts[:, 0] - px, pts[:, 1] - py
-            lx, ly = c * dx + s * dy, -s * dx + c * dy
-            if ((lx > x0 - m) & (lx < x1 + m) & (ly > y0 - m) & (ly < y1 + m)).any():
-                return float(t)
-        return math.inf
-
-    def filter(self, sonar: np.ndarray, pose: np.ndarray, action: np.ndarray) -> np.ndarray:
-        """`action`, or the nearest candidate action that keeps the body clear longest."""
-        pts = self._observe(np.asarray(sonar, dtype=np.float64), np.asarray(pose, float))
-        # echoes already inside the body are noise or lost history; already within the
-        # margin: check with the bare body only, so the robot can still move away
-        pts = pts[~self._inside(pts, 0.0)]
-        m = 0.0 if self._inside(pts, self.margin).any() else self.margin
-        v, w = float(action[0]), float(action[1])
-        if self._time_to_contact(pts, v, w, m) == math.inf:
-            return np.array([v, w])
-        cand = self._candidates
-        order = np.argsort((cand[:, 0] - v) ** 2 + 0.5 * (cand[:, 1] - w) ** 2)
-        best, best_t = np.zeros(2), -1.0
-        for k in order:
-            t = self._time_to_contact(pts, *cand[k], m)
-            if t == math.inf:
-                return cand[k].copy()
-            if t > best_t:
-                best, best_t = cand[k].copy(), t
-        return best if best_t > self.horizon / 4 else np.zeros(2)
+        return np.array(choice, dtype=np.float64)

@@ -145,6 +145,12 @@ class CognitiveMap:
         x, y = self._trail[-1]
         self._here = self.partitions.locate(c * x + s * y, -s * x + c * y)
 
+    @property
+    def last_corner_map(self) -> CornerMap | None:
+        """The corner map of the last periodic rebuild (possibly a few steps stale; None
+        before the first), without triggering a rebuild."""
+        return self._map
+
     def corner_map(self) -> CornerMap:
         """Lines, corners and boundaries of the current map (rebuilt if stale)."""
         self._rebuild()

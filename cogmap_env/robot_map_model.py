@@ -1,0 +1,120 @@
+"""Inverse sonar model for the per-robot grids that map merging consumes.
+
+The env's default :class:`~cogmap_env.occupancy.ConeModel` clears the whole 30 deg cone up to
+each reading and marks the whole echo arc. With the Pioneer sonar (5 rays per cone, no echo
+above 22.5 deg incidence) that paints free space through walls seen at grazing incidence (a
+reading is the nearest *echo*, often from a wall behind the grazing one) and draws walls as
+thick arcs, so the grids' corners and overlaps are too poor to merge.
+
+:class:`MergingConeModel` is two compiled cone updates per reading set:
+
+* clearing: only the central ``clear_cone`` of each beam (the part nearest the beam axis,
+  where the reading's echo most likely comes from), only by echoes (no-echo readings, mostly
+  specular misses, clear nothing);
+* echo: a ``echo_cone`` wide arc at the reading that never raises cells already labelled free
+  ("explaining away", ``ConeModel(protect_free=True)``), so arcs crossing known floor thin
+  down to the wall.
+
+:func:`replay_robot_maps` rebuilds each robot's grid from a metric mapper's history of
+(odometry pose, ranges) with this model.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from cogmap_env.occupancy import ConeModel, OccupancyGrid, update_grid
+from cogmap_env.robot import SONAR_CONE, SONAR_MAX_RANGE, SONAR_POSES
+
+
+class MergingConeModel:
+    """A sensor model (``occupancy.SensorModel``) for robot grids meant for merging.
+
+    Args:
+        clear_cone: full angle (rad) of the beam's central part that echoes clear.
+        echo_cone: full angle (rad) of the arc that echoes mark occupied.
+        l_free, l_occ: log-odds increments of cleared and echo cells.
+        band: half-width (m) of the echo band.
+        clamp: log-odds bound.
+        protect_free: echoes leave cells already labelled free alone.
+        sonar_poses: (S, 3) sonar poses in the robot frame.
+    """
+
+    def __init__(
+        self,
+        clear_cone: float = np.deg2rad(10.0),
+        echo_cone: float = SONAR_CONE,
+        l_free: float = -0.45,
+        l_occ: float = 0.9,
+        band: float = 0.075,
+        clamp: float = 5.0,
+        protect_free: bool = True,
+        clear_max: float = SONAR_MAX_RANGE,
+        echo_max: float = SONAR_MAX_RANGE,
+        sonar_poses: np.ndarray = SONAR_POSES,
+    ) -> None:
+        self.clear_max, self.echo_max = float(clear_max), float(echo_max)
+        self.clear = ConeModel(
+            l_free=l_free,
+            l_occ=0.0,
+            band=band,
+            clamp=clamp,
+            cone=clear_cone,
+            clear_range=0.0,
+            sonar_poses=sonar_poses,
+        )
+        self.echo = ConeModel(
+            l_free=0.0,
+            l_occ=l_occ,
+            band=band,
+            clamp=clamp,
+            protect_free=protect_free,
+            cone=echo_cone,
+            clear_range=0.0,
+            sonar_poses=sonar_poses,
+        )
+
+    def reach(self, ranges: np.ndarray) -> float:
+        """Farthest distance (m) from the robot centre that ``ranges`` can touch."""
+        return self.echo.reach(ranges)
+
+    def update(
+        self,
+        L: np.ndarray,
+        origin: tuple[float, float],
+        res: float,
+        pose: np.ndarray,
+        ranges: np.ndarray,
+        truth: np.ndarray | None = None,
+    ) -> int:
+        """Apply the readings to L (clearing first, then echoes); returns the free-label gain
+        tracked against ``truth`` (0 without it)."""
+        extra = () if truth is None else (truth,)
+        near = ranges
+        if self.clear_max < SONAR_MAX_RANGE:
+            near = np.where(ranges < self.clear.max_range - 1e-3, np.minimum(ranges, self.clear_max), ranges)
+        gain = self.clear.update(L, origin, res, pose, near, *extra)
+        far = ranges
+        if self.echo_max < SONAR_MAX_RANGE:
+            far = np.where(ranges < self.echo_max, ranges, np.nan)
+        return gain + self.echo.update(L, origin, res, pose, far, *extra)
+
+
+def replay_robot_maps(
+    poses: np.ndarray,
+    ranges: np.ndarray,
+    model: object | None = None,
+    resolution: float = 0.1,
+    half_size: float = 8.0,
+) -> list[OccupancyGrid]:
+    """Per-robot grids from histories ``poses`` (N, T, 3) (odometry frame) and ``ranges``
+    (N, T, 16) (m), e.g. ``mapper._hist_pose[:, :mapper.steps]``; default model
+    :class:`MergingConeModel`."""
+    model = model if model is not None else MergingConeModel()
+    grids = []
+    for i in range(len(poses)):
+        grid = OccupancyGrid.centred((0.0, 0.0), half_size, resolution, frame=f"odom:{i}")
+        for pose, rr in zip(poses[i], ranges[i], strict=True):
+            update_grid(grid, pose, rr, model)
+        grids.append(grid)
+    return grids
