@@ -80,18 +80,25 @@ def suite(name: str) -> list[Scenario]:
       bundled real maps; 1, 2 and 4 robots each.
     - "builtin": the built-in worlds with 1 and 2 robots.
     - "quick": paper_single with 1 robot and paper_two_robots with 2 (for smoke tests).
+    - "generated": 10 generated worlds (seeds 0-9) of each family with 2 robots; the PPO
+      training script draws its worlds from the reset seed, so these are held out.
     """
     builtin = ["paper_single", "paper_two_robots"]
     if name == "quick":
         return [Scenario("paper_single", 1), Scenario("paper_two_robots", 2)]
     if name == "builtin":
         return [Scenario(w, n) for w in builtin for n in (1, 2)]
+    if name == "generated":
+        families = ("rooms", "obstacles", "maze")
+        return [Scenario(f"generated:{f}", 2, s) for f in families for s in range(10)]
     if name == "default":
         worlds: list[tuple[str, int | None]] = [(w, None) for w in builtin]
         worlds += [(f"generated:{f}", s) for f in ("rooms", "obstacles", "maze") for s in range(10)]
         worlds += [(w, None) for w in _bundled_names()]
         return [Scenario(w, n, s) for w, s in worlds for n in (1, 2, 4)]
-    raise ValueError(f"unknown suite {name!r}; choose from ['default', 'builtin', 'quick']")
+    raise ValueError(
+        f"unknown suite {name!r}; choose from ['default', 'builtin', 'generated', 'quick']"
+    )
 
 
 @dataclass(frozen=True)

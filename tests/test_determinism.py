@@ -5,24 +5,11 @@ from __future__ import annotations
 import hashlib
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 
 import cogmap_env
-
-SCRIPT = """
-import hashlib, numpy as np, cogmap_env
-env = cogmap_env.parallel_env(world="paper_two_robots", max_cycles=1000)
-obs, _ = env.reset(seed=123)
-rng = np.random.default_rng(99)
-h = hashlib.sha256()
-for _ in range(1000):
-    acts = {a: rng.uniform(-1, 1, 2) for a in env.possible_agents}
-    obs, *_ = env.step(acts)
-    for a in env.possible_agents:
-        h.update(obs[a].tobytes())
-print(h.hexdigest())
-"""
 
 
 def episode_digest() -> str:
@@ -41,7 +28,9 @@ def episode_digest() -> str:
 def test_same_seed_same_episode_across_processes():
     here = episode_digest()
     assert here == episode_digest()
-    other = subprocess.run([sys.executable, "-c", SCRIPT], capture_output=True, text=True)
+    code = "from tests.test_determinism import episode_digest; print(episode_digest())"
+    root = Path(__file__).resolve().parents[1]
+    other = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd=root)
     assert other.returncode == 0, other.stderr
     assert other.stdout.strip() == here
 
