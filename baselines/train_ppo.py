@@ -35,6 +35,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 from tqdm import tqdm
 
 import cogmap_env
+from cogmap_env.agents.ppo_features import ScaledObservation
 from cogmap_env.sb3_vec_env import EPISODE_INFO, make_sb3_vec_env
 from cogmap_env.world import WorldError
 from cogmap_env.world_catalog import load_world
@@ -182,7 +183,10 @@ def train(args: argparse.Namespace) -> Path:
             gae_lambda=args.gae_lambda,
             clip_range=args.clip_range,
             ent_coef=args.ent_coef,
-            policy_kwargs={"net_arch": [int(n) for n in args.net_arch.split(",")]},
+            policy_kwargs={
+                "net_arch": [int(n) for n in args.net_arch.split(",")],
+                "features_extractor_class": ScaledObservation,
+            },
             tensorboard_log=str(args.out / "tb"),
             seed=args.seed,  # seeds torch/numpy and, through SuperSuitFix, every env copy
             device="cpu",
