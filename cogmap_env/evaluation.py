@@ -66,11 +66,9 @@ class Scenario:
 
 
 def _bundled_names() -> list[str]:
-    try:
-        from cogmap_env.bundled_maps import BUNDLED_MAPS
-    except ImportError:
-        return []
-    return sorted(BUNDLED_MAPS)
+    from cogmap_env.bundled_maps import BUNDLED
+
+    return sorted(BUNDLED)
 
 
 def suite(name: str) -> list[Scenario]:

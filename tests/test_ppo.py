@@ -220,6 +220,20 @@ def test_smoke_train_save_reload_act(tmp_path):
     assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
     assert (tmp_path / "config.json").is_file()
 
+    from cogmap_env.evaluation import evaluate  # the harness evaluates the saved policy
+
+    rows = evaluate(
+        [f"ppo:{path}"],
+        "quick",
+        episodes=1,
+        max_cycles=20,
+        workers=1,
+        out_dir=tmp_path / "eval",
+        progress=False,
+    )
+    assert len(rows) == 2 and all(r["steps"] == 20 for r in rows)
+    assert (tmp_path / "eval" / "results.csv").is_file()
+
     for policy in (
         PPOPolicy.load(path),
         load_policy_spec(f"ppo:{path}"),
