@@ -9,7 +9,9 @@
 2. Time per merge of two maps of about 50 corners (target < 50 ms).
 3. Time to merge 8 robots in a 40 x 40 m world (target < 1 s).
 4. ``--real`` real env pairs (``--no-real`` skips): two robots' sonar grids after an episode
-   (world, policy, odometry, sonar below), merged with the grid thresholds; correct when within
+   (world, policy, odometry, sonar below; mostly the default Pioneer sonar), both the env's
+   grids (plain cone model) and grids rebuilt from the same readings for merging
+   (``robot_map_model.MergingConeModel``), merged with the grid thresholds; correct when within
    20 cm / 3 deg of the truth from the start poses; then every pair of maps of different worlds
    (must all be refused).
 """
@@ -34,9 +36,11 @@ from cogmap_env.merging.synthetic import (
     true_transform,
 )
 from cogmap_env.merging.verification import verify
+from cogmap_env.robot_map_model import mapper_robot_maps
 
 NOISE = {"corner_noise": 0.03, "point_noise": 0.01, "theta_noise": np.deg2rad(0.5)}
 BINS = [(0.1, 0.3), (0.3, 0.5), (0.5, 0.7), (0.7, 0.9)]
+POLICIES, ODOMS = ("wall", "frontier", "random"), ("none", "pioneer")
 
 
 def _wrong(err: tuple[float, float]) -> bool:
@@ -158,17 +162,15 @@ def speed_eight_robots(seed: int = 2) -> None:
 REAL_EPISODES = [
     ("paper_two_robots", None, "wall", 2000, "none", "ideal"),
     ("paper_two_robots", None, "frontier", 2000, "none", "ideal"),
-    ("paper_two_robots", None, "wall", 2000, "none", "pioneer"),
-    ("paper_two_robots", None, "wall", 2000, "pioneer", "pioneer"),
-    ("paper_two_robots", None, "frontier", 2000, "none", "pioneer"),
-    ("paper_two_robots", None, "frontier", 2000, "pioneer", "pioneer"),
-    ("generated:obstacles", 0, "frontier", 2000, "none", "ideal"),
-    ("generated:obstacles", 1, "frontier", 2000, "pioneer", "pioneer"),
-    ("generated:rooms", 1, "frontier", 2000, "none", "ideal"),
+    *[("paper_two_robots", None, p, 2000, o, "pioneer") for p in POLICIES for o in ODOMS],
+    *[("generated:obstacles", s, "wall", 2000, o, "pioneer") for s in range(3) for o in ODOMS],
+    *[("generated:obstacles", s, "frontier", 2000, "pioneer", "pioneer") for s in range(3)],
+    ("generated:rooms", 1, "frontier", 3000, "none", "pioneer"),
 ]
 
 
 def _episode_maps(world, world_seed, policy, cycles, odometry, sonar):
+    """The env's robot grids and the grids rebuilt for merging (MergingConeModel)."""
     env = cogmap_env.parallel_env(
         world=world, max_cycles=cycles, odometry=odometry, sonar=sonar, world_seed=world_seed
     )
@@ -178,41 +180,58 @@ def _episode_maps(world, world_seed, policy, cycles, odometry, sonar):
     while env.agents:
         obs, _, _, _, infos = env.step(team.act(obs, infos))
     u = env.unwrapped
-    return u.robot_maps(), u.start_poses.copy(), u.mapper.coverage
+    grids = {"env": u.robot_maps(), "merging": mapper_robot_maps(u.mapper)}
+    return grids, u.start_poses.copy(), u.mapper.coverage
+
+
+def _verdict(res, maps, starts) -> tuple[str, str]:
+    truth = true_relative_transform(starts[0], starts[1])
+    centre = maps[1].occupied_points().mean(axis=0)
+    err = transform_error(res.transform, truth, centre) if res.transform else None
+    verdict = "refused" if not res.accepted else ("WRONG" if _wrong(err) else "correct")
+    return verdict, f"{err[0]:.2f} m {np.rad2deg(err[1]):.1f} deg" if err else "-"
 
 
 def real_pairs() -> None:
-    print("== real env pairs (2 robots, seed 0): accepted / error at B's centroid / time")
+    print(
+        "== real env pairs (2 robots, seed 0): env grids (plain cone model) | grids for merging"
+        " (robot_map_model.MergingConeModel): verdict, error of the best at B's centroid, time"
+    )
     episodes = []
     for spec in REAL_EPISODES:
-        maps, starts, cov = _episode_maps(*spec)
-        t0 = time.perf_counter()
-        res = merge(maps[0], maps[1])
-        dt = time.perf_counter() - t0
-        truth = true_relative_transform(starts[0], starts[1])
-        centre = maps[1].occupied_points().mean(axis=0)
-        err = transform_error(res.transform, truth, centre) if res.transform else None
-        verdict = "refused" if not res.accepted else ("WRONG" if _wrong(err) else "correct")
-        shown = f"{err[0]:.2f} m {np.rad2deg(err[1]):.1f} deg" if err else "-"
+        grids, starts, cov = _episode_maps(*spec)
+        line, verdicts = "", {}
+        for kind, maps in grids.items():
+            t0 = time.perf_counter()
+            res = merge(maps[0], maps[1])
+            dt = time.perf_counter() - t0
+            verdicts[kind], shown = _verdict(res, maps, starts)
+            line += f" | {verdicts[kind]:<7} ({shown}, {dt:.2f} s)"
         print(
-            f"  {spec[0]:<20} {spec[2]:<8} odom {spec[4]:<7} sonar {spec[5]:<7} known-pose cov "
-            f"{cov:.2f}: {verdict:<7} (best {shown}, {dt:.2f} s) {res.reason}"
+            f"  {spec[0]:<19} {spec[1] if spec[1] is not None else '-'} {spec[2]:<8} odom "
+            f"{spec[4]:<7} sonar {spec[5]:<7} cov {cov:.2f}{line} {res.reason[:40]}"
         )
-        episodes.append((spec[0], spec[1], maps, verdict, dt))
-    n = len(episodes)
-    print(
-        f"  same world: {sum(e[3] == 'correct' for e in episodes)}/{n} correct, "
-        f"{sum(e[3] == 'WRONG' for e in episodes)} wrong, "
-        f"median {np.median([e[4] for e in episodes]):.2f} s/merge"
-    )
-    false, total = 0, 0
-    for i, a in enumerate(episodes):
-        for b in episodes[i + 1 :]:
-            if (a[0], a[1]) == (b[0], b[1]):
-                continue
-            total += 1
-            false += merge(a[2][0], b[2][1]).accepted
-    print(f"  different worlds: {false}/{total} pairs wrongly accepted")
+        episodes.append(((spec[0], spec[1]), spec[5], grids, verdicts, dt))
+    for kind in ("env", "merging"):
+        for sonar in ("pioneer", "ideal"):
+            sel = [e for e in episodes if e[1] == sonar]
+            print(
+                f"  {kind:<7} grids, sonar {sonar:<7}: "
+                f"{sum(e[3][kind] == 'correct' for e in sel)}/{len(sel)} correct, "
+                f"{sum(e[3][kind] == 'WRONG' for e in sel)} wrong"
+            )
+        false, total, times = 0, 0, []
+        for i, a in enumerate(episodes):
+            for b in episodes[i + 1 :]:
+                if a[0] != b[0]:
+                    total += 1
+                    t0 = time.perf_counter()
+                    false += merge(a[2][kind][0], b[2][kind][1]).accepted
+                    times.append(time.perf_counter() - t0)
+        print(
+            f"  {kind:<7} grids, different worlds: {false}/{total} pairs wrongly accepted, "
+            f"median {np.median(times):.2f} s/merge"
+        )
 
 
 def main() -> None:

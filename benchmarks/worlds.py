@@ -35,31 +35,42 @@ def load_times() -> None:
         )
 
 
-def env_speed(steps: int) -> None:
-    """Env steps/s (2 robots, random full-speed actions) on each bundled map and the baseline."""
+def env_speed(steps: int, repeats: int = 3) -> None:
+    """Env steps/s (2 robots, random full-speed actions drawn in advance, best of `repeats`)
+    on each bundled map and the baseline, and the ratio to the baseline (paper_two_robots)."""
     import cogmap_env
     from cogmap_env.bundled_maps import BUNDLED
 
-    print(f"\n{'world':<22} {'build s':>8} {'steps/s':>8}  (2 robots, {steps} steps)")
+    print(
+        f"\n{'world':<22} {'build s':>8} {'steps/s':>8} {'vs paper':>8}  (2 robots, {steps} steps)"
+    )
+    rng = np.random.default_rng(0)
+    draws = rng.choice([-1.0, 1.0], size=(steps, 2, 2)).astype(np.float32)
+    actions = [{f"robot_{j}": draws[k, j] for j in range(2)} for k in range(steps)]
+    base = None
     for name in ["paper_two_robots", "generated:rooms", *BUNDLED]:
         t0 = time.perf_counter()
-        env = cogmap_env.parallel_env(world=name, n_robots=2, max_cycles=steps + 1)
+        env = cogmap_env.parallel_env(world=name, n_robots=2, max_cycles=10**9)
         env.reset(seed=0)
         t1 = time.perf_counter()
-        rng = np.random.default_rng(0)
-        for _ in range(steps):
-            env.step({a: rng.choice([-1.0, 1.0], size=2).astype(np.float32) for a in env.agents})
-        t2 = time.perf_counter()
+        best = 0.0
+        for _ in range(repeats):
+            t2 = time.perf_counter()
+            for a in actions:
+                env.step(a)
+            best = max(best, steps / (time.perf_counter() - t2))
         env.close()
-        print(f"{name:<22} {t1 - t0:>8.3f} {steps / (t2 - t1):>8.0f}")
+        base = base or best
+        print(f"{name:<22} {t1 - t0:>8.3f} {best:>8.0f} {base / best:>7.2f}x")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--steps", type=int, default=500)
+    parser.add_argument("--repeats", type=int, default=3)
     args = parser.parse_args()
     load_times()
-    env_speed(args.steps)
+    env_speed(args.steps, args.repeats)
 
 
 if __name__ == "__main__":

@@ -58,6 +58,13 @@ def _observation_space() -> spaces.Box:
 
 
 @numba.njit(cache=True)
+def _add_distance(distance, poses, previous):
+    """distance (N,) += the straight-line moves (m) between previous and current poses."""
+    for i in range(distance.shape[0]):
+        distance[i] += math.hypot(poses[i, 0] - previous[i, 0], poses[i, 1] - previous[i, 1])
+
+
+@numba.njit(cache=True)
 def _pack_observations(ranges, estimate, velocity, low, high):
     """float32 (N, 21) rows [ranges, estimate, velocity] clipped to [low, high]."""
     n, s = ranges.shape
@@ -316,8 +323,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         physics = self.physics
         physics.step(target)
         poses = physics.poses()
-        d = poses[:, :2] - self._poses[:, :2]
-        self.distance += np.hypot(d[:, 0], d[:, 1])
+        _add_distance(self.distance, poses, self._poses)
         self.odometry.update(poses, self._rng, robot.CONTROL_PERIOD)
         self._poses = poses
         if self.num_cycles % TRAIL_EVERY == 0:

@@ -145,7 +145,7 @@ class MetricMapper:
         m = self.model
         g = self._merged
         if isinstance(m, ConeModel):
-            self._explored_free += _step_cones(
+            explored, gained = _step_cones(
                 g.logodds,
                 g.origin[0],
                 g.origin[1],
@@ -164,10 +164,12 @@ class MetricMapper:
                 self._hist_ranges,
                 t,
             )
+            self._explored_free += explored
         else:
             self._generic_step(odom, rng, true, t)
+            gained = int(self._gains.sum())
         self.steps = t + 1
-        self._correct_free += int(self._gains.sum())
+        self._correct_free += gained
         if self.merger is not None and self.merge_every and self.steps % self.merge_every == 0:
             self._merger_map = self.merger(self.robot_maps())
         return self._gains * (self.resolution**2)

@@ -363,38 +363,58 @@ def _cone_limits(pose, sp, r, cone):
     return sx, sy, sth, hit, r, r
 
 
+# The run kernels come in plain and tracked variants chosen at the call site: one kernel
+# holding both loops behind a runtime flag kept LLVM from optimising the plain loop (measured
+# 1.7x slower cones). Unsigned indices: numba then skips its negative-index wraparound,
+# which otherwise costs several ns per cell here.
 @numba.njit(cache=True, inline="always")
-def _clear_run(L, truth, iy, a, b, l_free, lowest, track):
-    """Free increments on L[iy, a:b] (not below `lowest`, never raising a cell); with
-    `track`, returns how many truth-FREE cells became labelled free."""
+def _clear_run(L, iy, a, b, l_free, lowest):
+    """Free increments on L[iy, a:b] (not below `lowest`, never raising a cell)."""
+    if b <= a:
+        return
+    uy = np.uint64(iy)
+    for ix in range(np.uint64(a), np.uint64(b)):
+        before = L[uy, ix]
+        x = before + l_free
+        x = x if x > lowest else lowest
+        L[uy, ix] = x if x < before else before
+
+
+@numba.njit(cache=True, inline="always")
+def _clear_run_tracked(L, truth, iy, a, b, l_free, lowest):
+    """`_clear_run`; returns how many truth-FREE cells became labelled free."""
     gain = 0
     if b <= a:
         return gain
-    # unsigned indices: numba then skips its negative-index wraparound, which otherwise
-    # costs several ns per cell here
     uy = np.uint64(iy)
-    if track:
-        for ix in range(np.uint64(a), np.uint64(b)):
-            before = L[uy, ix]
-            x = before + l_free
-            x = x if x > lowest else lowest
-            after = x if x < before else before
-            L[uy, ix] = after
-            if after < FREE_LOGODDS <= before and truth[uy, ix] == _TRUTH_FREE:
-                gain += 1
-    else:
-        for ix in range(np.uint64(a), np.uint64(b)):
-            before = L[uy, ix]
-            x = before + l_free
-            x = x if x > lowest else lowest
-            L[uy, ix] = x if x < before else before
+    for ix in range(np.uint64(a), np.uint64(b)):
+        before = L[uy, ix]
+        x = before + l_free
+        x = x if x > lowest else lowest
+        after = x if x < before else before
+        L[uy, ix] = after
+        if after < FREE_LOGODDS <= before and truth[uy, ix] == _TRUTH_FREE:
+            gain += 1
     return gain
 
 
 @numba.njit(cache=True, inline="always")
-def _echo_run(L, truth, iy, a, b, l_occ, clamp, floor, track):
+def _echo_run(L, iy, a, b, l_occ, clamp, floor):
     """Occupied increments on L[iy, a:b] (up to `clamp`; cells below `floor` are left
-    alone); with `track`, returns how many truth-FREE cells lost their free label."""
+    alone)."""
+    if b <= a:
+        return
+    uy = np.uint64(iy)
+    for ix in range(np.uint64(a), np.uint64(b)):
+        before = L[uy, ix]
+        if before < floor:
+            continue
+        L[uy, ix] = min(before + l_occ, clamp)
+
+
+@numba.njit(cache=True, inline="always")
+def _echo_run_tracked(L, truth, iy, a, b, l_occ, clamp, floor):
+    """`_echo_run`; returns how many truth-FREE cells lost their free label."""
     lost = 0
     if b <= a:
         return lost
@@ -405,7 +425,7 @@ def _echo_run(L, truth, iy, a, b, l_occ, clamp, floor, track):
             continue
         after = min(before + l_occ, clamp)
         L[uy, ix] = after
-        if track and before < FREE_LOGODDS <= after and truth[uy, ix] == _TRUTH_FREE:
+        if before < FREE_LOGODDS <= after and truth[uy, ix] == _TRUTH_FREE:
             lost += 1
     return lost
 
@@ -417,12 +437,10 @@ def _mark_run(explored, truth, iy, a, b, bit):
     if b <= a:
         return count
     uy = np.uint64(iy)
-    for ix in range(np.uint64(a), np.uint64(b)):
+    for ix in range(np.uint64(a), np.uint64(b)):  # branch-free: vectorises
         seen = explored[uy, ix]
-        if seen & bit == 0:
-            if seen == 0 and truth[uy, ix] == _TRUTH_FREE:
-                count += 1
-            explored[uy, ix] = seen | bit
+        count += (seen == 0) & (truth[uy, ix] == _TRUTH_FREE)
+        explored[uy, ix] = seen | bit
     return count
 
 
@@ -464,7 +482,10 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
             if whi < wlo:
                 continue
             fa, fb = _chord_span(sx, wlo, whi, dy, free2, ox, inv_res, nx)
-            gain += _clear_run(L, truth, iy, fa, fb, l_free, lowest, track_free)
+            if track_free:
+                gain += _clear_run_tracked(L, truth, iy, fa, fb, l_free, lowest)
+            else:
+                _clear_run(L, iy, fa, fb, l_free, lowest)
             if mark:
                 new_explored += _mark_run(explored, truth, iy, fa, fb, bit)
             if not hit:
@@ -472,8 +493,12 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
             a, b = _chord_span(sx, wlo, whi, dy, reach2, ox, inv_res, nx)
             if fb <= fa:
                 fa, fb = b, b
-            gain -= _echo_run(L, truth, iy, a, fa, l_occ, clamp, floor, track)
-            gain -= _echo_run(L, truth, iy, fb, b, l_occ, clamp, floor, track)
+            if track:
+                gain -= _echo_run_tracked(L, truth, iy, a, fa, l_occ, clamp, floor)
+                gain -= _echo_run_tracked(L, truth, iy, fb, b, l_occ, clamp, floor)
+            else:
+                _echo_run(L, iy, a, fa, l_occ, clamp, floor)
+                _echo_run(L, iy, fb, b, l_occ, clamp, floor)
     return gain, new_explored
 
 
@@ -567,8 +592,10 @@ def _step_cones(
     hist_ranges,
     t,
 ):
-    """One mapper step for all robots with the cone model; returns new explored cells."""
+    """One mapper step for all robots with the cone model; returns (new explored cells,
+    net gain of correctly free cells over all robots)."""
     new_explored = 0
+    total_gain = 0
     for i in range(starts.shape[0]):
         s = starts[i]
         c, sn = math.cos(s[2]), math.sin(s[2])
@@ -607,8 +634,9 @@ def _step_cones(
                 explored, ox, oy, res, tp, ranges[i], sonar_poses, cone, truth, bit
             )
         gains_out[i] = g
+        total_gain += g
         new_explored += e
-    return new_explored
+    return new_explored, total_gain
 
 
 @numba.njit(cache=True)

@@ -68,7 +68,9 @@ def _wrap(angle):
 
 @numba.njit(cache=True)
 def _integrate(estimate, previous, current, scale, alphas, noise, dt, velocity):
-    """Advance estimates (N, 3) by the noisy increments between true poses; fill velocity."""
+    """Advance estimates (N, 3) by the noisy increments between true poses; fill velocity;
+    `previous` becomes `current`. Empty `noise`: no noise."""
+    noisy = noise.shape[0] > 0
     for r in range(estimate.shape[0]):
         dx = current[r, 0] - previous[r, 0]
         dy = current[r, 1] - previous[r, 1]
@@ -86,15 +88,22 @@ def _integrate(estimate, previous, current, scale, alphas, noise, dt, velocity):
         sd_rot1 = math.sqrt(a1 * rot1 * rot1 + a2 * trans * trans)
         sd_trans = math.sqrt(a3 * trans * trans + a4 * (rot1 * rot1 + rot2 * rot2))
         sd_rot2 = math.sqrt(a1 * rot2 * rot2 + a2 * trans * trans)
-        h_rot1 = (rot1 + sd_rot1 * noise[r, 0]) * scale[r, 1]
-        h_trans = (trans + sd_trans * noise[r, 1]) * scale[r, 0]
-        h_rot2 = (rot2 + sd_rot2 * noise[r, 2]) * scale[r, 1]
+        n0, n1, n2 = (noise[r, 0], noise[r, 1], noise[r, 2]) if noisy else (0.0, 0.0, 0.0)
+        h_rot1 = (rot1 + sd_rot1 * n0) * scale[r, 1]
+        h_trans = (trans + sd_trans * n1) * scale[r, 0]
+        h_rot2 = (rot2 + sd_rot2 * n2) * scale[r, 1]
         heading = estimate[r, 2] + h_rot1
         estimate[r, 0] += h_trans * math.cos(heading)
         estimate[r, 1] += h_trans * math.sin(heading)
         estimate[r, 2] = _wrap(heading + h_rot2)
         velocity[r, 0] = h_trans / dt
         velocity[r, 1] = (h_rot1 + h_rot2) / dt
+        previous[r, 0] = current[r, 0]
+        previous[r, 1] = current[r, 1]
+        previous[r, 2] = current[r, 2]
+
+
+_NO_NOISE = np.zeros((0, 3))
 
 
 class Odometry:
@@ -121,9 +130,10 @@ class Odometry:
 
     def update(self, true_poses: np.ndarray, rng: np.random.Generator, dt: float) -> None:
         """Integrate the motion from the previous true poses to `true_poses` (N, 3)."""
-        n = len(true_poses)
-        noise = rng.standard_normal((n, 3)) if self._noisy else np.zeros((n, 3))
         current = np.ascontiguousarray(true_poses, dtype=np.float64)
+        if current.shape != self._previous.shape:
+            raise ValueError(f"expected poses of shape {self._previous.shape}, got {current.shape}")
+        noise = rng.standard_normal(current.shape) if self._noisy else _NO_NOISE
         _integrate(
             self.estimate,
             self._previous,
@@ -134,4 +144,3 @@ class Odometry:
             dt,
             self.velocity,
         )
-        self._previous = current.copy()

@@ -1,8 +1,9 @@
 """Compiled raycasting against wall segments held in a uniform grid, plus moving robots.
 
-The grid (1 m cells by default) stores, per cell, the segments whose bounding box overlaps
-it (CSR layout). A ray walks the cells it crosses (Amanatides-Woo) and stops as soon as its
-nearest hit lies before the current cell's exit, so the cost is flat in the number of walls.
+The grid (1 m cells for plain worlds, finer for dense maps: `auto_cell`) stores, per cell,
+the segments whose bounding box overlaps it (CSR layout). A ray walks the cells it crosses
+(Amanatides-Woo) and stops as soon as its nearest hit lies before the current cell's exit,
+so the cost is flat in the number of walls.
 """
 
 from __future__ import annotations
@@ -26,9 +27,14 @@ class SegmentGrid:
     cell_items: np.ndarray  # (M,) int64
 
     @classmethod
-    def build(cls, segments: np.ndarray, cell: float = 1.0, margin: float = 0.5) -> SegmentGrid:
-        """Index (W, 4) segments x0, y0, x1, y1 (m) in cells of `cell` metres."""
+    def build(
+        cls, segments: np.ndarray, cell: float | None = None, margin: float = 0.5
+    ) -> SegmentGrid:
+        """Index (W, 4) segments x0, y0, x1, y1 (m) in cells of `cell` metres (None:
+        `auto_cell`)."""
         segs = np.ascontiguousarray(segments, dtype=np.float64)
+        if cell is None:
+            cell = auto_cell(segs)
         lo = np.minimum(segs[:, :2], segs[:, 2:]).min(0) - margin
         hi = np.maximum(segs[:, :2], segs[:, 2:]).max(0) + margin
         nx, ny = (int(v) for v in np.ceil((hi - lo) / cell))
@@ -48,6 +54,27 @@ class SegmentGrid:
         start = np.zeros(nx * ny + 1, dtype=np.int64)
         np.cumsum(counts, out=start[1:])
         return cls(segs, lo.astype(np.float64), float(cell), (nx, ny), start, items_arr[order])
+
+
+#: Segments per occupied cell that `auto_cell` aims at, and its cell size bounds (m).
+TARGET_DENSITY = 3.0
+MIN_CELL, MAX_CELL = 0.25, 1.0
+
+
+def auto_cell(segments: np.ndarray) -> float:
+    """Grid cell size (m) for (W, 4) segments: 1 m for plain worlds, finer for dense maps.
+
+    A ray tests every segment of each cell it crosses, so dense maps (occupancy-grid maps
+    turned into thousands of short wall pieces: ~20 per 1 m cell) get smaller cells, which
+    cost more cell steps; the size aims at `TARGET_DENSITY` segments per occupied cell,
+    within [MIN_CELL, MAX_CELL]. Hits do not depend on the cell size.
+    """
+    if len(segments) == 0:
+        return MAX_CELL
+    mid = np.floor((segments[:, :2] + segments[:, 2:]) / 2.0).astype(np.int64)
+    occupied = len(np.unique(mid[:, 0] * 1_000_003 + mid[:, 1]))
+    density = len(segments) / occupied
+    return float(np.clip(MAX_CELL * np.sqrt(TARGET_DENSITY / density), MIN_CELL, MAX_CELL))
 
 
 @numba.njit(cache=True, inline="always")
@@ -120,16 +147,29 @@ def cast_ray(ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start
 
 
 @numba.njit(cache=True)
-def cast_ray_robots(ox, oy, dx, dy, poses, footprint, skip):
-    """Nearest hit (t, |cos incidence|) of a unit ray against other robots' footprints."""
+def robot_corners(poses, footprint):
+    """World corners (N, M, 2) of every robot's footprint polygon (M, 2) at poses (N, 3)."""
+    n, m = poses.shape[0], footprint.shape[0]
+    out = np.empty((n, m, 2))
+    for r in range(n):
+        c = math.cos(poses[r, 2])
+        s = math.sin(poses[r, 2])
+        for k in range(m):
+            out[r, k, 0] = poses[r, 0] + c * footprint[k, 0] - s * footprint[k, 1]
+            out[r, k, 1] = poses[r, 1] + s * footprint[k, 0] + c * footprint[k, 1]
+    return out
+
+
+@numba.njit(cache=True)
+def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip):
+    """Nearest hit (t, |cos incidence|) of a unit ray against other robots' footprints
+    (`corners` from `robot_corners`)."""
     best_t = math.inf
     best_cos = 0.0
-    m = footprint.shape[0]
+    m = corners.shape[1]
     for r in range(poses.shape[0]):
         if r == skip:
             continue
-        c = math.cos(poses[r, 2])
-        s = math.sin(poses[r, 2])
         # cheap reject: distance from the ray to the robot centre
         rx = poses[r, 0] - ox
         ry = poses[r, 1] - oy
@@ -137,12 +177,9 @@ def cast_ray_robots(ox, oy, dx, dy, poses, footprint, skip):
         if along < -0.5 or abs(rx * dy - ry * dx) > 0.5:
             continue
         for k in range(m):
-            ax = poses[r, 0] + c * footprint[k, 0] - s * footprint[k, 1]
-            ay = poses[r, 1] + s * footprint[k, 0] + c * footprint[k, 1]
             q = (k + 1) % m
-            bx = poses[r, 0] + c * footprint[q, 0] - s * footprint[q, 1]
-            by = poses[r, 1] + s * footprint[q, 0] + c * footprint[q, 1]
-            t, cos_inc = _hit_segment(ox, oy, dx, dy, ax, ay, bx, by)
+            ax, ay = corners[r, k, 0], corners[r, k, 1]
+            t, cos_inc = _hit_segment(ox, oy, dx, dy, ax, ay, corners[r, q, 0], corners[r, q, 1])
             if t < best_t:
                 best_t = t
                 best_cos = cos_inc

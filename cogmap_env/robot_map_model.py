@@ -23,8 +23,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from cogmap_env.occupancy import ConeModel, OccupancyGrid, update_grid
-from cogmap_env.robot import SONAR_CONE, SONAR_MAX_RANGE, SONAR_POSES
+from cogmap_env.occupancy import ConeModel, OccupancyGrid
+from cogmap_env.robot import SONAR_CONE, SONAR_POSES
 
 
 class MergingConeModel:
@@ -49,11 +49,8 @@ class MergingConeModel:
         band: float = 0.075,
         clamp: float = 5.0,
         protect_free: bool = True,
-        clear_max: float = SONAR_MAX_RANGE,
-        echo_max: float = SONAR_MAX_RANGE,
         sonar_poses: np.ndarray = SONAR_POSES,
     ) -> None:
-        self.clear_max, self.echo_max = float(clear_max), float(echo_max)
         self.clear = ConeModel(
             l_free=l_free,
             l_occ=0.0,
@@ -90,14 +87,8 @@ class MergingConeModel:
         """Apply the readings to L (clearing first, then echoes); returns the free-label gain
         tracked against ``truth`` (0 without it)."""
         extra = () if truth is None else (truth,)
-        near = ranges
-        if self.clear_max < SONAR_MAX_RANGE:
-            near = np.where(ranges < self.clear.max_range - 1e-3, np.minimum(ranges, self.clear_max), ranges)
-        gain = self.clear.update(L, origin, res, pose, near, *extra)
-        far = ranges
-        if self.echo_max < SONAR_MAX_RANGE:
-            far = np.where(ranges < self.echo_max, ranges, np.nan)
-        return gain + self.echo.update(L, origin, res, pose, far, *extra)
+        gain = self.clear.update(L, origin, res, pose, ranges, *extra)
+        return gain + self.echo.update(L, origin, res, pose, ranges, *extra)
 
 
 def replay_robot_maps(
@@ -108,13 +99,27 @@ def replay_robot_maps(
     half_size: float = 8.0,
 ) -> list[OccupancyGrid]:
     """Per-robot grids from histories ``poses`` (N, T, 3) (odometry frame) and ``ranges``
-    (N, T, 16) (m), e.g. ``mapper._hist_pose[:, :mapper.steps]``; default model
-    :class:`MergingConeModel`."""
+    (N, T, 16) (m); default model :class:`MergingConeModel`."""
     model = model if model is not None else MergingConeModel()
     grids = []
     for i in range(len(poses)):
         grid = OccupancyGrid.centred((0.0, 0.0), half_size, resolution, frame=f"odom:{i}")
-        for pose, rr in zip(poses[i], ranges[i], strict=True):
-            update_grid(grid, pose, rr, model)
+        p = np.ascontiguousarray(poses[i], dtype=np.float64)
+        rr = np.ascontiguousarray(ranges[i], dtype=np.float64)
+        if len(p):
+            reach = model.reach(rr.max(axis=0))
+            lo, hi = p[:, :2].min(axis=0) - reach, p[:, :2].max(axis=0) + reach
+            grid.ensure(lo[0], lo[1], hi[0], hi[1])
+        for pose, r in zip(p, rr, strict=True):
+            model.update(grid.logodds, grid.origin, grid.resolution, pose, r)
         grids.append(grid)
     return grids
+
+
+def mapper_robot_maps(mapper: object, model: object | None = None) -> list[OccupancyGrid]:
+    """Each robot's grid for merging, rebuilt from a ``MetricMapper``'s history of (odometry
+    pose, ranges) with ``model`` (default :class:`MergingConeModel`)."""
+    n = mapper.steps
+    return replay_robot_maps(
+        mapper._hist_pose[:, :n], mapper._hist_ranges[:, :n], model, mapper.resolution
+    )

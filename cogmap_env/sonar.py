@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 from cogmap_env import robot
-from cogmap_env.raycast import SegmentGrid, cast_ray, cast_ray_robots
+from cogmap_env.raycast import SegmentGrid, cast_ray, cast_ray_robots, robot_corners
 
 
 @dataclass(frozen=True)
@@ -102,6 +102,7 @@ def _scan(
     n = poses.shape[0]
     s_count = sonar_poses.shape[0]
     out = np.full((n, s_count), np.inf)
+    corners = robot_corners(poses, footprint)
     for r in range(n):
         c = math.cos(poses[r, 2])
         s = math.sin(poses[r, 2])
@@ -116,14 +117,60 @@ def _scan(
                 t, ci = cast_ray(
                     ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items
                 )
-                t2, ci2 = cast_ray_robots(ox, oy, dx, dy, poses, footprint, r)
-                if t2 < t:
-                    t = t2
-                    ci = ci2
+                if n > 1:
+                    t2, ci2 = cast_ray_robots(ox, oy, dx, dy, poses, corners, r)
+                    if t2 < t:
+                        t = t2
+                        ci = ci2
                 if t < best and ci >= cos_specular:
                     best = t
             out[r, k] = best
     return out
+
+
+@numba.njit(cache=True)
+def _read(poses, statics, params, nx, ny, noise, drop):
+    """Sonar readings (N, S) with the error model: `_scan`, then noise (`noise` (N, S)
+    standard normal draws, or empty), dropout (`drop` (N, S) uniform draws, or empty),
+    "no echo" at exactly max range, and clamping; `statics`/`params` as `SonarRing` packs
+    them."""
+    sonar_poses, offsets, footprint, segs, cell_start, cell_items = statics
+    cos_specular, max_range, gx0, gy0, cell = params[0], params[1], params[2], params[3], params[4]
+    base, per, dropout, min_range = params[5], params[6], params[7], params[8]
+    out = _scan(
+        poses,
+        sonar_poses,
+        offsets,
+        cos_specular,
+        max_range,
+        footprint,
+        segs,
+        gx0,
+        gy0,
+        cell,
+        nx,
+        ny,
+        cell_start,
+        cell_items,
+    )
+    noisy = noise.shape[0] > 0
+    dropping = drop.shape[0] > 0
+    for r in range(out.shape[0]):
+        for k in range(out.shape[1]):
+            v = out[r, k]
+            no_echo = v >= max_range
+            if noisy and not no_echo:
+                v += (base + per * v) * noise[r, k]
+            if dropping and drop[r, k] < dropout:
+                no_echo = True
+            if no_echo:
+                v = max_range  # "no echo" reads exactly max_range, without noise
+            v = min(v, max_range)
+            out[r, k] = max(v, min_range)
+    return out
+
+
+_NO_DRAWS = np.zeros((0, 0))
 
 
 class SonarRing:
@@ -136,6 +183,29 @@ class SonarRing:
         self._cos_specular = (
             -1.0 if model.specular_angle is None else math.cos(model.specular_angle)
         )
+        g = self.grid
+        self._statics = (
+            robot.SONAR_POSES,
+            self._offsets,
+            robot.FOOTPRINT,
+            g.segments,
+            g.cell_start,
+            g.cell_items,
+        )
+        self._params = np.array(
+            [
+                self._cos_specular,
+                model.max_range,
+                g.origin[0],
+                g.origin[1],
+                g.cell,
+                model.noise_base,
+                model.noise_per_metre,
+                model.dropout,
+                model.min_range,
+            ]
+        )
+        self._noisy = bool(model.noise_base or model.noise_per_metre)
 
     def echoes(self, poses: np.ndarray) -> np.ndarray:
         """Noise-free nearest echo distances (N, 16) from the transducers (m); inf: none."""
@@ -159,15 +229,9 @@ class SonarRing:
 
     def read(self, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
         """Sonar readings (N, 16) in metres, ARIA order, with the model's errors."""
-        m = self.model
-        ranges = self.echoes(poses)
-        no_echo = ranges >= m.max_range
-        if m.noise_base or m.noise_per_metre:
-            noise = rng.standard_normal(ranges.shape)
-            ranges += np.where(no_echo, 0.0, (m.noise_base + m.noise_per_metre * ranges) * noise)
-        if m.dropout:
-            no_echo |= rng.random(ranges.shape) < m.dropout
-        ranges[no_echo] = m.max_range  # "no echo" reads exactly max_range, without noise
-        np.minimum(ranges, m.max_range, out=ranges)
-        np.maximum(ranges, m.min_range, out=ranges)
-        return ranges
+        poses = np.ascontiguousarray(poses, dtype=np.float64)
+        shape = (poses.shape[0], robot.N_SONARS)
+        noise = rng.standard_normal(shape) if self._noisy else _NO_DRAWS
+        drop = rng.random(shape) if self.model.dropout else _NO_DRAWS
+        nx, ny = self.grid.shape
+        return _read(poses, self._statics, self._params, nx, ny, noise, drop)

@@ -1,8 +1,9 @@
 """Topological merging on real env maps: episode report, accepted and refused merges, N robots.
 
-The accepted cases use the "ideal" sonar and no odometry noise: with the default Pioneer sonar
-(specular loss, cone-model arcs) the grids are too poor for the calibrated thresholds and
-merges are mostly refused (benchmarks/merging.py reports the rates).
+The env-level cases use the "ideal" sonar and no odometry noise: the env's per-robot grids
+(plain cone model) of the default Pioneer sonar are too poor to merge. Grids rebuilt for
+merging with ``robot_map_model.MergingConeModel`` from the same readings do merge (the
+default-sensor cases below; benchmarks/merging.py reports the rates).
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ from cogmap_env.merging import (
 )
 from cogmap_env.merging.geometry import transform_error
 from cogmap_env.occupancy import OccupancyGrid
+from cogmap_env.robot_map_model import mapper_robot_maps
 
 
 def run(world: str, policy: str, n_robots: int, cycles: int, **kwargs):
@@ -45,6 +47,31 @@ def paper_episode():
 def other_world_maps():
     env, _ = run("generated:obstacles", "frontier", 2, 1500, world_seed=0)
     return env.robot_maps()
+
+
+@pytest.fixture(scope="module")
+def pioneer_paper_maps():
+    """Default Pioneer sonar, exact odometry, wall follower: grids built for merging."""
+    env, _ = run("paper_two_robots", "wall", 2, 2000, odometry="none", sonar="pioneer")
+    return env, mapper_robot_maps(env.mapper)
+
+
+def test_default_sonar_pair_merges_with_merging_model(pioneer_paper_maps) -> None:
+    env, (a, b) = pioneer_paper_maps
+    res = merge(a, b)
+    assert res.accepted, res.reason
+    truth = true_relative_transform(env.start_poses[0], env.start_poses[1])
+    dist, ang = transform_error(res.transform, truth, b.occupied_points().mean(axis=0))
+    assert dist < 0.2 and np.rad2deg(ang) < 3.0
+
+
+def test_default_sonar_maps_of_different_worlds_are_refused(pioneer_paper_maps) -> None:
+    env, _ = run("generated:obstacles", "wall", 2, 1500, world_seed=0, odometry="none")
+    other = mapper_robot_maps(env.mapper)
+    _, paper = pioneer_paper_maps
+    for a, b in ((paper[0], other[1]), (other[0], paper[1])):
+        res = merge(a, b)
+        assert not res.accepted, res.reason
 
 
 def test_episode_reports_topological_merge(paper_episode) -> None:

@@ -66,11 +66,21 @@ class PaperConfig:
 @dataclass
 class Loop:
     """An obstacle boundary the robot followed: its path (corrected odometry frame, m),
-    whether it closed, and the convex corners (K, 2) mapped along it when it closed."""
+    whether it closed, and the convex corners (K, 2) mapped along it when it closed
+    (None when it did not close)."""
 
     path: np.ndarray
     closed: bool
-    corners: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    side: str = "left"
+    corners: np.ndarray | None = None
+
+    @property
+    def around_obstacle(self) -> bool:
+        """Whether the loop went around an obstacle (boundary on the follow side inside
+        the loop: counter-clockwise for the left side), not along the room's walls."""
+        x, y = self.path[:, 0], self.path[:, 1]
+        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+        return self.closed and area * (1.0 if self.side == "left" else -1.0) > 0.0
 
 
 class HeadingFilter:
@@ -287,12 +297,28 @@ class PaperRobot:
             self.follow_length > cfg.loop_min_length
             and math.dist(start, pose[:2]) < cfg.loop_close_distance
         )
+        self.follower.axis = self.cmap.rectifier.theta
         action, event = self.follower.step(sonar, pose)
         if closed or event == "lost" or self.timer > cfg.follow_timeout:
-            self.loops.append(Loop(np.array(self.follow_path), closed))
+            path = np.array(self.follow_path)
+            self.loops.append(
+                Loop(path, closed, cfg.follow_side, self._loop_corners(path) if closed else None)
+            )
             self._enter(PLAN)
             return np.zeros(2)
         return action
+
+    def _loop_corners(self, path: np.ndarray) -> np.ndarray:
+        """The map's convex corners (K, 2) along a just-closed loop `path` (one revolution
+        of drift only, whatever the map accumulates later)."""
+        cm = self.cmap.corner_map()
+        pts = np.array([c.pos for c in cm.corners if c.kind == "convex"]).reshape(-1, 2)
+        if not len(pts):
+            return pts
+        d = np.min(
+            np.hypot(pts[:, None, 0] - path[None, :, 0], pts[:, None, 1] - path[None, :, 1]), axis=1
+        )
+        return pts[d < self.config.follow_distance + 0.35]
 
     def _plan(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
         self.route = self._route_to_unvisited_partition(pose)
@@ -342,18 +368,38 @@ class PaperRobot:
     def _open_heading(
         self, sonar: np.ndarray, pose: np.ndarray, avoid_front: bool = False
     ) -> float:
-        """The heading of the best open direction: long free range into unvisited cells."""
+        """The best open direction: long free range into unvisited cells.
+
+        Once the map's dominant orientation is known, only its four axes are candidates:
+        driving parallel or perpendicular to the walls, a box's corner is never approached
+        diagonally (where both of its faces are specular to every transducer).
+        """
         from cogmap_env.robot import SONAR_POSES
 
-        best, best_score = float(pose[2]), -math.inf
         cell = self.config.visit_cell
-        for k in range(16):
-            if avoid_front and k in (2, 3, 4, 5):
+        rect = self.cmap.rectifier
+        if rect.theta is not None:
+            heads = [rect.theta + k * math.pi / 2 for k in range(4)]
+        else:
+            heads = [float(pose[2] + a) for a in SONAR_POSES[:, 2]]
+        best, best_score = float(pose[2]), -math.inf
+        for h in heads:
+            rel = heading_error(h, float(pose[2]))
+            if avoid_front and abs(rel) < math.radians(35.0):
                 continue
-            reach = min(float(sonar[k]), 4.0) - 0.5
+            k = int(
+                np.argmin(
+                    np.abs(np.remainder(SONAR_POSES[:, 2] - rel + math.pi, math.tau) - math.pi)
+                )
+            )
+            near = [
+                j
+                for j in range(16)
+                if abs(heading_error(float(SONAR_POSES[j, 2]), rel)) < math.radians(25.0)
+            ]
+            reach = min(min(float(sonar[j]) for j in (near or [k])), 4.0) - 0.5
             if reach <= 0.3:
                 continue
-            h = float(pose[2] + SONAR_POSES[k, 2])
             novelty = 0
             for d in np.arange(0.5, reach + 1e-9, cell):
                 x, y = pose[0] + d * math.cos(h), pose[1] + d * math.sin(h)

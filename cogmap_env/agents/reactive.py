@@ -98,6 +98,21 @@ class WallFollowing:
         self.toward = -1.0 if side == "right" else 1.0  # sign of a turn toward the wall
         self.phase = "track"
         self._mark = np.zeros(3)
+        self._target = 0.0
+        #: The walls' dominant orientation (rad) in the pose frame, when known: the convex
+        #: manoeuvre then drives and turns along these axes, never diagonally at a corner.
+        self.axis: float | None = None
+
+    def _snap(self, heading: float) -> float:
+        if self.axis is None:
+            return heading
+        return self.axis + round((heading - self.axis) / (math.pi / 2)) * (math.pi / 2)
+
+    def _straight(self, pose: np.ndarray, heading: float, speed: float = 0.4) -> np.ndarray:
+        if self.axis is None:
+            return np.array([speed, 0.0])
+        err = heading_error(heading, float(pose[2]))
+        return np.array([speed * max(0.0, math.cos(err)), float(np.clip(2.0 * err, -0.5, 0.5))])
 
     def step(self, sonar: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, str]:
         """One 100 ms step from the sonar ranges and the odometry pose (x, y, theta)."""
@@ -110,15 +125,17 @@ class WallFollowing:
             if wall is not None:
                 return self._track(sonar, wall), "follow"
             self.phase, self._mark = "pass", np.array(pose, dtype=float)
+            self._target = self._snap(float(pose[2]))
             travelled = 0.0
         if self.phase == "pass":
             if travelled < self.pass_length:
-                return np.array([0.4, 0.0]), "convex"
+                return self._straight(pose, self._target), "convex"
             self.phase, self._mark = "turn", np.array(pose, dtype=float)
+            self._target = self._snap(self._target + self.toward * math.pi / 2)
         if self.phase == "turn":
-            turned = abs(heading_error(float(pose[2]), float(self._mark[2])))
-            if turned < math.pi / 2 - 0.05:
-                return np.array([0.0, self.toward * 0.8]), "convex"
+            left = heading_error(self._target, float(pose[2]))
+            if abs(left) > 0.05:
+                return np.array([0.0, float(np.clip(2.0 * left, -0.8, 0.8))]), "convex"
             self.phase, self._mark = "advance", np.array(pose, dtype=float)
             travelled = 0.0
         if wall is not None and wall[0] < self.distance + 0.4:
@@ -127,7 +144,7 @@ class WallFollowing:
         if travelled > self.search_length:
             self.phase = "track"
             return np.zeros(2), "lost"
-        return np.array([0.4, 0.0]), "convex"
+        return self._straight(pose, self._target), "convex"
 
     def _track(self, sonar: np.ndarray, wall: tuple[float, float]) -> np.ndarray:
         d, angle = wall
@@ -144,8 +161,9 @@ class WallFollowing:
 
 @numba.njit(cache=True)
 def _clearance(pts, planes, x, y, th):
-    """Smallest distance (m, 0 inside) from points (K, 2) to the body at pose (x, y, th);
-    the body is the intersection of half-planes (a, b, c): a*x + b*y <= c (robot frame)."""
+    """Smallest signed distance (m, negative inside: minus the depth) from points (K, 2)
+    to the body at pose (x, y, th), the intersection of half-planes (a, b, c):
+    a*x + b*y <= c (robot frame); outside, a lower bound of the Euclidean distance."""
     c, s = math.cos(th), math.sin(th)
     best = math.inf
     for i in range(pts.shape[0]):
@@ -154,7 +172,7 @@ def _clearance(pts, planes, x, y, th):
         d = -math.inf
         for j in range(planes.shape[0]):
             d = max(d, planes[j, 0] * lx + planes[j, 1] * ly - planes[j, 2])
-        best = min(best, max(d, 0.0))
+        best = min(best, d)
     return best
 
 
@@ -211,12 +229,13 @@ class SafetyFilter:
     keeps the most clearance (moving away from the nearest point rather than freezing).
     """
 
-    def __init__(self, memory: int = 20, horizon: float = 1.0, margin: float = 0.05) -> None:
+    def __init__(self, memory: int = 50, horizon: float = 1.0, margin: float = 0.1) -> None:
         self.memory, self.margin = memory, margin
         self.steps = max(1, int(round(horizon / robot.CONTROL_PERIOD)))
-        self._points: list[np.ndarray] = []
+        self._ring = np.full((memory, 16, 2), np.nan)
+        self._next = 0
         sp = robot.SONAR_POSES
-        self._dirs = sp[:, 2].copy()
+        self._cos, self._sin = np.cos(sp[:, 2]), np.sin(sp[:, 2])
         self._origins = sp[:, :2].copy()
         self._planes = _body_planes()
         speeds = np.array([0.0, 0.3, 0.6, 1.0, -0.3])
@@ -227,28 +246,25 @@ class SafetyFilter:
         self.clearance = math.inf
 
     def reset(self) -> None:
-        self._points = []
+        self._ring[:] = np.nan
         self._command = np.zeros(2)
 
-    def forget(self) -> None:
-        """Drop the remembered echoes (e.g. after an escape manoeuvre)."""
-        self._points = []
-
     def _observe(self, sonar: np.ndarray, pose: np.ndarray, extra: np.ndarray | None):
-        keep = sonar < 1.5
         c, s = math.cos(pose[2]), math.sin(pose[2])
-        r = sonar[keep]
-        a = self._dirs[keep]
-        px = self._origins[keep, 0] + r * np.cos(a)
-        py = self._origins[keep, 1] + r * np.sin(a)
-        world = np.column_stack([pose[0] + c * px - s * py, pose[1] + s * px + c * py])
-        self._points.append(world)
-        if len(self._points) > self.memory:
-            self._points.pop(0)
-        pts = np.vstack(self._points if extra is None else [*self._points, extra])
+        px = self._origins[:, 0] + sonar * self._cos
+        py = self._origins[:, 1] + sonar * self._sin
+        slot = self._ring[self._next]
+        slot[:, 0] = pose[0] + c * px - s * py
+        slot[:, 1] = pose[1] + s * px + c * py
+        slot[sonar >= 1.5] = np.nan
+        self._next = (self._next + 1) % self.memory
+        pts = self._ring.reshape(-1, 2)
+        if extra is not None and len(extra):
+            pts = np.vstack([pts, extra])
         dx, dy = pts[:, 0] - pose[0], pts[:, 1] - pose[1]
-        local = np.column_stack([c * dx + s * dy, -s * dx + c * dy])
-        return local[(np.abs(local[:, 0]) < 1.0) & (np.abs(local[:, 1]) < 1.0)]
+        near = (np.abs(dx) < 1.0) & (np.abs(dy) < 1.0)
+        dx, dy = dx[near], dy[near]
+        return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
 
     def filter(
         self,
@@ -266,12 +282,8 @@ class SafetyFilter:
         if len(pts):
             here = _clearance(pts, self._planes, 0.0, 0.0, 0.0)
             self.clearance = here
-            need = min(self.margin, here - 0.005)
-            cand = np.vstack([wanted[None], self._candidates])
-            low = _rollouts(
-                pts,
-                self._planes,
-                cand * self._scale,
+            need = min(self.margin, here - 0.002)
+            limits = (
                 self._command[0],
                 self._command[1],
                 self.steps,
@@ -280,14 +292,15 @@ class SafetyFilter:
                 robot.DECELERATION * robot.CONTROL_PERIOD,
                 robot.TURN_ACCELERATION * robot.CONTROL_PERIOD,
             )
-            if low[0] < need:
-                safe = np.nonzero(low[1:] >= need)[0]
+            first = _rollouts(pts, self._planes, (wanted * self._scale)[None], *limits)
+            if first[0] < need:
+                cand = self._candidates
+                low = _rollouts(pts, self._planes, cand * self._scale, *limits)
+                safe = np.nonzero(low >= need)[0]
                 if len(safe):
-                    d = (cand[1 + safe, 0] - wanted[0]) ** 2 + 0.5 * (
-                        cand[1 + safe, 1] - wanted[1]
-                    ) ** 2
-                    choice = cand[1 + safe[int(np.argmin(d))]]
-                else:
+                    d = (cand[safe, 0] - wanted[0]) ** 2 + 0.5 * (cand[safe, 1] - wanted[1]) ** 2
+                    choice = cand[safe[int(np.argmin(d))]]
+                elif low.max() > first[0]:
                     choice = cand[int(np.argmax(low))]
         else:
             self.clearance = math.inf
@@ -295,8 +308,15 @@ class SafetyFilter:
         target = choice * self._scale
         self._command = np.array(
             [
-                _ramp(self._command[0], target[0], robot.ACCELERATION * dt, robot.DECELERATION * dt),
-                _ramp(self._command[1], target[1], robot.TURN_ACCELERATION * dt, robot.TURN_ACCELERATION * dt),
+                _ramp(
+                    self._command[0], target[0], robot.ACCELERATION * dt, robot.DECELERATION * dt
+                ),
+                _ramp(
+                    self._command[1],
+                    target[1],
+                    robot.TURN_ACCELERATION * dt,
+                    robot.TURN_ACCELERATION * dt,
+                ),
             ]
         )
         return np.array(choice, dtype=np.float64)
