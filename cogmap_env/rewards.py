@@ -27,7 +27,8 @@ class RewardConfig:
     def rewards(self, gains: np.ndarray, new_collisions: np.ndarray) -> np.ndarray:
         """Per-robot rewards (N,) from coverage gains (m^2) and new collision counts."""
         if self.shared:
-            team = self.coverage * gains.sum() - self.collision * new_collisions.sum() - self.time
+            collisions = sum(np.asarray(new_collisions).tolist())  # exact, cheaper than numpy
+            team = self.coverage * float(gains.sum()) - self.collision * collisions - self.time
             return np.full(len(gains), team)
         return self.coverage * gains - self.collision * new_collisions - self.time
 

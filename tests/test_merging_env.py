@@ -50,14 +50,14 @@ def other_world_maps():
 
 
 @pytest.fixture(scope="module")
-def pioneer_paper_maps():
-    """Default Pioneer sonar, exact odometry, wall follower: grids built for merging."""
-    env, _ = run("paper_two_robots", "wall", 2, 2000, odometry="none", sonar="pioneer")
+def pioneer_maps():
+    """Default Pioneer sonar, exact odometry, wall follower: grids rebuilt for merging."""
+    env, _ = run("generated:obstacles", "wall", 2, 2000, world_seed=0, odometry="none")
     return env, mapper_robot_maps(env.mapper)
 
 
-def test_default_sonar_pair_merges_with_merging_model(pioneer_paper_maps) -> None:
-    env, (a, b) = pioneer_paper_maps
+def test_default_sonar_pair_merges_with_merging_model(pioneer_maps) -> None:
+    env, (a, b) = pioneer_maps
     res = merge(a, b)
     assert res.accepted, res.reason
     truth = true_relative_transform(env.start_poses[0], env.start_poses[1])
@@ -65,11 +65,11 @@ def test_default_sonar_pair_merges_with_merging_model(pioneer_paper_maps) -> Non
     assert dist < 0.2 and np.rad2deg(ang) < 3.0
 
 
-def test_default_sonar_maps_of_different_worlds_are_refused(pioneer_paper_maps) -> None:
-    env, _ = run("generated:obstacles", "wall", 2, 1500, world_seed=0, odometry="none")
+def test_default_sonar_maps_of_different_worlds_are_refused(pioneer_maps) -> None:
+    env, _ = run("paper_two_robots", "frontier", 2, 1500, odometry="pioneer", sonar="pioneer")
     other = mapper_robot_maps(env.mapper)
-    _, paper = pioneer_paper_maps
-    for a, b in ((paper[0], other[1]), (other[0], paper[1])):
+    _, maps = pioneer_maps
+    for a, b in ((maps[0], other[1]), (other[0], maps[1])):
         res = merge(a, b)
         assert not res.accepted, res.reason
 

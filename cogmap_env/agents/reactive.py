@@ -77,8 +77,9 @@ class WallFollowing:
 
     Along a wall a law on the side pair's distance and angle keeps the robot parallel. A
     wall ahead (concave corner) makes it turn away in place. When the wall ends (convex
-    corner), as in the paper, it drives on until its body has passed the corner
-    (`pass_length` m), rotates 90 degrees toward the side, and advances until the side
+    corner), as in the paper, it drives on until its centre is about `distance` past the
+    corner (`pass_length` m after the rear side sonar lost the wall, default
+    `distance` - 0.25), rotates 90 degrees toward the side, and advances until both side
     sonars see the next boundary; if none appears within `search_length` m the wall is lost.
     `step` returns (action, event) with event in "follow", "concave", "convex", "lost".
     """
@@ -88,13 +89,14 @@ class WallFollowing:
         side: str = "right",
         distance: float = 0.55,
         speed: float = 0.7,
-        pass_length: float = 0.45,
+        pass_length: float | None = None,
         search_length: float = 1.2,
     ) -> None:
         if side not in SIDE_PAIRS:
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
         self.side, self.distance, self.speed = side, distance, speed
-        self.pass_length, self.search_length = pass_length, search_length
+        self.pass_length = max(0.1, distance - 0.25) if pass_length is None else pass_length
+        self.search_length = search_length
         self.toward = -1.0 if side == "right" else 1.0  # sign of a turn toward the wall
         self.phase = "track"
         self._mark = np.zeros(3)
@@ -138,7 +140,8 @@ class WallFollowing:
                 return np.array([0.0, float(np.clip(2.0 * left, -0.8, 0.8))]), "convex"
             self.phase, self._mark = "advance", np.array(pose, dtype=float)
             travelled = 0.0
-        if wall is not None and wall[0] < self.distance + 0.4:
+        front, rear = SIDE_PAIRS[self.side]
+        if max(float(sonar[front]), float(sonar[rear])) < self.distance + 0.3:
             self.phase = "track"
             return self._track(sonar, wall), "follow"
         if travelled > self.search_length:

@@ -199,9 +199,9 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
 #: env's plain cone-model grids put wrong ones at acceptance up to 0.96 with wall agreement
 #: 0.6-0.97 on few wall cells. So all three must pass. ``merge(**options)`` overrides them.
 GRID_OPTIONS: dict[str, object] = {
-    "min_acceptance": 0.945,
+    "min_acceptance": 0.94,
     "min_occupied_index": 0.78,
-    "min_wall_agree": 100,
+    "min_wall_agree": 1000,
     "correlation": "fallback",
 }
 
