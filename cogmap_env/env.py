@@ -215,7 +215,6 @@ class CogMapEnv(ParallelEnv, EzPickle):
         act_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
         self.observation_spaces = {a: obs_space for a in self.possible_agents}
         self.action_spaces = {a: act_space for a in self.possible_agents}
-        self._scale = np.array([robot.MAX_SPEED, robot.MAX_TURN_RATE])
         self.substeps = int(substeps)
         self._renderer = None
         self._build_world()
@@ -456,7 +455,10 @@ class CogMapEnv(ParallelEnv, EzPickle):
     def episode_metrics(self) -> dict[str, Any]:
         """The metrics of the episode so far (the ``episode`` info of its last step).
 
-        Keys: coverage, coverage_area (m^2), explored, accuracy, acceptance_index,
+        Keys: coverage (cells counted from their first correct free label: never
+        decreases), map_coverage (what the final merged map labels free: lower where echo
+        arcs of the cone model later took labels back), coverage_area (m^2), explored,
+        accuracy, acceptance_index,
         steps_to_50, steps_to_90 (None if not reached), overlap, collisions, distance (m),
         steps, and the topological merge report (``merge_*``) when a merger runs.
         """
@@ -464,6 +466,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         summary = metrics.episode_summary(
             self._coverage_series, m.merged_map().labels(), self.truth, explored=m.explored
         )
+        summary["map_coverage"] = summary["coverage"]  # labels of the final merged map
         summary["coverage"] = m.coverage
         summary["coverage_area"] = m.coverage_area
         summary["known_pose_coverage"] = m.coverage

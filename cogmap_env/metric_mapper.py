@@ -9,9 +9,11 @@ true_start o odometry_estimate, and it counts correctly-free cells inside that k
 step costs one compiled call. The per-robot grids (odometry frame, drift included) are
 built lazily from a history of (estimate, ranges) when `robot_maps()` asks for them.
 
-By default the merged map protects free labels (`protect_free_merged`): a cell the merged map
-labels free stays free, so its coverage never decreases (with exact odometry or not); the
-per-robot grids keep the plain additive model, so their walls survive echo-free passes.
+Coverage counts a reachable free cell from the first step the merged map labels it free
+(the kernels relabel it COVERED in a per-episode copy of the truth), so coverage and the
+coverage reward never decrease, while the merged map itself stays the plain additive fusion:
+an echo that later puts a wall back where a cone wrongly cleared it shows in the map (and in
+`accuracy`) without taking coverage away.
 """
 
 from __future__ import annotations
@@ -23,12 +25,9 @@ import numpy as np
 
 from cogmap_env import metrics
 from cogmap_env.occupancy import (
-    _OCC_FLOOR,
-    FREE_LOGODDS,
     ConeModel,
     OccupancyGrid,
     SensorModel,
-    _keep_free,
     _mark_free_region,
     _replay_cones,
     _step_cones,
@@ -52,16 +51,6 @@ class MetricMapper:
             topological merge, run every `merge_every` steps; its last result is
             `merged_map("merger")`.
         merge_every: steps between merger runs (0: never during updates).
-        protect_free_merged: a free label in the merged map is final: updates never raise
-            a cell the merged map labels free (`ConeModel(protect_free=True)` semantics for
-            any sensor model). Coverage then never decreases, and with exact odometry
-            every free label it gains comes from a correctly placed cone. The price: a wall
-            cell once cleared in the merged map (a specular miss lets a cone's free region
-            cross a wall seen at grazing incidence, or odometry drift shifts a cone onto it)
-            stays free, which `accuracy` and `acceptance_index` count as errors. The
-            per-robot grids (`robot_maps()`) always use the sensor model as given. False:
-            the merged map uses the model as given too, and coverage may dip when echo arcs
-            flip known floor back to unknown.
     """
 
     def __init__(
@@ -72,7 +61,6 @@ class MetricMapper:
         resolution: float = 0.1,
         merger: Callable[[list[OccupancyGrid]], OccupancyGrid | None] | None = None,
         merge_every: int = 0,
-        protect_free_merged: bool = True,
     ) -> None:
         if abs(resolution - truth.resolution) > 1e-9:
             raise ValueError(
@@ -84,13 +72,6 @@ class MetricMapper:
         self.resolution = float(resolution)
         self.model: SensorModel = sensor_model if sensor_model is not None else ConeModel()
         self.merger, self.merge_every = merger, merge_every
-        self.protect_free_merged = protect_free_merged
-        if isinstance(self.model, ConeModel):
-            #: ConeModel parameters of the merged map's updates (free labels protected).
-            self._merged_params = self.model.params.copy()
-            if protect_free_merged:
-                floor = max(self._merged_params[_OCC_FLOOR], FREE_LOGODDS)
-                self._merged_params[_OCC_FLOOR] = floor
         self._truth = np.ascontiguousarray(truth.labels, dtype=np.uint8)
         self._n_free = int(np.count_nonzero(self._truth == FREE))
         self._near_solid = metrics.near_solid(self._truth)
@@ -105,6 +86,8 @@ class MetricMapper:
         self.starts = starts
         self._merged = OccupancyGrid.like(self.truth)
         self._explored = np.zeros(self._truth.shape, dtype=np.uint32)
+        #: The truth with cells already counted as correctly known relabelled COVERED.
+        self._tracking = self._truth.copy()
         self._correct_free = 0
         self._explored_free = 0
         self.steps = 0
@@ -155,8 +138,8 @@ class MetricMapper:
                 true,
                 rng,
                 m.sonar_poses,
-                self._merged_params,
-                self._truth,
+                m.params,
+                self._tracking,
                 self._explored,
                 self.estimated_world_poses,
                 self._gains,
@@ -190,12 +173,9 @@ class MetricMapper:
             )
             self._hist_pose[i, t] = o
             self._hist_ranges[i, t] = rng[i]
-            before = g.logodds.copy() if self.protect_free_merged else None
             self._gains[i] = self.model.update(
-                g.logodds, g.origin, g.resolution, est, rng[i], self._truth
+                g.logodds, g.origin, g.resolution, est, rng[i], self._tracking
             )
-            if before is not None:
-                self._gains[i] += _keep_free(g.logodds, before, self._truth)
             self._explored_free += _mark_free_region(
                 self._explored,
                 g.origin[0],
@@ -205,7 +185,7 @@ class MetricMapper:
                 rng[i],
                 cone.sonar_poses,
                 cone.params,
-                self._truth,
+                self._tracking,
                 np.uint32(1 << min(i, 31)),
             )
 

@@ -39,8 +39,10 @@ MAX_RANGE_EPS = 1e-3
 GROW_CHUNK = 64
 
 # Truth-raster label of reachable free cells (cogmap_env.world.FREE); kept numeric here so the
-# kernels need no import.
+# kernels need no import. Tracking kernels relabel a FREE cell COVERED the first time a map
+# labels it free, so each cell counts once (coverage never decreases).
 _TRUTH_FREE = 0
+COVERED = 3
 
 
 # --------------------------------------------------------------------------- grid
@@ -382,7 +384,8 @@ def _clear_run(L, iy, a, b, l_free, lowest):
 
 @numba.njit(cache=True, inline="always")
 def _clear_run_tracked(L, truth, iy, a, b, l_free, lowest):
-    """`_clear_run`; returns how many truth-FREE cells became labelled free."""
+    """`_clear_run`; returns how many truth-FREE cells became labelled free for the first
+    time (and relabels them COVERED in `truth`)."""
     gain = 0
     if b <= a:
         return gain
@@ -395,6 +398,7 @@ def _clear_run_tracked(L, truth, iy, a, b, l_free, lowest):
         L[uy, ix] = after
         if after < FREE_LOGODDS <= before and truth[uy, ix] == _TRUTH_FREE:
             gain += 1
+            truth[uy, ix] = COVERED
     return gain
 
 
@@ -413,33 +417,17 @@ def _echo_run(L, iy, a, b, l_occ, clamp, floor):
 
 
 @numba.njit(cache=True, inline="always")
-def _echo_run_tracked(L, truth, iy, a, b, l_occ, clamp, floor):
-    """`_echo_run`; returns how many truth-FREE cells lost their free label."""
-    lost = 0
-    if b <= a:
-        return lost
-    uy = np.uint64(iy)
-    for ix in range(np.uint64(a), np.uint64(b)):
-        before = L[uy, ix]
-        if before < floor:
-            continue
-        after = min(before + l_occ, clamp)
-        L[uy, ix] = after
-        if before < FREE_LOGODDS <= after and truth[uy, ix] == _TRUTH_FREE:
-            lost += 1
-    return lost
-
-
-@numba.njit(cache=True, inline="always")
 def _mark_run(explored, truth, iy, a, b, bit):
-    """OR `bit` into explored[iy, a:b]; returns how many truth-FREE cells were marked first."""
+    """OR `bit` into explored[iy, a:b]; returns how many reachable free cells (FREE or
+    COVERED) were marked first."""
     count = 0
     if b <= a:
         return count
     uy = np.uint64(iy)
     for ix in range(np.uint64(a), np.uint64(b)):  # branch-free: vectorises
         seen = explored[uy, ix]
-        count += (seen == 0) & (truth[uy, ix] == _TRUTH_FREE)
+        t = truth[uy, ix]
+        count += (seen == 0) & ((t == _TRUTH_FREE) | (t == COVERED))
         explored[uy, ix] = seen | bit
     return count
 
@@ -451,9 +439,11 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
     `cone` is ConeModel.params. Per row of a cone, the cells nearer than r - band form one run
     (free), the cells of the echo band the runs on either side of it (occupied); only the
     rows the sector spans are visited.
-    With `truth` of L's shape (else an empty array), returns the net change in the number
-    of truth-FREE cells labelled free; with `explored` (uint32, L's shape; else empty) ORs
-    `bit` into the cones' free regions and returns how many truth-FREE cells it marked first.
+    With `truth` of L's shape (else an empty array), returns how many truth-FREE cells got a
+    free label for the first time (relabelled COVERED in `truth`, so a later echo that
+    takes the label away does not uncount them); with `explored` (uint32, L's shape; else
+    empty) ORs `bit` into the cones' free regions and returns how many reachable free cells
+    it marked first.
     """
     ny, nx = L.shape
     track = truth.shape[0] == ny and truth.shape[1] == nx
@@ -493,12 +483,8 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
             a, b = _chord_span(sx, wlo, whi, dy, reach2, ox, inv_res, nx)
             if fb <= fa:
                 fa, fb = b, b
-            if track:
-                gain -= _echo_run_tracked(L, truth, iy, a, fa, l_occ, clamp, floor)
-                gain -= _echo_run_tracked(L, truth, iy, fb, b, l_occ, clamp, floor)
-            else:
-                _echo_run(L, iy, a, fa, l_occ, clamp, floor)
-                _echo_run(L, iy, fb, b, l_occ, clamp, floor)
+            _echo_run(L, iy, a, fa, l_occ, clamp, floor)
+            _echo_run(L, iy, fb, b, l_occ, clamp, floor)
     return gain, new_explored
 
 
@@ -532,7 +518,8 @@ def _mark_free_region(explored, ox, oy, res, pose, ranges, sonar_poses, cone, tr
 
 @numba.njit(cache=True)
 def _apply_increments(L, iy, ix, dl, clamp, truth):
-    """L[iy, ix] += dl (clamped); returns the net change of truth-FREE cells labelled free."""
+    """L[iy, ix] += dl (clamped); returns how many truth-FREE cells became labelled free for
+    the first time (relabelled COVERED in `truth`)."""
     ny, nx = L.shape
     track = truth.shape[0] == ny and truth.shape[1] == nx
     gain = 0
@@ -543,25 +530,10 @@ def _apply_increments(L, iy, ix, dl, clamp, truth):
         before = L[j, i]
         after = min(max(before + dl[k], -clamp), clamp)
         L[j, i] = after
-        if track and truth[j, i] == _TRUTH_FREE:
-            gain += int(after < FREE_LOGODDS) - int(before < FREE_LOGODDS)
+        if track and truth[j, i] == _TRUTH_FREE and after < FREE_LOGODDS:
+            gain += 1
+            truth[j, i] = COVERED
     return gain
-
-
-@numba.njit(cache=True)
-def _keep_free(L, before, truth):
-    """Undo every rise of a cell labelled free in `before` (L after an update); returns how
-    many truth-FREE cells thereby got their free label back."""
-    ny, nx = L.shape
-    regained = 0
-    for iy in range(ny):
-        for ix in range(nx):
-            b = before[iy, ix]
-            if b < FREE_LOGODDS and L[iy, ix] > b:
-                if L[iy, ix] >= FREE_LOGODDS and truth[iy, ix] == _TRUTH_FREE:
-                    regained += 1
-                L[iy, ix] = b
-    return regained
 
 
 # Kernels of the metric mapper live here too: numba caches a kernel by its own file only,
@@ -671,8 +643,8 @@ class SensorModel(Protocol):
     `reach` is the farthest a reading can touch (m, from the robot's rotation centre), used
     to grow grids before an update. `update` applies the 16 readings `ranges` (m) taken at
     `pose` (x, y, theta in L's frame) to log-odds L [iy, ix] with origin (ox, oy) and cell
-    size res; with a `truth` label raster of L's shape it returns the net change in the
-    number of truth-FREE cells labelled free (0 otherwise).
+    size res; with a `truth` label raster of L's shape it returns how many truth-FREE cells
+    got a free label for the first time, relabelling them COVERED in `truth` (0 otherwise).
     """
 
     def reach(self, ranges: np.ndarray) -> float: ...

@@ -48,7 +48,6 @@ def run_sweep(
     seed: int = 0,
     sonar: str = "pioneer",
     model: ConeModel | None = None,
-    protect: bool = True,
 ) -> tuple[MetricMapper, list]:
     paths = [
         sweep(BOX.starts[0], [(0.6, 0.6), (1.2, 2.4), (2.0, 0.6)]),
@@ -58,7 +57,7 @@ def run_sweep(
     truth = BOX.raster(0.1)
     ring = SonarRing(BOX.segments, SONAR_PRESETS[sonar])
     rng = np.random.default_rng(seed)
-    mapper = MetricMapper(2, truth, sensor_model=model, protect_free_merged=protect)
+    mapper = MetricMapper(2, truth, sensor_model=model)
     odo = Odometry(2, odometry or OdometryModel())
     mapper.reset(BOX.starts)
     odo.reset(BOX.starts, rng)
@@ -75,12 +74,6 @@ def run_sweep(
 @pytest.fixture(scope="module")
 def exact_run() -> tuple[MetricMapper, list]:
     return run_sweep()
-
-
-@pytest.fixture(scope="module")
-def plain_run() -> tuple[MetricMapper, list]:
-    """The merged map with the plain additive model (free labels not protected)."""
-    return run_sweep(protect=False)
 
 
 def test_coverage_is_zero_at_reset() -> None:
@@ -106,7 +99,10 @@ def test_sweep_coverage_grows_and_matches_metrics(exact_run) -> None:
     assert np.all(explored >= cov - 1e-12) and np.all(np.diff(explored) >= 0.0)
     truth = BOX.raster(0.1)
     labels = mapper.merged_map().labels()
-    assert mapper.coverage == pytest.approx(metrics.coverage(labels, truth))
+    # coverage counts cells from their first correct free label: at least what the map
+    # labels free now (echo arcs of the cone model take some labels back later)
+    now = metrics.coverage(labels, truth)
+    assert now > 0.75 and mapper.coverage >= now - 1e-12
     gains = np.sum([s[2] for s in series], axis=0)
     assert gains.sum() == pytest.approx(mapper.coverage_area)
     assert np.all(gains > 0)  # both robots contributed
@@ -114,10 +110,8 @@ def test_sweep_coverage_grows_and_matches_metrics(exact_run) -> None:
     assert metrics.steps_to(cov, 0.5) < metrics.steps_to(cov, 0.9) <= len(cov)
 
 
-def test_robot_maps_placed_by_true_starts_match_the_plain_merged_map(plain_run) -> None:
-    mapper, series = plain_run
-    # the plain model lets echo arcs flip known floor back, so coverage may dip
-    assert np.array([s[0] for s in series])[-1] > 0.8
+def test_robot_maps_placed_by_true_starts_match_the_merged_map(exact_run) -> None:
+    mapper, series = exact_run
     truth = BOX.raster(0.1)
     fused = None
     for grid, start in zip(mapper.robot_maps(), BOX.starts, strict=True):
@@ -131,23 +125,10 @@ def _world_grid(truth: GroundTruth) -> OccupancyGrid:
     return OccupancyGrid.like(truth)
 
 
-def test_protected_merged_map_keeps_free_labels(exact_run, plain_run) -> None:
-    protected, _ = exact_run
-    plain, _ = plain_run
-    assert protected.coverage >= plain.coverage
-    free_plain = plain.merged_map().labels() == 0
-    assert np.all(protected.merged_map().labels()[free_plain] == 0)
-    # the robots' own grids do not depend on the merged map's protection
-    for a, b in zip(protected.robot_maps(), plain.robot_maps(), strict=True):
-        assert np.array_equal(a.logodds, b.logodds)
-
-
-def test_accuracy_drops_with_large_drift(plain_run) -> None:
-    # with protected free labels the drifted merged map hardly loses accuracy in this small
-    # box (see tests/test_metric_pipeline_env.py), so the plain model is checked here
-    exact, _ = plain_run
+def test_accuracy_drops_with_large_drift(exact_run) -> None:
+    exact, _ = exact_run
     drift = OdometryModel(0.02, 0.005, 0.02, 0.005, 0.15, 0.25)
-    drifted, series = run_sweep(drift, seed=3, protect=False)
+    drifted, series = run_sweep(drift, seed=3)
     assert drifted.accuracy() < exact.accuracy() - 0.05
     assert drifted.acceptance_index() < exact.acceptance_index()
     # explored uses true poses: drift does not change it much
