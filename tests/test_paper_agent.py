@@ -71,7 +71,10 @@ def test_two_robots_full_episode_no_wall_collisions(two_robots) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(reason="robot maps hold few corners yet (3-9); overlap is 1-2 corners")
+@pytest.mark.xfail(
+    reason="maps hold 2-12 corners, mostly 0-3 within 20 cm of the truth (drift 0.3-0.5 m "
+    "after ~20 m); corners within 30 cm of the other map: 0 (seeds 0, 1), need 3"
+)
 def test_two_robots_corner_maps_overlap(two_robots) -> None:
     env, agent, _ = two_robots
     corners = []
@@ -82,7 +85,11 @@ def test_two_robots_corner_maps_overlap(two_robots) -> None:
     assert int((d.min(axis=1) < 0.3).sum()) >= 3
 
 
-@pytest.mark.xfail(reason="loops close around the room's walls, not yet around an obstacle")
+@pytest.mark.xfail(
+    reason="the first follow is the room's walls (loop closes around the room, seeds 0-3); "
+    "an obstacle reached later is mapped after 0.3-0.5 m of odometry drift (at most 3 of "
+    "4 corners within 20 cm, seed 1 in a variant that seeks obstacles)"
+)
 def test_closes_a_loop_around_an_obstacle_with_its_corners() -> None:
     env, agent, _ = _run("paper_single", 1, seed=0)
     robot = agent._controllers["robot_0"]
