@@ -479,10 +479,25 @@ class CogMapEnv(ParallelEnv, EzPickle):
         return summary
 
     def _run_merger(self) -> None:
-        """Run the topological merger on the robots' maps; keep its report."""
-        self._merge_report = self.merger.evaluate(
-            self.mapper.robot_maps(), self.start_poses, self.truth
-        )
+        """Run the topological merger on the robots' maps; keep the better report.
+
+        It first merges grids rebuilt from the robots' own histories with
+        `MergingConeModel` (narrow clearing, echoes explaining away known floor: far more
+        merges with the Pioneer sonar), then, if some robot stayed unmerged, the robots'
+        plain grids (better with single-ray sonar, where the first can be ambiguous).
+        Neither accepted a wrong merge in `benchmarks/merging.py`.
+        """
+        from cogmap_env.robot_map_model import mapper_robot_maps
+
+        report = self.merger.evaluate(mapper_robot_maps(self.mapper), self.start_poses, self.truth)
+        if report.get("merge_accepted", 1.0) < 1.0:
+            first_map = getattr(self.merger, "last_map", None)
+            plain = self.merger.evaluate(self.mapper.robot_maps(), self.start_poses, self.truth)
+            if plain.get("merge_accepted", 0.0) > report["merge_accepted"]:
+                report = plain
+            elif first_map is not None:
+                self.merger.last_map = first_map
+        self._merge_report = report
 
     # ----------------------------------------------------------------- ground truth
     def robot_poses(self) -> np.ndarray:

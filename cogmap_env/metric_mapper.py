@@ -19,7 +19,6 @@ an echo that later puts a wall back where a cone wrongly cleared it shows in the
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
@@ -47,10 +46,6 @@ class MetricMapper:
         truth: ground-truth raster; the merged map is aligned with it cell for cell.
         sensor_model: inverse sensor model (default `ConeModel()`).
         resolution: cell size (m); must equal the truth raster's.
-        merger: optional `merger(robot_maps) -> OccupancyGrid | None` (world frame), e.g. the
-            topological merge, run every `merge_every` steps; its last result is
-            `merged_map("merger")`.
-        merge_every: steps between merger runs (0: never during updates).
     """
 
     def __init__(
@@ -59,8 +54,6 @@ class MetricMapper:
         truth: GroundTruth,
         sensor_model: SensorModel | None = None,
         resolution: float = 0.1,
-        merger: Callable[[list[OccupancyGrid]], OccupancyGrid | None] | None = None,
-        merge_every: int = 0,
     ) -> None:
         if abs(resolution - truth.resolution) > 1e-9:
             raise ValueError(
@@ -71,7 +64,6 @@ class MetricMapper:
         self.truth = truth
         self.resolution = float(resolution)
         self.model: SensorModel = sensor_model if sensor_model is not None else ConeModel()
-        self.merger, self.merge_every = merger, merge_every
         self._truth = np.ascontiguousarray(truth.labels, dtype=np.uint8)
         self._n_free = int(np.count_nonzero(self._truth == FREE))
         self._near_solid = metrics.near_solid(self._truth)
@@ -102,7 +94,6 @@ class MetricMapper:
         self._hist_pose = np.zeros((self.n_robots, 1024, 3))
         self._hist_ranges = np.zeros((self.n_robots, 1024, N_SONARS))
         self._replayed = 0
-        self._merger_map: OccupancyGrid | None = None
 
     def update(
         self, odom_poses: np.ndarray, ranges: np.ndarray, true_poses: np.ndarray
@@ -153,8 +144,6 @@ class MetricMapper:
             gained = int(self._gains.sum())
         self.steps = t + 1
         self._correct_free += gained
-        if self.merger is not None and self.merge_every and self.steps % self.merge_every == 0:
-            self._merger_map = self.merger(self.robot_maps())
         return self._gains * (self.resolution**2)
 
     def _generic_step(self, odom: np.ndarray, rng: np.ndarray, true: np.ndarray, t: int) -> None:
@@ -218,14 +207,14 @@ class MetricMapper:
             self._replayed = t1
         return self._grids
 
-    def merged_map(self, source: str = "known_poses") -> OccupancyGrid | None:
-        """The merged map in the world frame (aligned with the truth raster for
-        "known_poses"; the merger's last result for "merger"). Live object: do not modify."""
-        if source == "known_poses":
-            return self._merged
-        if source == "merger":
-            return self._merger_map
-        raise ValueError(f"unknown merged map source {source!r}: 'known_poses' or 'merger'")
+    def merged_map(self) -> OccupancyGrid:
+        """The known-pose merged map in the world frame, aligned with the truth raster.
+        Live object: do not modify."""
+        return self._merged
+
+    def history(self) -> tuple[np.ndarray, np.ndarray]:
+        """Each robot's odometry poses (N, T, 3) and sonar ranges (N, T, 16) so far (views)."""
+        return self._hist_pose[:, : self.steps], self._hist_ranges[:, : self.steps]
 
     # ------------------------------------------------------------------ metrics
     @property

@@ -15,8 +15,17 @@ thick arcs, so the grids' corners and overlaps are too poor to merge.
   ("explaining away", ``ConeModel(protect_free=True)``), so arcs crossing known floor thin
   down to the wall.
 
-:func:`replay_robot_maps` rebuilds each robot's grid from a metric mapper's history of
-(odometry pose, ranges) with this model.
+Measured on paper_two_robots (wall / frontier / random, exact odometry, 6 grids) against the
+plain ConeModel: free cells on reachable floor 81 % (70 %), outside the world 14 % (23 %),
+occupied cells within one cell of a wall 73 % (58 %), corners per grid 22 (7); same-world
+default-sensor pairs merged correctly 4 of 55 (env grids: 0 to 2, one of them wrong), no
+false merge (benchmarks/merging.py). Narrower clearing (6 deg) or a narrower echo arc (15-20
+deg) trade wall agreement for acceptance; capping the clearing range removes most wrong free
+cells but leaves the far echo arcs standing, and merged worse. The paper's network
+(``network_sensor_model``) only maps 0.7 m around the robot.
+
+:func:`replay_robot_maps` rebuilds each robot's grid from a history of (odometry pose,
+ranges); :func:`mapper_robot_maps` does it from a ``MetricMapper``.
 """
 
 from __future__ import annotations
@@ -119,7 +128,5 @@ def replay_robot_maps(
 def mapper_robot_maps(mapper: object, model: object | None = None) -> list[OccupancyGrid]:
     """Each robot's grid for merging, rebuilt from a ``MetricMapper``'s history of (odometry
     pose, ranges) with ``model`` (default :class:`MergingConeModel`)."""
-    n = mapper.steps
-    return replay_robot_maps(
-        mapper._hist_pose[:, :n], mapper._hist_ranges[:, :n], model, mapper.resolution
-    )
+    poses, ranges = mapper.history()
+    return replay_robot_maps(poses, ranges, model, mapper.resolution)

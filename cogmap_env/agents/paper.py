@@ -28,6 +28,7 @@ import numpy as np
 from cogmap_env.agents.base import ControllerTeam
 from cogmap_env.agents.reactive import (
     PAIR_BASELINE,
+    SIDE_OFFSET,
     SIDE_PAIRS,
     SafetyFilter,
     WallFollowing,
@@ -61,6 +62,12 @@ class PaperConfig:
     #: Heading correction: gain per wall observation and the largest residual (rad) used.
     heading_gain: float = 0.05
     heading_window: float = math.radians(10.0)
+    #: Translation correction against known map lines: gain per observation, the largest
+    #: offset (m) between a side wall and a known parallel line that is still a match, and
+    #: the longest side reading (m) used.
+    position_gain: float = 0.04
+    position_window: float = 0.4
+    position_range: float = 1.5
 
 
 @dataclass
@@ -244,7 +251,52 @@ class PaperRobot:
                 residual = math.remainder(th + sign * phi - rect.theta, math.pi / 2)
                 th = kf.correct(th, residual)
         self.pose[2] = math.remainder(th, math.tau)
+        if rect.frozen and abs(omega) < 0.5:
+            self._correct_position(sonar)
         return self.pose.copy()
+
+    def _correct_position(self, sonar: np.ndarray) -> None:
+        """Pull the position estimate toward the known map lines the side pairs see.
+
+        A side pair reading a straight wall measures the perpendicular distance (m) to it.
+        When the map already holds a line of the same orientation (rectified frame) within
+        `position_window` m of the seen wall, and the robot is alongside that line, the
+        seen wall's offset from the line is the position error along the line's normal; a
+        fraction `position_gain` of it is removed (a complementary filter: drift grows
+        slowly, sonar is noisy).
+        """
+        cfg = self.config
+        cm = self.cmap.last_corner_map
+        if cm is None or not cm.lines:
+            return
+        rect = self.cmap.rectifier.theta
+        th = float(self.pose[2])
+        for side, sign in (("left", 1.0), ("right", -1.0)):
+            front, rear = SIDE_PAIRS[side]
+            a, b = float(sonar[front]), float(sonar[rear])
+            if not (0.15 < a < cfg.position_range and 0.15 < b < cfg.position_range):
+                continue
+            phi = math.atan2(a - b, PAIR_BASELINE)
+            out = th + sign * math.pi / 2  # toward the wall
+            axis = rect + round((out - rect) / (math.pi / 2)) * (math.pi / 2)
+            # the pair's wall angle must agree with the (corrected) heading
+            if abs(heading_error(out + sign * phi, axis)) > math.radians(6.0):
+                continue
+            d = (0.5 * (a + b) + SIDE_OFFSET) * math.cos(phi)
+            normal = np.array([math.cos(axis), math.sin(axis)])
+            wall = self.pose[:2] + d * normal
+            best = None
+            for ln in cm.lines:
+                if ln.length < 0.8 or abs(float(ln.direction @ normal)) > 0.1:
+                    continue
+                t = float((self.pose[:2] - ln.centre) @ ln.direction)
+                if not ln.t0 + 0.15 < t < ln.t1 - 0.15:
+                    continue
+                r = float((wall - ln.centre) @ normal)  # > 0: seen beyond the line
+                if abs(r) < cfg.position_window and (best is None or abs(r) < abs(best)):
+                    best = r
+            if best is not None:
+                self.pose[:2] -= cfg.position_gain * best * normal
 
     def _enter(self, state: str) -> None:
         self.state = state

@@ -6,7 +6,9 @@ end of an episode (and every ``merge_every`` steps). The robots' occupancy grids
 fused into robot 0's frame by log-odds addition, and that map is placed in the world by robot
 0's TRUE start pose (the only ground truth used, as for the known-pose metric, DESIGN.md
 section 4). Robots that did not merge contribute nothing, so a failed merge lowers coverage
-instead of doubling walls.
+instead of doubling walls. With the default Pioneer sonar, the plain cone-model grids are too
+poor to pass the grid thresholds; grids built with ``robot_map_model.MergingConeModel`` merge
+(benchmarks/merging.py).
 """
 
 from __future__ import annotations

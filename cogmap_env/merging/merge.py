@@ -190,14 +190,16 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
     )
 
 
-#: Verification thresholds for two sonar occupancy grids, calibrated on real env maps (see
-#: benchmarks/merging.py): with the default Pioneer sonar, grids built for merging
-#: (``robot_map_model.MergingConeModel``; 55 same-world pairs, 149 cross-world pairs, all
-#: verified candidates) put correct transforms at acceptance 0.947-0.981 with wall agreement
-#: 0.80-0.91, while wrong ones (other worlds, wrong poses, maps bent by odometry drift) reach
-#: acceptance 0.943 at wall agreement 0.72, or wall agreement 0.78 at acceptance 0.939; the
-#: env's plain cone-model grids put wrong ones at acceptance up to 0.96 with wall agreement
-#: 0.6-0.97 on few wall cells. So all three must pass. ``merge(**options)`` overrides them.
+#: Verification thresholds for two sonar occupancy grids, calibrated on real env maps of the
+#: default Pioneer sonar (see benchmarks/merging.py). On grids built for merging
+#: (``robot_map_model.MergingConeModel``; 55 same-world and ~150 cross-world pairs, every
+#: verified candidate) correct transforms of well-explored pairs score acceptance 0.946-0.981,
+#: wall agreement 0.80-0.91 and 1400-1800 agreeing wall cells; the best wrong ones (other
+#: worlds, wrong poses, maps bent by odometry drift) reach acceptance 0.943 at wall agreement
+#: 0.72, wall agreement 0.78 at acceptance 0.939 (854 wall cells), or 1395 wall cells at
+#: acceptance 0.932. On the env's plain cone-model grids wrong transforms reach acceptance 0.96
+#: with wall agreement 0.6-0.97 on few wall cells. So all three must pass; the margins are a
+#: few thousandths of acceptance: refuse rather than loosen. ``merge(**options)`` overrides.
 GRID_OPTIONS: dict[str, object] = {
     "min_acceptance": 0.94,
     "min_occupied_index": 0.78,
