@@ -80,8 +80,10 @@ def test_step_after_end_and_unknown_option(env):
         ({"name": "x"}, "missing field 'bounds'"),
         ({"bounds": [0, 0, 10, 8], "rectangles": [[1, 1, 1.01, 3]]}, r"rectangles\[0\] is thinner"),
         ({"bounds": [0, 0, 10, 8], "rectangles": [[1, 1, 2]]}, "rectangles"),
-        ({"bounds": [0, 0, 10, 8], "starts": [[5, 5, 0]], "rectangles": [[4, 4, 6, 6]]},
-         r"starts\[0\].*inside"),
+        (
+            {"bounds": [0, 0, 10, 8], "starts": [[5, 5, 0]], "rectangles": [[4, 4, 6, 6]]},
+            r"starts\[0\].*inside",
+        ),
         ({"bounds": [0, 0, 10, 8], "walls": []}, "unknown field"),
         ([1, 2, 3], "mapping"),
     ],

@@ -63,8 +63,17 @@ def test_episode_info_and_reward_is_coverage_gain():
         total += rew["robot_0"]
         area0 = area0 if area0 is not None else infos["robot_0"]["coverage_area"] - total
     episode = infos["robot_0"]["episode"]
-    for key in ("coverage", "explored", "accuracy", "acceptance_index", "collisions",
-                "distance", "steps_to_50", "steps_to_90", "steps"):
+    for key in (
+        "coverage",
+        "explored",
+        "accuracy",
+        "acceptance_index",
+        "collisions",
+        "distance",
+        "steps_to_50",
+        "steps_to_90",
+        "steps",
+    ):
         assert key in episode
     assert episode["steps"] == 30
     # shared team reward: the sum of rewards equals the gain in correctly known free area

@@ -28,8 +28,11 @@ def test_random_full_speed_steps_stay_clear(world, n):
     env.reset(seed=7, options=None)
     rng = np.random.default_rng(7)
     for step in range(3000):
-        env.step(random_actions(env, rng, full_speed=True) if step % 50 > 10 else
-                 {a: np.array([1.0, 0.0]) for a in env.agents})
+        env.step(
+            random_actions(env, rng, full_speed=True)
+            if step % 50 > 10
+            else {a: np.array([1.0, 0.0]) for a in env.agents}
+        )
         if step % 25 == 0:
             assert_clear(env)
     assert_clear(env)

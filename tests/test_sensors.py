@@ -10,7 +10,6 @@ import pytest
 
 import cogmap_env
 from cogmap_env import robot
-from cogmap_env.physics import ROBOT_TYPE
 
 from .conftest import random_actions
 
