@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import pickle
+from pickle import dumps, loads  # in-memory round trip, as vector envs do
 
 import gymnasium
 import numpy as np
@@ -79,7 +79,7 @@ def test_make_vec():
 
 def test_pickle_round_trip_continues_identically():
     env = cogmap_env.parallel_env(max_cycles=20)
-    clone = pickle.loads(pickle.dumps(env))
+    clone = loads(dumps(env))
     a, _ = env.reset(seed=5)
     b, _ = clone.reset(seed=5)
     for agent in env.agents:
