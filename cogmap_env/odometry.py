@@ -9,10 +9,12 @@ The estimate starts at (0, 0, 0); the true start pose is unknown to the robot.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numba
 import numpy as np
+
+from cogmap_env.presets import resolve_preset
 
 
 @dataclass(frozen=True)
@@ -48,16 +50,8 @@ ODOMETRY_PRESETS: dict[str, OdometryModel] = {
 
 
 def odometry_model(spec: str | OdometryModel | dict) -> OdometryModel:
-    """An OdometryModel from a preset name, a dict of overrides of "pioneer", or a model."""
-    if isinstance(spec, OdometryModel):
-        return spec
-    if isinstance(spec, dict):
-        return replace(ODOMETRY_PRESETS["pioneer"], **spec)
-    if spec not in ODOMETRY_PRESETS:
-        raise ValueError(
-            f"unknown odometry preset {spec!r}; choose one of {sorted(ODOMETRY_PRESETS)}"
-        )
-    return ODOMETRY_PRESETS[spec]
+    """A OdometryModel from a preset name, a dict of overrides of "pioneer", or a model."""
+    return resolve_preset(spec, ODOMETRY_PRESETS, "odometry")
 
 
 @numba.njit(cache=True, inline="always")

@@ -10,12 +10,13 @@ of max_range always means no echo. Other robots block rays.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 import numba
 import numpy as np
 
 from cogmap_env import robot
+from cogmap_env.presets import resolve_preset
 from cogmap_env.raycast import SegmentGrid, cast_ray, cast_ray_robots, robot_corners
 
 
@@ -72,13 +73,7 @@ SONAR_PRESETS: dict[str, SonarModel] = {
 
 def sonar_model(spec: str | SonarModel | dict) -> SonarModel:
     """A SonarModel from a preset name, a dict of overrides of "pioneer", or a model."""
-    if isinstance(spec, SonarModel):
-        return spec
-    if isinstance(spec, dict):
-        return replace(SONAR_PRESETS["pioneer"], **spec)
-    if spec not in SONAR_PRESETS:
-        raise ValueError(f"unknown sonar preset {spec!r}; choose one of {sorted(SONAR_PRESETS)}")
-    return SONAR_PRESETS[spec]
+    return resolve_preset(spec, SONAR_PRESETS, "sonar")
 
 
 @numba.njit(cache=True)

@@ -111,5 +111,9 @@ def test_bad_constructor_arguments():
         cogmap_env.parallel_env(sonar="lidar")
     with pytest.raises(ValueError, match="odometry preset"):
         cogmap_env.parallel_env(odometry="perfect")
+    with pytest.raises(ValueError, match=r"unknown sonar field\(s\) \['beams'\]"):
+        cogmap_env.parallel_env(sonar={"beams": 3})
+    env = cogmap_env.parallel_env(sonar={"rays": 3}, odometry={"scale_rotation": 0.0})
+    assert env.sonar_model.rays == 3 and env.odometry_model.scale_rotation == 0.0
     with pytest.raises(ValueError, match="render_mode"):
         cogmap_env.parallel_env(render_mode="ascii")
