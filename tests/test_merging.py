@@ -42,6 +42,13 @@ def error_at_centroid(result_t, truth, m: MergeInput) -> tuple[float, float]:
     return transform_error(result_t, truth, m.occupied.mean(axis=0))
 
 
+def assert_recovered(result, pose_a, pose_b, map_b: MergeInput, max_dist: float) -> None:
+    """The merge is accepted and its transform within `max_dist` m and 1 deg of the truth."""
+    assert result.accepted, result.reason
+    dist, ang = error_at_centroid(result.transform, true_transform(pose_a, pose_b), map_b)
+    assert dist < max_dist and ang < 1.0 * DEG
+
+
 def test_geometry_roundtrip() -> None:
     rng = np.random.default_rng(0)
     t = (1.5, -2.0, 2.5)
@@ -86,9 +93,7 @@ def test_random_rigid_transforms_recovered(seed: int) -> None:
     map_a = make_map(world, region_a, pose_a, rng, corner_noise=0.01)
     map_b = make_map(world, region_b, pose_b, rng, corner_noise=0.01)
     result = merge(map_a, map_b)
-    assert result.accepted, result.reason
-    dist, ang = error_at_centroid(result.transform, true_transform(pose_a, pose_b), map_b)
-    assert dist < 0.1 and ang < 1.0 * DEG
+    assert_recovered(result, pose_a, pose_b, map_b, 0.1)
 
 
 @pytest.mark.parametrize("seed", range(3))
@@ -102,9 +107,7 @@ def test_non_rectified_maps_use_edge_directions(seed: int) -> None:
     for m in (map_a, map_b):
         del m.corner_graph.graph["theta"]
     result = merge(map_a, map_b)
-    assert result.accepted, result.reason
-    dist, ang = error_at_centroid(result.transform, true_transform(pose_a, pose_b), map_b)
-    assert dist < 0.1 and ang < 1.0 * DEG
+    assert_recovered(result, pose_a, pose_b, map_b, 0.1)
 
 
 @pytest.mark.parametrize("seed", range(4))
@@ -138,9 +141,7 @@ def test_odometry_like_noise_still_merges(seed: int) -> None:
     map_a = make_map(world, region_a, pose_a, rng, **noise)
     map_b = make_map(world, region_b, pose_b, rng, **noise)
     result = merge(map_a, map_b)
-    assert result.accepted, result.reason
-    dist, ang = error_at_centroid(result.transform, true_transform(pose_a, pose_b), map_b)
-    assert dist < 0.15 and ang < 1.0 * DEG
+    assert_recovered(result, pose_a, pose_b, map_b, 0.15)
 
 
 def test_verification_refuses_a_shifted_transform_and_icp_recovers_it() -> None:
@@ -217,8 +218,6 @@ def test_maps_without_free_cells_merge_and_reject(seed: int) -> None:
     map_a = make_map(world, region_a, pose_a, rng, with_free=False)
     map_b = make_map(world, region_b, pose_b, rng, with_free=False)
     result = merge(map_a, map_b)
-    assert result.accepted, result.reason
-    dist, ang = error_at_centroid(result.transform, true_transform(pose_a, pose_b), map_b)
-    assert dist < 0.1 and ang < 1.0 * DEG
+    assert_recovered(result, pose_a, pose_b, map_b, 0.1)
     stranger = make_map(random_world(rng), (1, 1, 15, 15), random_pose(rng), rng, with_free=False)
     assert not merge(stranger, map_b).accepted

@@ -13,18 +13,8 @@ import numpy as np
 from scipy import fft
 from scipy.ndimage import gaussian_filter
 
-from cogmap_env.merging.geometry import Transform, rotation, wrap
+from cogmap_env.merging.geometry import Transform, point_image, rotation, wrap
 from cogmap_env.merging.inputs import as_merge_input
-
-
-def _raster(
-    points: np.ndarray, origin: np.ndarray, res: float, shape: tuple[int, int]
-) -> np.ndarray:
-    img = np.zeros(shape)
-    idx = np.floor((points - origin) / res).astype(int)
-    ok = (idx[:, 0] >= 0) & (idx[:, 1] >= 0) & (idx[:, 0] < shape[1]) & (idx[:, 1] < shape[0])
-    np.add.at(img, (idx[ok, 1], idx[ok, 0]), 1.0)
-    return np.minimum(img, 1.0)
 
 
 def _search(
@@ -39,14 +29,14 @@ def _search(
     nbc = int(np.ceil(2 * radius / res)) + 1
     shape = (ha + nbc, wa + nbc)
     img_a = np.zeros(shape)
-    img_a[:ha, :wa] = gaussian_filter(_raster(pa, oa, res, (ha, wa)), sigma)
+    img_a[:ha, :wa] = gaussian_filter(point_image(pa, oa, res, (ha, wa), np.float64), sigma)
     fa = fft.rfft2(img_a, workers=1)
     best = (-np.inf, (0.0, 0.0, 0.0))
     for phi in angles:
         rot = rotation(phi)
         q = (pb - cb) @ rot.T
         img_b = np.zeros(shape)
-        img_b[:nbc, :nbc] = _raster(q, ob, res, (nbc, nbc))
+        img_b[:nbc, :nbc] = point_image(q, ob, res, (nbc, nbc), np.float64)
         corr = fft.irfft2(fa * np.conj(fft.rfft2(img_b, workers=1)), s=shape, workers=1)
         k = int(np.argmax(corr))
         peak = float(corr.flat[k])

@@ -80,3 +80,21 @@ def transform_error(
     p = np.zeros((1, 2)) if at is None else np.asarray(at, dtype=float).reshape(1, 2)
     d = apply(estimate, p)[0] - apply(truth, p)[0]
     return float(np.hypot(*d)), float(abs(wrap(estimate[2] - truth[2])))
+
+
+def point_image(
+    points: np.ndarray,
+    origin: np.ndarray,
+    res: float,
+    shape: tuple[int, int],
+    dtype: type = np.float32,
+) -> np.ndarray:
+    """Binary image [iy, ix] of `shape` with 1 in the cells (of `res` m, lower-left corner
+    at `origin`) that hold any of `points` (K, 2); points outside are dropped."""
+    img = np.zeros(shape, dtype=dtype)
+    if len(points) == 0:
+        return img
+    idx = np.floor((points - origin) / res).astype(np.int64)
+    ok = (idx[:, 0] >= 0) & (idx[:, 1] >= 0) & (idx[:, 0] < shape[1]) & (idx[:, 1] < shape[0])
+    img[idx[ok, 1], idx[ok, 0]] = 1.0
+    return img

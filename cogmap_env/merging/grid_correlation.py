@@ -25,7 +25,7 @@ import numpy as np
 from scipy import fft
 from scipy.ndimage import binary_dilation, maximum_filter
 
-from cogmap_env.merging.geometry import Transform, rotation, wrap
+from cogmap_env.merging.geometry import Transform, point_image, rotation, wrap
 from cogmap_env.merging.inputs import MergeInput
 
 
@@ -45,20 +45,10 @@ class CorrelationOptions:
     peak_separation: float = 1.0
 
 
-def _image(points: np.ndarray, origin: np.ndarray, res: float, shape: tuple[int, int]):
-    img = np.zeros(shape, dtype=np.float32)
-    if len(points) == 0:
-        return img
-    idx = np.floor((points - origin) / res).astype(np.int64)
-    ok = (idx[:, 0] >= 0) & (idx[:, 1] >= 0) & (idx[:, 0] < shape[1]) & (idx[:, 1] < shape[0])
-    img[idx[ok, 1], idx[ok, 0]] = 1.0
-    return img
-
-
 def _split(m: MergeInput, origin: np.ndarray, res: float, shape, band: int):
     """Wall, wall band, free and interior-free images of a map (free wins over nothing only)."""
-    wall = _image(m.occupied, origin, res, shape)
-    free = _image(m.free, origin, res, shape) * (1.0 - wall)
+    wall = point_image(m.occupied, origin, res, shape)
+    free = point_image(m.free, origin, res, shape) * (1.0 - wall)
     grown = binary_dilation(wall > 0, np.ones((2 * band + 1,) * 2, bool)).astype(np.float32)
     return wall, grown, free, free * (1.0 - grown)
 
