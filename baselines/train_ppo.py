@@ -35,6 +35,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 from tqdm import tqdm
 
 import cogmap_env
+from cogmap_env.agents.ppo import SHIELD_ATTRIBUTE
 from cogmap_env.agents.ppo_features import ScaledObservation
 from cogmap_env.sb3_vec_env import EPISODE_INFO, make_sb3_vec_env
 from cogmap_env.world import WorldError
@@ -63,6 +64,12 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default="auto",
         help="comma-separated world specs, e.g. generated:rooms,generated:maze; 'auto' = "
         "all generated families if available, else paper_two_robots",
+    )
+    p.add_argument(
+        "--shield",
+        action="store_true",
+        help="train (and later evaluate) behind the collision shield: every action passes "
+        "the SafetyFilter the random walk uses",
     )
     p.add_argument("--n-robots", type=int, default=2)
     p.add_argument("--max-cycles", type=int, default=1000, help="episode length (100 ms steps)")
@@ -122,7 +129,11 @@ def env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
 def make_env(args: argparse.Namespace, worlds: list[str]) -> VecEnv:
     """SB3 vec env: copies x robots, episode stats (VecMonitor), optional reward scaling."""
     venv = make_sb3_vec_env(
-        args.n_envs, worlds, subprocesses=not args.no_subprocesses, **env_kwargs(args)
+        args.n_envs,
+        worlds,
+        subprocesses=not args.no_subprocesses,
+        shield=args.shield,
+        **env_kwargs(args),
     )
     venv = VecMonitor(venv)
     if not args.no_norm_reward:
@@ -192,6 +203,7 @@ def train(args: argparse.Namespace) -> Path:
             device="cpu",
             verbose=0 if args.quiet else 1,
         )
+        setattr(model, SHIELD_ATTRIBUTE, args.shield)  # saved in policy.zip and checkpoints
         callbacks: list[BaseCallback] = [
             CheckpointCallback(
                 save_freq=max(args.checkpoint_freq // n_sb3_envs, 1),

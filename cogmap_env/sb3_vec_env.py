@@ -36,6 +36,7 @@ from pettingzoo import ParallelEnv
 
 from cogmap_env.env import CogMapEnv
 from cogmap_env.world_catalog import is_family
+from cogmap_env.wrappers import SafetyShield
 
 try:
     import supersuit
@@ -65,27 +66,31 @@ class WorldFamilyEnv(ParallelEnv, EzPickle):
 
     Args:
         worlds: world specs accepted by ``CogMapEnv(world=...)``, e.g. "generated:maze".
+        shield: pass actions through `cogmap_env.wrappers.SafetyShield` (the collision
+            shield the policy is then evaluated with).
         **env_kwargs: the other ``CogMapEnv`` arguments (n_robots, max_cycles, ...).
     """
 
     metadata = CogMapEnv.metadata
 
-    def __init__(self, worlds: Sequence[str], **env_kwargs: Any) -> None:
-        EzPickle.__init__(self, worlds, **env_kwargs)
+    def __init__(self, worlds: Sequence[str], shield: bool = False, **env_kwargs: Any) -> None:
+        EzPickle.__init__(self, worlds, shield=shield, **env_kwargs)
         if not worlds:
             raise ValueError("worlds must not be empty")
         self.worlds = list(worlds)
+        self.shield = shield
         self.env_kwargs = dict(env_kwargs)
-        self._envs: dict[str, CogMapEnv] = {}
+        self._envs: dict[str, ParallelEnv] = {}
         self._rng = np.random.default_rng()
         self.env = self._inner(self.worlds[0])
         self.possible_agents = list(self.env.possible_agents)
         self.render_mode = self.env.render_mode
 
-    def _inner(self, spec: str) -> CogMapEnv:
+    def _inner(self, spec: str) -> ParallelEnv:
         if spec not in self._envs:
             family = isinstance(spec, str) and is_family(spec)
-            self._envs[spec] = CogMapEnv(world=spec, resample_world=family, **self.env_kwargs)
+            env = CogMapEnv(world=spec, resample_world=family, **self.env_kwargs)
+            self._envs[spec] = SafetyShield(env) if self.shield else env
         return self._envs[spec]
 
     @property
@@ -192,6 +197,7 @@ def make_sb3_vec_env(
     n_envs: int = 1,
     worlds: Sequence[str] = ("paper_two_robots",),
     subprocesses: bool = False,
+    shield: bool = False,
     **env_kwargs: Any,
 ) -> SuperSuitFix:
     """An SB3 VecEnv of `n_envs` copies of `WorldFamilyEnv`, one index per (copy, robot).
@@ -202,7 +208,7 @@ def make_sb3_vec_env(
     """
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-    par_env = WorldFamilyEnv(worlds, **env_kwargs)
+    par_env = WorldFamilyEnv(worlds, shield=shield, **env_kwargs)
     n_agents = len(par_env.possible_agents)
     markov = supersuit.pettingzoo_env_to_vec_env_v1(par_env)
     num_cpus = n_envs if subprocesses and n_envs > 1 else 0

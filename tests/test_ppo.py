@@ -20,6 +20,7 @@ from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 import cogmap_env  # noqa: E402
 from cogmap_env.agents import make_policy  # noqa: E402
 from cogmap_env.agents.ppo import PPOPolicy, load_policy_spec  # noqa: E402
+from cogmap_env.agents.shield import Shield  # noqa: E402
 from cogmap_env.sb3_vec_env import (  # noqa: E402
     EPISODE_INFO,
     SuperSuitFix,
@@ -255,6 +256,32 @@ def test_smoke_train_save_reload_act(tmp_path):
         obs, _ = env.reset(seed=0)
         for agent in first:  # deterministic by default
             np.testing.assert_array_equal(policy.act(obs)[agent], first[agent])
+
+
+def test_shielded_training_is_saved_with_the_policy(tmp_path):
+    path = _train(_tiny_args(tmp_path, "--shield"))
+    checkpoint = sorted((tmp_path / "checkpoints").iterdir())[0]
+    assert PPOPolicy.load(path).shield is not None
+    assert load_policy_spec(f"ppo:{checkpoint}").shield is not None
+    plain = load_policy_spec(f"ppo:{path}?shield=0&sample=1")
+    assert plain.shield is None and not plain.deterministic
+    with pytest.raises(ValueError, match="bad PPO spec setting 'shield=yes'"):
+        load_policy_spec(f"ppo:{path}?shield=yes")
+
+    shielded, raw, shield = PPOPolicy.load(path), PPOPolicy.load(path, shield=False), Shield()
+    env = cogmap_env.parallel_env(world="paper_single", n_robots=1, max_cycles=30)
+    changed = 0
+    for heading in (-np.pi / 2, np.pi / 2):  # 5 cm from the south wall, facing it or not
+        obs, _ = env.reset(seed=0, options={"start_poses": [[1.0, 0.3, heading]]})
+        shielded.reset(seed=0)
+        shield.reset()
+        while env.agents:  # the shielded policy acts as the shield over the raw network
+            actions, wanted = shielded.act(obs), raw.act(obs)
+            expected = shield.filter(obs, wanted)
+            np.testing.assert_array_equal(actions["robot_0"], expected["robot_0"])
+            changed += not np.array_equal(expected["robot_0"], wanted["robot_0"])
+            obs, *_ = env.step(actions)
+    assert changed > 0
 
 
 def test_cli_entry_point_trains(tmp_path):

@@ -2,7 +2,9 @@
 
 ``PPOPolicy.load("runs/ppo/policy.zip")`` or ``load_policy_spec("ppo:runs/ppo/policy.zip")``
 gives a policy with the shared `Policy` API: every robot is driven by the same network from
-its own observation (parameter sharing, as in ``baselines/train_ppo.py``). stable-baselines3
+its own observation (parameter sharing, as in ``baselines/train_ppo.py``). A policy trained
+behind the collision shield (``train_ppo.py --shield``) records it in the saved model
+(attribute `SHIELD_ATTRIBUTE`) and is evaluated behind the same shield. stable-baselines3
 and torch are imported only when a policy is loaded (the ``train`` extra).
 """
 
@@ -13,7 +15,11 @@ from typing import Any
 
 import numpy as np
 
+from cogmap_env.agents.shield import Shield
+
 SPEC_PREFIX = "ppo:"
+#: Model attribute (saved in the .zip by SB3) set by ``train_ppo.py --shield``.
+SHIELD_ATTRIBUTE = "cogmap_shield"
 _INSTALL_HINT = "PPO policies need stable-baselines3 and torch: pip install cogmap-env[train]"
 
 
@@ -32,24 +38,38 @@ class PPOPolicy:
         model: a ``stable_baselines3.PPO`` whose observation space is the env's ``Box(21,)``
             and action space ``Box(-1, 1, (2,))``.
         deterministic: act with the mean action (True) or sample from the policy.
+        shield: pass actions through the collision shield (`cogmap_env.agents.shield`);
+            None: as the model was trained (its `SHIELD_ATTRIBUTE`, default off).
     """
 
-    def __init__(self, model: Any, deterministic: bool = True) -> None:
+    def __init__(self, model: Any, deterministic: bool = True, shield: bool | None = None) -> None:
         self.model = model
         self.deterministic = deterministic
+        if shield is None:
+            shield = bool(getattr(model, SHIELD_ATTRIBUTE, False))
+        self.shield = Shield() if shield else None
 
     @classmethod
-    def load(cls, path: str | Path, deterministic: bool = True, device: str = "cpu") -> PPOPolicy:
+    def load(
+        cls,
+        path: str | Path,
+        deterministic: bool = True,
+        device: str = "cpu",
+        shield: bool | None = None,
+    ) -> PPOPolicy:
         """The policy saved at `path` (a .zip written by SB3 ``model.save``)."""
         path = Path(path)
         if not path.is_file() and path.with_suffix(".zip").is_file():
             path = path.with_suffix(".zip")
         if not path.is_file():
             raise FileNotFoundError(f"no PPO policy at {str(path)!r}")
-        return cls(_import_ppo().load(path, device=device), deterministic=deterministic)
+        model = _import_ppo().load(path, device=device)
+        return cls(model, deterministic=deterministic, shield=shield)
 
     def reset(self, seed: int | None = None) -> None:
         """Start an episode; `seed` seeds torch's sampling when the policy is stochastic."""
+        if self.shield is not None:
+            self.shield.reset()
         if seed is not None and not self.deterministic:
             import torch
 
@@ -65,7 +85,10 @@ class PPOPolicy:
         batch = np.stack([np.asarray(observations[a], dtype=np.float32) for a in agents])
         actions, _ = self.model.predict(batch, deterministic=self.deterministic)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
-        return {a: actions[i] for i, a in enumerate(agents)}
+        out = {a: actions[i] for i, a in enumerate(agents)}
+        if self.shield is not None:
+            out = self.shield.filter(observations, out)
+        return out
 
     def maps(self) -> dict[str, Any]:
         """{}: a PPO policy keeps no maps of its own."""
@@ -73,7 +96,18 @@ class PPOPolicy:
 
 
 def load_policy_spec(spec: str, deterministic: bool = True) -> PPOPolicy:
-    """The policy of an agent spec ``"ppo:path/to/policy.zip"``."""
+    """The policy of an agent spec ``"ppo:path/to/policy.zip"``, with optional settings
+    after ``?``: ``sample=1`` (sample actions instead of the mean), ``shield=0|1`` (override
+    the shield the model was trained with), e.g. ``"ppo:runs/ppo/policy.zip?sample=1"``."""
     if not spec.startswith(SPEC_PREFIX) or not spec[len(SPEC_PREFIX) :]:
-        raise ValueError(f"a PPO agent spec is 'ppo:PATH.zip', got {spec!r}")
-    return PPOPolicy.load(spec[len(SPEC_PREFIX) :], deterministic=deterministic)
+        raise ValueError(f"a PPO agent spec is 'ppo:PATH.zip[?sample=1&shield=1]', got {spec!r}")
+    path, _, query = spec[len(SPEC_PREFIX) :].partition("?")
+    settings = {"sample": not deterministic, "shield": None}
+    for item in filter(None, query.split("&")):
+        key, _, value = item.partition("=")
+        if key not in settings or value not in ("0", "1"):
+            raise ValueError(
+                f"bad PPO spec setting {item!r} in {spec!r}: use sample=0|1 or shield=0|1"
+            )
+        settings[key] = value == "1"
+    return PPOPolicy.load(path, deterministic=not settings["sample"], shield=settings["shield"])
