@@ -72,9 +72,9 @@ def test_two_robots_full_episode_no_wall_collisions(two_robots) -> None:
 
 @pytest.mark.slow
 @pytest.mark.xfail(
-    reason="with translation correction against known lines, seeds 0-3: maps hold 1-8 "
-    "corners, 0-3 within 20 cm of the truth; position error up to 0.5-1.3 m (it builds up "
-    "before lines are known); corners within 30 cm of the other map: 0 on every seed, need 3"
+    reason="seed 0: the nearest corner of the other robot's map is 0.55 m away or more "
+    "(need 3 within 30 cm): each map holds its robot's drift (0.1-0.6 m on paper_single "
+    "seeds 0-3) and the two robots map mostly different obstacles"
 )
 def test_two_robots_corner_maps_overlap(two_robots) -> None:
     env, agent, _ = two_robots
@@ -86,12 +86,6 @@ def test_two_robots_corner_maps_overlap(two_robots) -> None:
     assert int((d.min(axis=1) < 0.3).sum()) >= 3
 
 
-@pytest.mark.xfail(
-    reason="seeds 0-3: the first follow is the room's walls, no loop around an obstacle "
-    "closes; a variant seeking unexplained echoes with a 60-step heading commitment closes "
-    "box 1 on seeds 0, 1 but with 1-2 corners at 0.25-0.53 m (drift 0.2-0.4 m after 500 "
-    "steps, before any wall is known) and drives only 46-69 m"
-)
 def test_closes_a_loop_around_an_obstacle_with_its_corners() -> None:
     env, agent, _ = _run("paper_single", 1, seed=0)
     robot = agent._controllers["robot_0"]

@@ -27,6 +27,7 @@ import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
 from cogmap_env.agents.reactive import (
+    FRONT,
     PAIR_BASELINE,
     SIDE_OFFSET,
     SIDE_PAIRS,
@@ -38,7 +39,12 @@ from cogmap_env.agents.reactive import (
     keep_off_flanks,
 )
 from cogmap_env.mapping.cognitive_map import CognitiveMap
+from cogmap_env.mapping.corners import extract_corner_map
 from cogmap_env.mapping.topological_graph import shortest_path, waypoints
+from cogmap_env.robot import SONAR_POSES
+
+#: The front sonars (+/-30 deg) as an index array.
+FRONT_SONARS = np.array(FRONT)
 
 EXPLORE, FOLLOW, PLAN, GOTO, ESCAPE = "explore", "follow", "plan", "goto", "escape"
 
@@ -58,7 +64,10 @@ class PaperConfig:
     stuck_steps: int = 40
     stuck_distance: float = 0.05
     visit_cell: float = 0.5
-    known_obstacle_margin: float = 0.5
+    known_obstacle_margin: float = 0.35
+    #: Score bonus for keeping the current heading until the map's orientation is frozen:
+    #: odometry slips in turns, so walls seen before the first turn fix it best.
+    straight_bonus: float = 3.0
     #: Heading correction: gain per wall observation and the largest residual (rad) used.
     heading_gain: float = 0.05
     heading_window: float = math.radians(10.0)
@@ -80,6 +89,20 @@ class Loop:
     closed: bool
     side: str = "left"
     corners: np.ndarray | None = None
+    #: Distance (m) at which the boundary was followed.
+    distance: float = 0.55
+
+    @property
+    def boundary(self) -> np.ndarray:
+        """Points (K, 2) of the followed boundary: the path shifted by `distance` toward
+        the follow side."""
+        p = self.path
+        if len(p) < 2:
+            return p
+        d = np.diff(p, axis=0)
+        d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
+        sign = 1.0 if self.side == "left" else -1.0
+        return 0.5 * (p[1:] + p[:-1]) + sign * self.distance * np.column_stack([-d[:, 1], d[:, 0]])
 
     @property
     def around_obstacle(self) -> bool:
@@ -149,6 +172,8 @@ class PaperRobot:
     timer: int = 0
     heading: float | None = None
     follow_path: list[np.ndarray] = field(default_factory=list)
+    #: Side-pair echo points (odometry frame, m) of the boundary being followed.
+    follow_echoes: list[np.ndarray] = field(default_factory=list)
     follow_length: float = 0.0
     loops: list[Loop] = field(default_factory=list)
     route: list[np.ndarray] = field(default_factory=list)
@@ -181,7 +206,10 @@ class PaperRobot:
             GOTO: self._goto,
             ESCAPE: self._escape,
         }[self.state]
-        return self.safety.filter(sonar, pose, handler(sonar, pose), self._obstacle_points(pose))
+        action = handler(sonar, pose)
+        # escaping, trust only what the sonars saw: a drifted map can wall the robot in
+        extra = None if self.state == ESCAPE else self._obstacle_points(pose)
+        return self.safety.filter(sonar, pose, action, extra)
 
     def _obstacle_points(self, pose: np.ndarray, reach: float = 1.0) -> np.ndarray:
         """Remembered obstacle points (K, 2) near the robot: the map's edge points and its
@@ -239,7 +267,7 @@ class PaperRobot:
         self.pose[1] += kf.scale * (s * fx + c * fy)
         th = kf.predict(th, heading_error(float(odom[2]), float(last[2])), math.hypot(fx, fy))
         rect = self.cmap.rectifier
-        if rect.frozen and abs(omega) < 0.5:
+        if rect.theta is not None and abs(omega) < 0.5:
             for side, sign in (("left", 1.0), ("right", -1.0)):
                 front, rear = SIDE_PAIRS[side]
                 a, b = float(sonar[front]), float(sonar[rear])
@@ -321,7 +349,7 @@ class PaperRobot:
         if self.heading is None:
             self.heading = self._open_heading(sonar, pose)
         if front_distance(sonar) < cfg.approach_distance:
-            if self._known_obstacle(pose) or self.timer < 10:
+            if self._known_obstacle(sonar, pose) or self.timer < 10:
                 self.heading = self._open_heading(sonar, pose, avoid_front=True)
             else:
                 self._start_follow(pose)
@@ -333,8 +361,11 @@ class PaperRobot:
 
     def _start_follow(self, pose: np.ndarray) -> None:
         self._enter(FOLLOW)
-        self.follower = WallFollowing(self.config.follow_side, self.config.follow_distance)
+        self.follower = WallFollowing(
+            self.config.follow_side, self.config.follow_distance, acquire=True
+        )
         self.follow_path = [pose[:2].copy()]
+        self.follow_echoes = []
         self.follow_length = 0.0
 
     def _follow(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -351,26 +382,44 @@ class PaperRobot:
         )
         self.follower.axis = self.cmap.rectifier.theta
         action, event = self.follower.step(sonar, pose)
+        if event == "follow":
+            self._record_side_echoes(sonar, pose)
         if closed or event == "lost" or self.timer > cfg.follow_timeout:
             path = np.array(self.follow_path)
-            self.loops.append(
-                Loop(path, closed, cfg.follow_side, self._loop_corners(path) if closed else None)
-            )
+            corners = self._loop_corners(path) if closed else None
+            self.loops.append(Loop(path, closed, cfg.follow_side, corners, cfg.follow_distance))
             self._enter(PLAN)
             return np.zeros(2)
         return action
 
+    def _record_side_echoes(self, sonar: np.ndarray, pose: np.ndarray) -> None:
+        """Keep the follow side pair's echoes of the boundary being tracked: seen square
+        on, they place its faces far better than the cone-smeared echoes around corners."""
+        reach = self.config.follow_distance + 0.3
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        for k in SIDE_PAIRS[self.config.follow_side]:
+            r = float(sonar[k])
+            if r < reach:
+                x, y, h = SONAR_POSES[k]
+                px, py = x + r * math.cos(h), y + r * math.sin(h)
+                self.follow_echoes.append(
+                    np.array([pose[0] + c * px - s * py, pose[1] + s * px + c * py])
+                )
+
     def _loop_corners(self, path: np.ndarray) -> np.ndarray:
-        """The map's convex corners (K, 2) along a just-closed loop `path` (one revolution
-        of drift only, whatever the map accumulates later)."""
-        cm = self.cmap.corner_map()
-        pts = np.array([c.pos for c in cm.corners if c.kind == "convex"]).reshape(-1, 2)
-        if not len(pts):
-            return pts
-        d = np.min(
-            np.hypot(pts[:, None, 0] - path[None, :, 0], pts[:, None, 1] - path[None, :, 1]), axis=1
+        """The convex corners (K, 2) of the boundary just followed around `path`: lines
+        fitted to the side pair's echoes of that boundary alone (one revolution of drift,
+        no cone-smeared corner echoes, no other wall to merge with)."""
+        if len(self.follow_echoes) < 4:
+            return np.zeros((0, 2))
+        cm = self.cmap
+        local = extract_corner_map(
+            np.array(self.follow_echoes),
+            cm.line_resolution,
+            free_points=path,
+            rectifier=cm.rectifier,
         )
-        return pts[d < self.config.follow_distance + 0.35]
+        return np.array([c.pos for c in local.corners if c.kind == "convex"]).reshape(-1, 2)
 
     def _plan(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
         self.route = self._route_to_unvisited_partition(pose)
@@ -389,7 +438,8 @@ class PaperRobot:
             self.heading = self._open_heading(sonar, pose)
             self._enter(EXPLORE)
             return np.zeros(2)
-        if front_distance(sonar) < cfg.approach_distance - 0.2 and not self._known_obstacle(pose):
+        near = front_distance(sonar) < cfg.approach_distance - 0.2
+        if near and not self._known_obstacle(sonar, pose):
             self._start_follow(pose)
             return self._follow(sonar, pose)
         target = self.route[0]
@@ -426,14 +476,12 @@ class PaperRobot:
         driving parallel or perpendicular to the walls, a box's corner is never approached
         diagonally (where both of its faces are specular to every transducer).
         """
-        from cogmap_env.robot import SONAR_POSES
-
         cell = self.config.visit_cell
         rect = self.cmap.rectifier
         if rect.theta is not None:
             heads = [rect.theta + k * math.pi / 2 for k in range(4)]
         else:
-            heads = [float(pose[2] + a) for a in SONAR_POSES[:, 2]]
+            heads = [float(pose[2])] + [float(pose[2] + a) for a in SONAR_POSES[:, 2]]
         best, best_score = float(pose[2]), -math.inf
         for h in heads:
             rel = heading_error(h, float(pose[2]))
@@ -457,6 +505,8 @@ class PaperRobot:
                 x, y = pose[0] + d * math.cos(h), pose[1] + d * math.sin(h)
                 novelty += self.visits.get((int(x // cell), int(y // cell)), 0) == 0
             score = novelty + 0.2 * reach + self.rng.uniform(0.0, 0.5)
+            if not rect.frozen and abs(rel) < math.radians(10.0):
+                score += self.config.straight_bonus
             if score > best_score:
                 best, best_score = h, score
         return best
@@ -466,10 +516,22 @@ class PaperRobot:
         side = 1.0 if self.config.follow_side == "left" else -1.0
         return float(pose[2] - side * math.pi / 2)
 
-    def _known_obstacle(self, pose: np.ndarray) -> bool:
-        """Whether the robot is next to a boundary it already followed."""
+    def _known_obstacle(self, sonar: np.ndarray, pose: np.ndarray) -> bool:
+        """Whether the nearest echo ahead lies on a boundary the robot already followed
+        (within `known_obstacle_margin` m of it)."""
+        if not self.loops:
+            return False
+        k = FRONT_SONARS[int(np.argmin(sonar[FRONT_SONARS]))]
+        x, y, h = SONAR_POSES[k]
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        r = float(sonar[k])
+        px, py = x + r * math.cos(h), y + r * math.sin(h)
+        echo = np.array([pose[0] + c * px - s * py, pose[1] + s * px + c * py])
         margin = self.config.known_obstacle_margin
-        return any(np.min(np.hypot(*(loop.path - pose[:2]).T)) < margin for loop in self.loops)
+        return any(
+            len(b) and np.min(np.hypot(*(b - echo).T)) < margin
+            for b in (loop.boundary for loop in self.loops)
+        )
 
     def _route_to_unvisited_partition(self, pose: np.ndarray) -> list[np.ndarray]:
         """Axis-parallel waypoints (odometry frame) to the nearest unvisited free partition."""

@@ -81,6 +81,10 @@ class WallFollowing:
     corner (`pass_length` m after the rear side sonar lost the wall, default
     `distance` - 0.25), rotates 90 degrees toward the side, and advances until both side
     sonars see the next boundary; if none appears within `search_length` m the wall is lost.
+    A wall ahead while passing the corner (a narrow gap) ends the pass early, and the turn
+    in place ignores it, so the robot keeps to the obstacle rather than the far wall.
+    With `acquire` it starts facing an obstacle: it approaches it and turns away in place
+    until the side pair sees it (`search_length` m of approach without one: lost).
     `step` returns (action, event) with event in "follow", "concave", "convex", "lost".
     """
 
@@ -91,6 +95,7 @@ class WallFollowing:
         speed: float = 0.7,
         pass_length: float | None = None,
         search_length: float = 1.2,
+        acquire: bool = False,
     ) -> None:
         if side not in SIDE_PAIRS:
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -98,7 +103,9 @@ class WallFollowing:
         self.pass_length = max(0.1, distance - 0.25) if pass_length is None else pass_length
         self.search_length = search_length
         self.toward = -1.0 if side == "right" else 1.0  # sign of a turn toward the wall
-        self.phase = "track"
+        self.phase = "acquire" if acquire else "track"
+        self._last = "follow"  # the previous step's event kind: "follow" or "concave"
+        self._approach_from: np.ndarray | None = None  # where the acquire approach began
         self._mark = np.zeros(3)
         self._target = 0.0
         #: The walls' dominant orientation (rad) in the pose frame, when known: the convex
@@ -118,10 +125,19 @@ class WallFollowing:
 
     def step(self, sonar: np.ndarray, pose: np.ndarray) -> tuple[np.ndarray, str]:
         """One 100 ms step from the sonar ranges and the odometry pose (x, y, theta)."""
-        if front_distance(sonar) < self.distance + 0.05:
-            self.phase = "track"
-            return np.array([0.0, -self.toward]), "concave"
+        front_range = front_distance(sonar)
+        if self.phase == "acquire":
+            return self._acquire(sonar, pose, front_range)
+        blocked = front_range < self.distance + 0.05
         wall = side_wall(sonar, self.side, max_range=self.distance + 0.6)
+        # blocked right where the tracked side wall ends is a narrow gap past a convex
+        # corner, not a concave one (during a concave turn the side pair loses the wall)
+        ended = float(sonar[SIDE_PAIRS[self.side][0]]) > self.distance + 0.6
+        gap = self.phase == "track" and ended and self._last != "concave"
+        if blocked and self.phase in ("track", "advance") and not gap:
+            self.phase, self._last = "track", "concave"
+            return np.array([0.0, -self.toward]), "concave"
+        self._last = "follow"
         travelled = math.hypot(pose[0] - self._mark[0], pose[1] - self._mark[1])
         if self.phase == "track":
             if wall is not None:
@@ -130,7 +146,8 @@ class WallFollowing:
             self._target = self._snap(float(pose[2]))
             travelled = 0.0
         if self.phase == "pass":
-            if travelled < self.pass_length:
+            # a wall ahead while passing a convex corner is a narrow gap: turn early
+            if travelled < self.pass_length and not blocked:
                 return self._straight(pose, self._target), "convex"
             self.phase, self._mark = "turn", np.array(pose, dtype=float)
             self._target = self._snap(self._target + self.toward * math.pi / 2)
@@ -148,6 +165,23 @@ class WallFollowing:
             self.phase = "track"
             return np.zeros(2), "lost"
         return self._straight(pose, self._target), "convex"
+
+    def _acquire(self, sonar: np.ndarray, pose: np.ndarray, front: float) -> tuple[np.ndarray, str]:
+        """Bring the obstacle ahead onto the follow side: approach it, then turn away from
+        it in place until the side pair sees it."""
+        if side_wall(sonar, self.side, max_range=self.distance + 0.2) is not None:
+            self.phase = "track"
+            return self.step(sonar, pose)
+        if front < self.distance + 0.35 or self._approach_from is None:
+            self._approach_from = np.array(pose, dtype=float)
+        if front < self.distance + 0.35:
+            self._last = "concave"
+            return np.array([0.0, -self.toward]), "concave"
+        start = self._approach_from
+        if math.hypot(pose[0] - start[0], pose[1] - start[1]) > self.search_length:
+            self.phase = "track"
+            return np.zeros(2), "lost"
+        return np.array([0.3, 0.0]), "follow"
 
     def _track(self, sonar: np.ndarray, wall: tuple[float, float]) -> np.ndarray:
         d, angle = wall
