@@ -362,7 +362,7 @@ class PaperRobot:
     def _start_follow(self, pose: np.ndarray) -> None:
         self._enter(FOLLOW)
         self.follower = WallFollowing(
-            self.config.follow_side, self.config.follow_distance, acquire=True
+            self.config.follow_side, self.config.follow_distance, acquire=True, narrow_gaps=True
         )
         self.follow_path = [pose[:2].copy()]
         self.follow_echoes = []

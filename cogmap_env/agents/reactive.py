@@ -81,8 +81,9 @@ class WallFollowing:
     corner (`pass_length` m after the rear side sonar lost the wall, default
     `distance` - 0.25), rotates 90 degrees toward the side, and advances until both side
     sonars see the next boundary; if none appears within `search_length` m the wall is lost.
-    A wall ahead while passing the corner (a narrow gap) ends the pass early, and the turn
-    in place ignores it, so the robot keeps to the obstacle rather than the far wall.
+    With `narrow_gaps`, a wall ahead right where the side wall ends, or while passing the
+    corner, is a narrow gap: the pass ends early and the turn in place ignores it, so the
+    robot keeps to the obstacle rather than the far wall.
     With `acquire` it starts facing an obstacle: it approaches it and turns away in place
     until the side pair sees it (`search_length` m of approach without one: lost).
     `step` returns (action, event) with event in "follow", "concave", "convex", "lost".
@@ -96,6 +97,7 @@ class WallFollowing:
         pass_length: float | None = None,
         search_length: float = 1.2,
         acquire: bool = False,
+        narrow_gaps: bool = False,
     ) -> None:
         if side not in SIDE_PAIRS:
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -104,6 +106,7 @@ class WallFollowing:
         self.search_length = search_length
         self.toward = -1.0 if side == "right" else 1.0  # sign of a turn toward the wall
         self.phase = "acquire" if acquire else "track"
+        self.narrow_gaps = narrow_gaps
         self._last = "follow"  # the previous step's event kind: "follow" or "concave"
         self._approach_from: np.ndarray | None = None  # where the acquire approach began
         self._mark = np.zeros(3)
@@ -133,8 +136,9 @@ class WallFollowing:
         # blocked right where the tracked side wall ends is a narrow gap past a convex
         # corner, not a concave one (during a concave turn the side pair loses the wall)
         ended = float(sonar[SIDE_PAIRS[self.side][0]]) > self.distance + 0.6
-        gap = self.phase == "track" and ended and self._last != "concave"
-        if blocked and self.phase in ("track", "advance") and not gap:
+        gap = self.narrow_gaps and self.phase == "track" and ended and self._last != "concave"
+        turning_past = self.narrow_gaps and self.phase in ("pass", "turn")
+        if blocked and not (gap or turning_past):
             self.phase, self._last = "track", "concave"
             return np.array([0.0, -self.toward]), "concave"
         self._last = "follow"
@@ -147,7 +151,7 @@ class WallFollowing:
             travelled = 0.0
         if self.phase == "pass":
             # a wall ahead while passing a convex corner is a narrow gap: turn early
-            if travelled < self.pass_length and not blocked:
+            if travelled < self.pass_length and not (blocked and self.narrow_gaps):
                 return self._straight(pose, self._target), "convex"
             self.phase, self._mark = "turn", np.array(pose, dtype=float)
             self._target = self._snap(self._target + self.toward * math.pi / 2)
