@@ -214,7 +214,8 @@ def obstacles(
     """A closed arena with rectangular obstacles covering about `density` of its area.
 
     Obstacle sides are 0.3..`max_side` m; every obstacle keeps `gap` (>= 0.9 m) from the
-    others and from the walls. Density in [0, 0.5]; dense arenas may fall short of it.
+    others and from the walls. Density in [0, 0.5]; dense arenas may fall short of it, and
+    in a small crowded arena the last-placed obstacles are dropped until the start poses fit.
     """
     w, h = _check_size(size, 3.0)
     if not 0.0 <= density <= 0.5:
@@ -242,7 +243,13 @@ def obstacles(
             continue
         rects.append([x0, y0, _snap(x0 + rw), _snap(y0 + rh)])
         covered += rw * rh
-    return _finish(f"generated:obstacles:{seed}", (0.0, 0.0, w, h), rects, seed)
+    while True:  # a small crowded arena may leave no room for the starts: thin it out
+        try:
+            return _finish(f"generated:obstacles:{seed}", (0.0, 0.0, w, h), rects, seed)
+        except WorldError:
+            if not rects:
+                raise
+            rects.pop()
 
 
 # ---------------------------------------------------------------------- maze
