@@ -250,9 +250,10 @@ def _resample_add(src, sox, soy, sres, dst, dox, doy, dres, tx, ty, th, clamp):
 
 # --------------------------------------------------------------------------- cone kernels
 @numba.njit(cache=True, inline="always")
-def _sensor_pose(x, y, th, sp):
-    c, s = math.cos(th), math.sin(th)
-    return x + c * sp[0] - s * sp[1], y + s * sp[0] + c * sp[1], th + sp[2]
+def _sensor_pose(pose, c, s, sp):
+    """World pose (m, m, rad) of the sonar mounted at `sp` on a robot at `pose` whose
+    heading has cosine c and sine s."""
+    return pose[0] + c * sp[0] - s * sp[1], pose[1] + s * sp[0] + c * sp[1], pose[2] + sp[2]
 
 
 @numba.njit(cache=True, inline="always")
@@ -287,17 +288,13 @@ def _wedge_lines(edges):
 @numba.njit(cache=True, inline="always")
 def _wedge(sx, lines, dy):
     """x interval (lo, hi) of the wedge (`_wedge_lines`) on the line dy above its apex;
-    lo > hi when the line misses it."""
-    lo, hi = -math.inf, math.inf
-    for k in range(2):
-        kind, m = (lines[0], lines[1]) if k == 0 else (lines[2], lines[3])
-        if kind > 0:
-            hi = min(hi, sx + m * dy)
-        elif kind < 0:
-            lo = max(lo, sx + m * dy)
-        elif m * dy < 0.0:
-            return math.inf, -math.inf
-    return lo, hi
+    lo > hi when the line misses it. Branch-free: the edge kinds vary from cone to cone."""
+    k1, m1, k2, m2 = lines
+    v1, v2 = sx + m1 * dy, sx + m2 * dy
+    lo = max(v1 if k1 < 0 else -math.inf, v2 if k2 < 0 else -math.inf)
+    hi = min(v1 if k1 > 0 else math.inf, v2 if k2 > 0 else math.inf)
+    miss = ((k1 == 0) & (m1 * dy < 0.0)) | ((k2 == 0) & (m2 * dy < 0.0))
+    return (math.inf, -math.inf) if miss else (lo, hi)
 
 
 @numba.njit(cache=True, inline="always")
@@ -350,12 +347,13 @@ def _sector_rows(sy, edges, radius, oy, res, ny):
 
 
 @numba.njit(cache=True, inline="always")
-def _cone_limits(pose, sp, r, cone):
-    """Sensor pose, whether r is an echo, and the cone's outer and free radii (m).
+def _cone_limits(pose, c, s, sp, r, cone):
+    """Sensor pose (`_sensor_pose`), whether r is an echo, and the cone's outer and free
+    radii (m).
 
     Readings at max range are no echo and clear up to the clear range only.
     """
-    sx, sy, sth = _sensor_pose(pose[0], pose[1], pose[2], sp)
+    sx, sy, sth = _sensor_pose(pose, c, s, sp)
     hit = r < cone[_MAX_RANGE] - MAX_RANGE_EPS
     band = cone[_BAND]
     if hit:
@@ -369,6 +367,21 @@ def _cone_limits(pose, sp, r, cone):
 # holding both loops behind a runtime flag kept LLVM from optimising the plain loop (measured
 # 1.7x slower cones). Unsigned indices: numba then skips its negative-index wraparound,
 # which otherwise costs several ns per cell here.
+# `_mark_run`: runs are short (~11 cells) and of varying length, so a loop over exactly the
+# run's cells mispredicts its exit branches on most rows (~15 ns a row). In rows of at least
+# _W cells it sweeps fixed windows of _W cells instead (from min(a, nx - _W), so a window
+# stays in the row) that leave cells outside the run as they are (masked, branch-free,
+# vectorised): one predictable window per typical run. (Windows for the log-odds runs
+# measured no faster; _W = 16 or 64 is slower.)
+_W = 32
+
+
+@numba.njit(cache=True, inline="always")
+def _window(a, nx):
+    """First cell of the _W-cell window that sweeps a run from cell a on, in a row of nx."""
+    return min(a, nx - _W)
+
+
 @numba.njit(cache=True, inline="always")
 def _clear_run(L, iy, a, b, l_free, lowest):
     """Free increments on L[iy, a:b] (not below `lowest`, never raising a cell)."""
@@ -420,15 +433,31 @@ def _echo_run(L, iy, a, b, l_occ, clamp, floor):
 def _mark_run(explored, truth, iy, a, b, bit):
     """OR `bit` into explored[iy, a:b]; returns how many reachable free cells (FREE or
     COVERED) were marked first."""
-    count = 0
-    if b <= a:
-        return count
     uy = np.uint64(iy)
-    for ix in range(np.uint64(a), np.uint64(b)):  # branch-free: vectorises
-        seen = explored[uy, ix]
-        t = truth[uy, ix]
-        count += (seen == 0) & ((t == _TRUTH_FREE) | (t == COVERED))
-        explored[uy, ix] = seen | bit
+    nx = explored.shape[1]
+    count = 0
+    if nx < _W:
+        for ix in range(np.uint64(max(a, 0)), np.uint64(max(b, 0))):
+            seen = explored[uy, ix]
+            t = truth[uy, ix]
+            count += (seen == 0) & ((t == _TRUTH_FREE) | (t == COVERED))
+            explored[uy, ix] = seen | bit
+        return count
+    zero = np.uint32(0)
+    while a < b:
+        w = _window(a, nx)
+        uw = np.uint64(w)
+        n = zero
+        for j in range(_W):
+            ix = uw + np.uint64(j)
+            inside = (w + j >= a) & (w + j < b)
+            seen = explored[uy, ix]
+            t = truth[uy, ix]
+            first = (seen == 0) & ((t == _TRUTH_FREE) | (t == COVERED)) & inside
+            n = np.uint32(n + np.uint32(first))
+            explored[uy, ix] = seen | (bit if inside else zero)
+        count += n
+        a = w + _W
     return count
 
 
@@ -451,13 +480,14 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
     l_free, l_occ, half, clamp = cone[_L_FREE], cone[_L_OCC], cone[_HALF], cone[_CLAMP]
     floor = cone[_OCC_FLOOR]
     inv_res = 1.0 / res
+    c, s = math.cos(pose[2]), math.sin(pose[2])
     gain = 0
     new_explored = 0
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
         if math.isnan(r):
             continue
-        sx, sy, sth, hit, reach, free_lim = _cone_limits(pose, sonar_poses[k], r, cone)
+        sx, sy, sth, hit, reach, free_lim = _cone_limits(pose, c, s, sonar_poses[k], r, cone)
         edges = _edges(sth, half)
         # no-echo readings (often specular misses) clear only down to the no-echo floor
         lowest = -clamp if hit else cone[_NOECHO_FLOOR]
@@ -494,12 +524,13 @@ def _mark_free_region(explored, ox, oy, res, pose, ranges, sonar_poses, cone, tr
     truth-FREE cells were marked for the first time."""
     ny, nx = explored.shape
     inv_res = 1.0 / res
+    c, s = math.cos(pose[2]), math.sin(pose[2])
     count = 0
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
         if math.isnan(r):
             continue
-        sx, sy, sth, _, _, free_lim = _cone_limits(pose, sonar_poses[k], r, cone)
+        sx, sy, sth, _, _, free_lim = _cone_limits(pose, c, s, sonar_poses[k], r, cone)
         if free_lim <= 0.0:
             continue
         edges = _edges(sth, cone[_HALF])

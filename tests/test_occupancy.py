@@ -174,3 +174,23 @@ def test_egocentric_crop_is_heading_up() -> None:
     # outside the grid is unknown
     far = egocentric_crop(grid, np.array([100.0, 100.0, 0.0]), size=8)
     assert np.all(far == 127)
+
+
+@pytest.mark.parametrize("nx", [1, 5, 31, 32, 33, 64, 120])
+def test_mark_run_windows_match_a_plain_loop(nx):
+    from cogmap_env.occupancy import COVERED, _mark_run
+
+    rng = np.random.default_rng(nx)
+    explored = rng.integers(0, 4, size=(3, nx)).astype(np.uint32) * (rng.random((3, nx)) < 0.5)
+    truth = rng.integers(0, 4, size=(3, nx)).astype(np.uint8)
+    for _ in range(300):
+        iy = int(rng.integers(0, 3))
+        a = int(rng.integers(0, nx + 1))
+        b = int(rng.integers(a, nx + 1))
+        bit = np.uint32(1 << int(rng.integers(0, 4)))
+        want = explored.copy()
+        row = want[iy, a:b]
+        first = int(np.sum((row == 0) & ((truth[iy, a:b] == 0) | (truth[iy, a:b] == COVERED))))
+        want[iy, a:b] |= bit
+        assert _mark_run(explored, truth, iy, a, b, bit) == first
+        np.testing.assert_array_equal(explored, want)
