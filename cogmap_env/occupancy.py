@@ -377,12 +377,6 @@ _W = 32
 
 
 @numba.njit(cache=True, inline="always")
-def _window(a, nx):
-    """First cell of the _W-cell window that sweeps a run from cell a on, in a row of nx."""
-    return min(a, nx - _W)
-
-
-@numba.njit(cache=True, inline="always")
 def _clear_run(L, iy, a, b, l_free, lowest):
     """Free increments on L[iy, a:b] (not below `lowest`, never raising a cell)."""
     if b <= a:
@@ -445,7 +439,7 @@ def _mark_run(explored, truth, iy, a, b, bit):
         return count
     zero = np.uint32(0)
     while a < b:
-        w = _window(a, nx)
+        w = min(a, nx - _W)  # the window stays inside the row
         uw = np.uint64(w)
         n = zero
         for j in range(_W):

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 
 import networkx as nx
 import numpy as np
@@ -43,10 +44,16 @@ from cogmap_env.mapping.corners import extract_corner_map
 from cogmap_env.mapping.topological_graph import shortest_path, waypoints
 from cogmap_env.robot import SONAR_POSES
 
-#: The front sonars (+/-30 deg) as an index array.
-FRONT_SONARS = np.array(FRONT)
-
 EXPLORE, FOLLOW, PLAN, GOTO, ESCAPE = "explore", "follow", "plan", "goto", "escape"
+
+
+def echo_point(pose: np.ndarray, k: int, r: float) -> np.ndarray:
+    """Where sonar `k` reading `r` (m) placed its echo, on its axis, in the frame of
+    `pose` (x, y m, theta rad)."""
+    x, y, h = SONAR_POSES[k]
+    px, py = x + r * math.cos(h), y + r * math.sin(h)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    return np.array([pose[0] + c * px - s * py, pose[1] + s * px + c * py])
 
 
 @dataclass
@@ -92,7 +99,7 @@ class Loop:
     #: Distance (m) at which the boundary was followed.
     distance: float = 0.55
 
-    @property
+    @cached_property
     def boundary(self) -> np.ndarray:
         """Points (K, 2) of the followed boundary: the path shifted by `distance` toward
         the follow side."""
@@ -396,15 +403,9 @@ class PaperRobot:
         """Keep the follow side pair's echoes of the boundary being tracked: seen square
         on, they place its faces far better than the cone-smeared echoes around corners."""
         reach = self.config.follow_distance + 0.3
-        c, s = math.cos(pose[2]), math.sin(pose[2])
         for k in SIDE_PAIRS[self.config.follow_side]:
-            r = float(sonar[k])
-            if r < reach:
-                x, y, h = SONAR_POSES[k]
-                px, py = x + r * math.cos(h), y + r * math.sin(h)
-                self.follow_echoes.append(
-                    np.array([pose[0] + c * px - s * py, pose[1] + s * px + c * py])
-                )
+            if sonar[k] < reach:
+                self.follow_echoes.append(echo_point(pose, int(k), float(sonar[k])))
 
     def _loop_corners(self, path: np.ndarray) -> np.ndarray:
         """The convex corners (K, 2) of the boundary just followed around `path`: lines
@@ -521,12 +522,8 @@ class PaperRobot:
         (within `known_obstacle_margin` m of it)."""
         if not self.loops:
             return False
-        k = FRONT_SONARS[int(np.argmin(sonar[FRONT_SONARS]))]
-        x, y, h = SONAR_POSES[k]
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        r = float(sonar[k])
-        px, py = x + r * math.cos(h), y + r * math.sin(h)
-        echo = np.array([pose[0] + c * px - s * py, pose[1] + s * px + c * py])
+        k = FRONT[int(np.argmin(sonar[FRONT]))]
+        echo = echo_point(pose, k, float(sonar[k]))
         margin = self.config.known_obstacle_margin
         return any(
             len(b) and np.min(np.hypot(*(b - echo).T)) < margin
