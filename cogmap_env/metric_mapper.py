@@ -28,8 +28,8 @@ from cogmap_env.occupancy import (
     OccupancyGrid,
     SensorModel,
     _mark_free_region,
-    _replay_cones,
     _step_cones,
+    replay_readings,
 )
 from cogmap_env.robot import N_SONARS
 from cogmap_env.world import FREE, GroundTruth
@@ -183,27 +183,10 @@ class MetricMapper:
         """Each robot's grid in its own odometry frame (drift included), up to date."""
         t0, t1 = self._replayed, self.steps
         if t1 > t0:
-            m = self.model
             for i, grid in enumerate(self._grids):
-                poses = self._hist_pose[i, t0:t1]
-                ranges = self._hist_ranges[i, t0:t1]
-                r = m.reach(ranges.max(axis=0))
-                lo, hi = poses[:, :2].min(axis=0) - r, poses[:, :2].max(axis=0) + r
-                grid.ensure(lo[0], lo[1], hi[0], hi[1])
-                if isinstance(m, ConeModel):
-                    _replay_cones(
-                        grid.logodds,
-                        grid.origin[0],
-                        grid.origin[1],
-                        grid.resolution,
-                        np.ascontiguousarray(poses),
-                        np.ascontiguousarray(ranges),
-                        m.sonar_poses,
-                        m.params,
-                    )
-                else:
-                    for pose, rr in zip(poses, ranges, strict=True):
-                        m.update(grid.logodds, grid.origin, grid.resolution, pose, rr)
+                replay_readings(
+                    grid, self._hist_pose[i, t0:t1], self._hist_ranges[i, t0:t1], self.model
+                )
             self._replayed = t1
         return self._grids
 

@@ -852,6 +852,28 @@ def update_grid(
     model.update(grid.logodds, grid.origin, grid.resolution, pose, ranges)
 
 
+def replay_readings(
+    grid: OccupancyGrid, poses: np.ndarray, ranges: np.ndarray, model: SensorModel
+) -> None:
+    """Apply a history of readings `ranges` (T, 16) (m) taken at `poses` (T, 3) (grid
+    frame) to `grid`, grown first to hold them all (one compiled call for a ConeModel)."""
+    if not len(poses):
+        return
+    poses = np.ascontiguousarray(poses, dtype=np.float64)
+    ranges = np.ascontiguousarray(ranges, dtype=np.float64)
+    r = model.reach(ranges.max(axis=0))
+    lo, hi = poses[:, :2].min(axis=0) - r, poses[:, :2].max(axis=0) + r
+    grid.ensure(lo[0], lo[1], hi[0], hi[1])
+    if isinstance(model, ConeModel):
+        ox, oy = grid.origin
+        _replay_cones(
+            grid.logodds, ox, oy, grid.resolution, poses, ranges, model.sonar_poses, model.params
+        )
+        return
+    for pose, rr in zip(poses, ranges, strict=True):
+        model.update(grid.logodds, grid.origin, grid.resolution, pose, rr)
+
+
 DEFAULT_MODEL = ConeModel()
 
 

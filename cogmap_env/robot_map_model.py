@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cogmap_env.occupancy import ConeModel, OccupancyGrid
+from cogmap_env.occupancy import ConeModel, OccupancyGrid, replay_readings
 from cogmap_env.robot import SONAR_CONE, SONAR_POSES
 
 
@@ -113,14 +113,7 @@ def replay_robot_maps(
     grids = []
     for i in range(len(poses)):
         grid = OccupancyGrid.centred((0.0, 0.0), half_size, resolution, frame=f"odom:{i}")
-        p = np.ascontiguousarray(poses[i], dtype=np.float64)
-        rr = np.ascontiguousarray(ranges[i], dtype=np.float64)
-        if len(p):
-            reach = model.reach(rr.max(axis=0))
-            lo, hi = p[:, :2].min(axis=0) - reach, p[:, :2].max(axis=0) + reach
-            grid.ensure(lo[0], lo[1], hi[0], hi[1])
-        for pose, r in zip(p, rr, strict=True):
-            model.update(grid.logodds, grid.origin, grid.resolution, pose, r)
+        replay_readings(grid, poses[i], ranges[i], model)
         grids.append(grid)
     return grids
 
