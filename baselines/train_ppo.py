@@ -36,7 +36,7 @@ from tqdm import tqdm
 
 import cogmap_env
 from cogmap_env.agents.ppo import SHIELD_ATTRIBUTE
-from cogmap_env.agents.ppo_features import ScaledObservation
+from cogmap_env.agents.ppo_features import MapAndVector, ScaledObservation
 from cogmap_env.sb3_vec_env import EPISODE_INFO, make_sb3_vec_env
 from cogmap_env.world import WorldError
 from cogmap_env.world_catalog import load_world
@@ -70,6 +70,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="train (and later evaluate) behind the collision shield: every action passes "
         "the SafetyFilter the random walk uses",
+    )
+    p.add_argument(
+        "--obs-mode",
+        choices=("vector", "dict"),
+        default="vector",
+        help="vector: sonar + odometry (MLP); dict: plus the robot's egocentric map crop "
+        "(a small CNN, MapAndVector)",
     )
     p.add_argument("--n-robots", type=int, default=2)
     p.add_argument("--max-cycles", type=int, default=1000, help="episode length (100 ms steps)")
@@ -117,6 +124,7 @@ def env_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "n_robots": args.n_robots,
         "max_cycles": args.max_cycles,
         "random_starts": True,
+        "obs_mode": args.obs_mode,
     }
     for item in args.env_kwarg:
         key, sep, value = item.partition("=")
@@ -183,8 +191,9 @@ def train(args: argparse.Namespace) -> Path:
     env = make_env(args, worlds)
     try:
         n_sb3_envs = env.num_envs
+        dict_obs = args.obs_mode == "dict"
         model = PPO(
-            "MlpPolicy",
+            "MultiInputPolicy" if dict_obs else "MlpPolicy",
             env,
             n_steps=args.n_steps,
             batch_size=args.batch_size,
@@ -196,7 +205,7 @@ def train(args: argparse.Namespace) -> Path:
             ent_coef=args.ent_coef,
             policy_kwargs={
                 "net_arch": [int(n) for n in args.net_arch.split(",")],
-                "features_extractor_class": ScaledObservation,
+                "features_extractor_class": MapAndVector if dict_obs else ScaledObservation,
             },
             tensorboard_log=str(args.out / "tb"),
             seed=args.seed,  # seeds torch/numpy and, through SuperSuitFix, every env copy

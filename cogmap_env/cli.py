@@ -10,15 +10,19 @@ from pathlib import Path
 
 def _demo(args: argparse.Namespace) -> None:
     import cogmap_env
-    from cogmap_env.agents import make_policy, run_episode
+    from cogmap_env.agents import make_policy, obs_mode_of, run_episode
     from cogmap_env.recording import save_gif, save_map_png
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    env = cogmap_env.parallel_env(
-        world=args.world, n_robots=args.robots, max_cycles=args.steps, render_mode="rgb_array"
-    )
     policy = make_policy(args.policy)
+    env = cogmap_env.parallel_env(
+        world=args.world,
+        n_robots=args.robots,
+        max_cycles=args.steps,
+        render_mode="rgb_array",
+        obs_mode=obs_mode_of(policy),
+    )
     result = run_episode(env, policy, seed=args.seed, record=True, record_every=args.frame_every)
     metrics = {k: v for k, v in result.metrics.items() if not isinstance(v, list | dict)}
     print(f"{args.policy} on {args.world}, {args.robots} robots, {result.steps} steps:")
@@ -48,12 +52,16 @@ def _eval(args: argparse.Namespace) -> None:
 
 def _render(args: argparse.Namespace) -> None:
     import cogmap_env
-    from cogmap_env.agents import make_policy
+    from cogmap_env.agents import make_policy, obs_mode_of
 
-    env = cogmap_env.parallel_env(
-        world=args.world, n_robots=args.robots, max_cycles=args.steps, render_mode="human"
-    )
     policy = make_policy(args.policy)
+    env = cogmap_env.parallel_env(
+        world=args.world,
+        n_robots=args.robots,
+        max_cycles=args.steps,
+        render_mode="human",
+        obs_mode=obs_mode_of(policy),
+    )
     obs, infos = env.reset(seed=args.seed)
     policy.reset(args.seed)
     while env.agents:

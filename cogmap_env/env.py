@@ -277,7 +277,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self.distance = np.zeros(self.n_robots)
         self.trails: list[list[tuple[float, float]]] = [[(p[0], p[1])] for p in poses]
         self._coverage_series: list[float] = []
-        self._collisions_seen = np.zeros(self.n_robots, dtype=np.int64)
+        self._collisions_seen = [0] * self.n_robots
         self._merge_report: dict[str, Any] = {}
         self._poses = poses
         self._ranges = self.sonar.read(poses, self._rng)
@@ -334,15 +334,15 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self.num_cycles += 1
         coverage = mapper.coverage
         self._coverage_series.append(coverage)
-        collisions = physics.collisions
-        reward_values = self.reward_config.rewards(gains, collisions - self._collisions_seen)
+        collisions = physics.collisions.tolist()
+        new_collisions = [c - seen for c, seen in zip(collisions, self._collisions_seen)]
+        values = self.reward_config.rewards(gains.tolist(), new_collisions)
         self._collisions_seen = collisions
         if self.merger is not None and self.merge_every and self.num_cycles % self.merge_every == 0:
             self._run_merger()
         truncated = self.num_cycles >= self.max_cycles
         goal = self.coverage_goal is not None and coverage >= self.coverage_goal
         agents = self.agents
-        values = reward_values.tolist()
         index = self._index
         rewards = {a: values[index[a]] for a in agents}
         observations = self._observations()
@@ -365,23 +365,20 @@ class CogMapEnv(ParallelEnv, EzPickle):
         agents = self.agents
         if len(actions) != len(agents) or not all(map(actions.__contains__, agents)):
             self._explain_agents(actions)
-        try:
-            target = np.array([actions[a] for a in agents], dtype=np.float64)
-            valid = target.shape == (self.n_robots, 2)
-        except (TypeError, ValueError):
-            valid = False
-        if valid:
-            v_max, w_max = _COMMAND_SCALE
-            isfinite = math.isfinite
-            out = []
-            for v, w in target.tolist():
-                if not (isfinite(v) and isfinite(w)):
-                    valid = False
-                    break
-                out.append([min(max(v, -1.0), 1.0) * v_max, min(max(w, -1.0), 1.0) * w_max])
-        if not valid:
-            for agent in agents:
-                self._check_action(agent, actions[agent])
+        v_max, w_max = _COMMAND_SCALE
+        isfinite = math.isfinite
+        ndarray = np.ndarray
+        out = []
+        for agent in agents:
+            action = actions[agent]
+            if type(action) is ndarray and action.shape == (2,) and action.dtype.kind == "f":
+                v, w = action.tolist()
+            else:
+                self._check_action(agent, action)
+                v, w = np.asarray(action, dtype=np.float64).tolist()
+            if not (isfinite(v) and isfinite(w)):
+                self._check_action(agent, action)
+            out.append([min(max(v, -1.0), 1.0) * v_max, min(max(w, -1.0), 1.0) * w_max])
         return out
 
     def _explain_agents(self, actions: dict) -> None:
@@ -425,24 +422,25 @@ class CogMapEnv(ParallelEnv, EzPickle):
         walls = physics.wall_collisions.tolist()
         collisions = [w + r for w, r in zip(walls, physics.robot_collisions.tolist(), strict=True)]
         distance = self.distance.tolist()
-        team = {
-            "coverage": m.coverage,
-            "coverage_area": m.coverage_area,
-            "explored": m.explored,
-            "team_collisions": sum(collisions),
-            "team_distance": float(self.distance.sum()),
-            "step": self.num_cycles,
-        }
+        coverage, area, explored = m.coverage, m.coverage_area, m.explored
+        team_collisions, team_distance = sum(collisions), float(self.distance.sum())
+        step, index, share = self.num_cycles, self._index, self.share_start_poses
         infos = {}
         for a in self.agents:
-            i = self._index[a]
-            info = dict(team)
-            info["collisions"] = collisions[i]
-            info["wall_collisions"] = walls[i]
-            info["distance"] = distance[i]
-            if self.share_start_poses:
+            i = index[a]
+            infos[a] = info = {
+                "coverage": coverage,
+                "coverage_area": area,
+                "explored": explored,
+                "team_collisions": team_collisions,
+                "team_distance": team_distance,
+                "step": step,
+                "collisions": collisions[i],
+                "wall_collisions": walls[i],
+                "distance": distance[i],
+            }
+            if share:
                 info["start_pose"] = self._start_pose_in_team_frame(i)
-            infos[a] = info
         return infos
 
     def _start_pose_in_team_frame(self, i: int) -> tuple[float, float, float]:

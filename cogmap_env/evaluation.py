@@ -120,9 +120,10 @@ class Job:
 def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
     """Run one episode; return its CSV row, coverage series and merged map labels."""
     import cogmap_env
-    from cogmap_env.agents import make_policy, run_episode
+    from cogmap_env.agents import make_policy, obs_mode_of, run_episode
 
     sc = job.scenario
+    policy = make_policy(job.policy)
     env = cogmap_env.parallel_env(
         world=sc.world,
         world_seed=sc.world_seed,
@@ -132,8 +133,8 @@ def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
         odometry=job.odometry,
         random_starts=True,
         merge=job.merge,
+        obs_mode=obs_mode_of(policy),
     )
-    policy = make_policy(job.policy)
     result = run_episode(env, policy, seed=job.seed)
     m = result.metrics
     series = result.series.get("coverage", [])

@@ -298,23 +298,6 @@ def _wedge(sx, lines, dy):
 
 
 @numba.njit(cache=True, inline="always")
-def _chord_span(sx, wlo, whi, dy, r2, ox, inv_res, nx):
-    """ix range [a, b) (clipped to [0, nx)) of the cells of a row whose centres lie in the
-    sector of squared radius r2 whose wedge meets the row's centre line in [wlo, whi];
-    (0, 0) if none."""
-    w2 = r2 - dy * dy
-    if w2 < 0.0:
-        return 0, 0
-    w = math.sqrt(w2)
-    lo, hi = max(sx - w, wlo), min(sx + w, whi)
-    if hi < lo:
-        return 0, 0
-    a = int(math.ceil((lo - ox) * inv_res - 0.5))
-    b = int(math.floor((hi - ox) * inv_res - 0.5)) + 1
-    return max(a, 0), min(b, nx)
-
-
-@numba.njit(cache=True, inline="always")
 def _sector_rows(sy, edges, radius, oy, res, ny):
     """Row range [iy0, iy1) (clipped to [0, ny)) holding the sector's cells: its y extent
     spans the apex, the two edge ends and the arc's top or bottom when the wedge holds it."""
@@ -331,6 +314,30 @@ def _sector_rows(sy, edges, radius, oy, res, ny):
     return iy0, iy1
 
 
+@numba.njit(cache=True, inline="always")
+def _row_spans(sx, sy, lines, r2, iy0, iy1, oy, res, ox, inv_res, nx, lo_out, hi_out):
+    """Cell ranges [lo_out[k], hi_out[k]) (clipped to [0, nx)) of the rows iy0 + k,
+    k < iy1 - iy0, of a sector: cells whose centres lie within squared radius r2 of the
+    apex (sx, sy) and inside the wedge `lines` (`_wedge_lines`); (0, 0) where a row misses.
+
+    Branch-free over the rows, so that LLVM vectorises it: a cone's rows are many and
+    short, and a per-row branchy span cost more than the row's cells (measured ~30 ns a
+    row).
+    """
+    nxf = float(nx)
+    for k in range(iy1 - iy0):
+        dy = oy + (iy0 + k + 0.5) * res - sy
+        wlo, whi = _wedge(sx, lines, dy)
+        w2 = r2 - dy * dy
+        w = math.sqrt(max(w2, 0.0))
+        lo, hi = max(sx - w, wlo), min(sx + w, whi)
+        ok = (w2 >= 0.0) & (hi >= lo)
+        a = min(max(math.ceil((lo - ox) * inv_res - 0.5), 0.0), nxf)
+        b = min(max(math.floor((hi - ox) * inv_res - 0.5) + 1.0, 0.0), nxf)
+        lo_out[k] = np.int64(a) if ok else 0
+        hi_out[k] = np.int64(b) if ok else 0
+
+
 #: Layout of the ConeModel parameter vector passed to the kernels.
 (
     _L_FREE,
@@ -344,6 +351,13 @@ def _sector_rows(sy, edges, radius, oy, res, ny):
     _MAX_RANGE,
     _CLEAR_RANGE,
 ) = range(10)
+
+
+@numba.njit(cache=True, inline="always")
+def _max_rows(cone, res):
+    """An upper bound on the rows (of cells `res` m) that one cone of the model spans."""
+    radius = max(cone[_MAX_RANGE] + cone[_BAND], cone[_CLEAR_RANGE])
+    return int(2.0 * radius / res) + 4
 
 
 @numba.njit(cache=True, inline="always")
@@ -392,10 +406,10 @@ def _clear_run(L, iy, a, b, l_free, lowest):
 @numba.njit(cache=True, inline="always")
 def _clear_run_tracked(L, truth, iy, a, b, l_free, lowest):
     """`_clear_run`; returns how many truth-FREE cells became labelled free for the first
-    time (and relabels them COVERED in `truth`)."""
-    gain = 0
+    time (and relabels them COVERED in `truth`). Branch-free in the loop."""
+    n = np.uint32(0)
     if b <= a:
-        return gain
+        return n
     uy = np.uint64(iy)
     for ix in range(np.uint64(a), np.uint64(b)):
         before = L[uy, ix]
@@ -403,10 +417,11 @@ def _clear_run_tracked(L, truth, iy, a, b, l_free, lowest):
         x = x if x > lowest else lowest
         after = x if x < before else before
         L[uy, ix] = after
-        if after < FREE_LOGODDS <= before and truth[uy, ix] == _TRUTH_FREE:
-            gain += 1
-            truth[uy, ix] = COVERED
-    return gain
+        t = truth[uy, ix]
+        first = (after < FREE_LOGODDS) & (before >= FREE_LOGODDS) & (t == _TRUTH_FREE)
+        n = np.uint32(n + np.uint32(first))
+        truth[uy, ix] = COVERED if first else t
+    return n
 
 
 @numba.njit(cache=True, inline="always")
@@ -477,6 +492,9 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
     c, s = math.cos(pose[2]), math.sin(pose[2])
     gain = 0
     new_explored = 0
+    rows = _max_rows(cone, res)
+    free_lo, free_hi = np.empty(rows, np.int64), np.empty(rows, np.int64)
+    reach_lo, reach_hi = np.empty(rows, np.int64), np.empty(rows, np.int64)
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
         if math.isnan(r):
@@ -488,14 +506,17 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
         # a floor at or above the free threshold cannot label a cell free
         track_free = track and lowest < FREE_LOGODDS
         lines = _wedge_lines(edges)
-        reach2, free2 = reach * reach, free_lim * free_lim
         iy0, iy1 = _sector_rows(sy, edges, reach, oy, res, ny)
-        for iy in range(iy0, iy1):
-            dy = oy + (iy + 0.5) * res - sy
-            wlo, whi = _wedge(sx, lines, dy)
-            if whi < wlo:
-                continue
-            fa, fb = _chord_span(sx, wlo, whi, dy, free2, ox, inv_res, nx)
+        _row_spans(
+            sx, sy, lines, free_lim * free_lim, iy0, iy1, oy, res, ox, inv_res, nx, free_lo, free_hi
+        )
+        if hit:
+            _row_spans(
+                sx, sy, lines, reach * reach, iy0, iy1, oy, res, ox, inv_res, nx, reach_lo, reach_hi
+            )
+        for j in range(iy1 - iy0):
+            iy = iy0 + j
+            fa, fb = free_lo[j], free_hi[j]
             if track_free:
                 gain += _clear_run_tracked(L, truth, iy, fa, fb, l_free, lowest)
             else:
@@ -504,7 +525,7 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
                 new_explored += _mark_run(explored, truth, iy, fa, fb, bit)
             if not hit:
                 continue
-            a, b = _chord_span(sx, wlo, whi, dy, reach2, ox, inv_res, nx)
+            a, b = reach_lo[j], reach_hi[j]
             if fb <= fa:
                 fa, fb = b, b
             _echo_run(L, iy, a, fa, l_occ, clamp, floor)
@@ -520,6 +541,8 @@ def _mark_free_region(explored, ox, oy, res, pose, ranges, sonar_poses, cone, tr
     inv_res = 1.0 / res
     c, s = math.cos(pose[2]), math.sin(pose[2])
     count = 0
+    rows = _max_rows(cone, res)
+    lo, hi = np.empty(rows, np.int64), np.empty(rows, np.int64)
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
         if math.isnan(r):
@@ -529,15 +552,10 @@ def _mark_free_region(explored, ox, oy, res, pose, ranges, sonar_poses, cone, tr
             continue
         edges = _edges(sth, cone[_HALF])
         lines = _wedge_lines(edges)
-        free2 = free_lim * free_lim
         iy0, iy1 = _sector_rows(sy, edges, free_lim, oy, res, ny)
-        for iy in range(iy0, iy1):
-            dy = oy + (iy + 0.5) * res - sy
-            wlo, whi = _wedge(sx, lines, dy)
-            if whi < wlo:
-                continue
-            a, b = _chord_span(sx, wlo, whi, dy, free2, ox, inv_res, nx)
-            count += _mark_run(explored, truth, iy, a, b, bit)
+        _row_spans(sx, sy, lines, free_lim * free_lim, iy0, iy1, oy, res, ox, inv_res, nx, lo, hi)
+        for j in range(iy1 - iy0):
+            count += _mark_run(explored, truth, iy0 + j, lo[j], hi[j], bit)
     return count
 
 

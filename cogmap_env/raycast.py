@@ -78,29 +78,36 @@ def auto_cell(segments: np.ndarray) -> float:
 
 
 @numba.njit(cache=True, inline="always")
-def _hit_segment(ox, oy, dx, dy, x0, y0, x1, y1):
-    """Ray parameter t of the hit with a segment and |cos| of the incidence; t=inf if none."""
+def _ray_param(ox, oy, dx, dy, x0, y0, x1, y1):
+    """Ray parameter t (m along the unit ray) of its hit with a segment; inf if none."""
     ex = x1 - x0
     ey = y1 - y0
     denom = dx * ey - dy * ex
     if abs(denom) < 1e-12:
-        return math.inf, 0.0
+        return math.inf
     px = x0 - ox
     py = y0 - oy
     t = (px * ey - py * ex) / denom
     s = (px * dy - py * dx) / denom
     if t < 0.0 or s < 0.0 or s > 1.0:
-        return math.inf, 0.0
-    length = math.sqrt(ex * ex + ey * ey)
-    cos_inc = abs(dx * ey - dy * ex) / length
-    return t, cos_inc
+        return math.inf
+    return t
+
+
+@numba.njit(cache=True, inline="always")
+def _incidence(dx, dy, x0, y0, x1, y1):
+    """|cos| of the angle between a unit ray and a segment's normal (computed for the
+    nearest hit only: it needs a square root)."""
+    ex = x1 - x0
+    ey = y1 - y0
+    return abs(dx * ey - dy * ex) / math.sqrt(ex * ex + ey * ey)
 
 
 @numba.njit(cache=True)
 def cast_ray(ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items):
     """Nearest hit (t, |cos incidence|) of a unit ray against the grid's segments."""
     best_t = math.inf
-    best_cos = 0.0
+    best_j = -1
     fx = (ox - gx0) / cell
     fy = (oy - gy0) / cell
     ix = int(math.floor(fx))
@@ -124,12 +131,10 @@ def cast_ray(ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start
             c = iy * nx + ix
             for k in range(cell_start[c], cell_start[c + 1]):
                 j = cell_items[k]
-                t, cos_inc = _hit_segment(
-                    ox, oy, dx, dy, segs[j, 0], segs[j, 1], segs[j, 2], segs[j, 3]
-                )
+                t = _ray_param(ox, oy, dx, dy, segs[j, 0], segs[j, 1], segs[j, 2], segs[j, 3])
                 if t < best_t:
                     best_t = t
-                    best_cos = cos_inc
+                    best_j = j
         t_exit = min(next_x, next_y)
         if best_t <= t_exit or t_exit > max_range:
             break
@@ -143,7 +148,10 @@ def cast_ray(ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start
             break
         if (iy < 0 and step_y < 0) or (iy >= ny and step_y > 0):
             break
-    return best_t, best_cos
+    if best_j < 0:
+        return best_t, 0.0
+    j = best_j
+    return best_t, _incidence(dx, dy, segs[j, 0], segs[j, 1], segs[j, 2], segs[j, 3])
 
 
 @numba.njit(cache=True)
@@ -165,7 +173,7 @@ def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip):
     """Nearest hit (t, |cos incidence|) of a unit ray against other robots' footprints
     (`corners` from `robot_corners`)."""
     best_t = math.inf
-    best_cos = 0.0
+    best_r, best_k = -1, 0
     m = corners.shape[1]
     for r in range(poses.shape[0]):
         if r == skip:
@@ -179,8 +187,12 @@ def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip):
         for k in range(m):
             q = (k + 1) % m
             ax, ay = corners[r, k, 0], corners[r, k, 1]
-            t, cos_inc = _hit_segment(ox, oy, dx, dy, ax, ay, corners[r, q, 0], corners[r, q, 1])
+            t = _ray_param(ox, oy, dx, dy, ax, ay, corners[r, q, 0], corners[r, q, 1])
             if t < best_t:
                 best_t = t
-                best_cos = cos_inc
-    return best_t, best_cos
+                best_r, best_k = r, k
+    if best_r < 0:
+        return best_t, 0.0
+    r, k, q = best_r, best_k, (best_k + 1) % m
+    c = corners
+    return best_t, _incidence(dx, dy, c[r, k, 0], c[r, k, 1], c[r, q, 0], c[r, q, 1])

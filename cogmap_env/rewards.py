@@ -4,8 +4,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-import numpy as np
-
 
 @dataclass(frozen=True)
 class RewardConfig:
@@ -24,13 +22,14 @@ class RewardConfig:
     time: float = 0.01
     shared: bool = True
 
-    def rewards(self, gains: np.ndarray, new_collisions: np.ndarray) -> np.ndarray:
-        """Per-robot rewards (N,) from coverage gains (m^2) and new collision counts."""
+    def rewards(self, gains: list[float], new_collisions: list[int]) -> list[float]:
+        """Per-robot rewards (N floats) from coverage gains (m^2) and new collision counts
+        (sequences of N numbers; Python lists are fastest)."""
         if self.shared:
-            collisions = sum(np.asarray(new_collisions).tolist())  # exact, cheaper than numpy
-            team = self.coverage * float(gains.sum()) - self.collision * collisions - self.time
-            return np.full(len(gains), team)
-        return self.coverage * gains - self.collision * new_collisions - self.time
+            team = self.coverage * sum(gains) - self.collision * sum(new_collisions) - self.time
+            return [team] * len(gains)
+        c, k, t = self.coverage, self.collision, self.time
+        return [c * g - k * n - t for g, n in zip(gains, new_collisions, strict=True)]
 
 
 def reward_config(spec: RewardConfig | dict | None) -> RewardConfig:

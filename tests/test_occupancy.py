@@ -194,3 +194,32 @@ def test_mark_run_windows_match_a_plain_loop(nx):
         want[iy, a:b] |= bit
         assert _mark_run(explored, truth, iy, a, b, bit) == first
         np.testing.assert_array_equal(explored, want)
+
+
+def test_cone_rows_cover_exactly_the_cells_inside_the_sector():
+    """The row spans of a cone (branch-free `_row_spans`) hold exactly the cells whose
+    centres lie inside the sector, also where the cone leaves the grid."""
+    from cogmap_env.occupancy import _mark_free_region
+
+    model = ConeModel()
+    one_sonar = np.array([[0.0, 0.0, 0.0]])
+    half, band = model.half, model.band
+    rng = np.random.default_rng(7)
+    ny, nx, res, ox, oy = 40, 50, 0.1, -1.0, -0.5
+    yc, xc = np.mgrid[0:ny, 0:nx]
+    cx, cy = ox + (xc + 0.5) * res, oy + (yc + 0.5) * res
+    for _ in range(200):
+        pose = np.array([rng.uniform(-2, 5), rng.uniform(-1.5, 4.5), rng.uniform(-np.pi, np.pi)])
+        r = rng.uniform(0.2, 3.0)
+        explored = np.zeros((ny, nx), np.uint32)
+        truth = np.zeros((ny, nx), np.uint8)
+        _mark_free_region(
+            explored, ox, oy, res, pose, np.array([r]), one_sonar, model.params, truth, np.uint32(1)
+        )
+        dist = np.hypot(cx - pose[0], cy - pose[1])
+        off_axis = np.abs(np.angle(np.exp(1j * (np.arctan2(cy - pose[1], cx - pose[0]) - pose[2]))))
+        radius = r - band
+        inside = (dist < radius - 1e-9) & (off_axis < half - 1e-9)
+        outside = (dist > radius + 1e-9) | (off_axis > half + 1e-9)
+        marked = explored != 0
+        assert np.all(marked[inside]) and not np.any(marked[outside])

@@ -284,6 +284,38 @@ def test_shielded_training_is_saved_with_the_policy(tmp_path):
     assert changed > 0
 
 
+def test_map_observation_policy_trains_and_evaluates(tmp_path):
+    path = _train(_tiny_args(tmp_path, "--obs-mode", "dict"))
+    policy = PPOPolicy.load(path)
+    assert policy.obs_mode == "dict"
+    from cogmap_env.agents.ppo_features import MapAndVector
+
+    assert isinstance(policy.model.policy.features_extractor, MapAndVector)
+
+    from cogmap_env.evaluation import evaluate  # the harness builds a dict-observation env
+
+    rows = evaluate(
+        [f"ppo:{path}"], "quick", episodes=1, max_cycles=10, workers=1,
+        out_dir=tmp_path / "eval", progress=False,
+    )  # fmt: skip
+    assert [r["steps"] for r in rows] == [10, 10]
+
+    env = cogmap_env.parallel_env(world=WORLD, n_robots=2, max_cycles=5, obs_mode="dict")
+    obs, _ = env.reset(seed=0)
+    policy.model.policy.set_training_mode(False)
+    value = {k: np.stack([obs[a][k] for a in obs]) for k in obs["robot_0"]}
+    blank = dict(value, map=np.full_like(value["map"], 127))  # all unknown
+    feats = [
+        policy.model.policy.extract_features(policy.model.policy.obs_to_tensor(v)[0])
+        for v in (value, blank)
+    ]
+    assert not np.allclose(feats[0].detach().numpy(), feats[1].detach().numpy())
+
+    with pytest.raises(ValueError, match="obs_mode='dict'"):
+        vector_env = cogmap_env.parallel_env(world=WORLD, n_robots=2, max_cycles=5)
+        policy.act(vector_env.reset(seed=0)[0])
+
+
 def test_cli_entry_point_trains(tmp_path):
     from cogmap_env.training import main
 

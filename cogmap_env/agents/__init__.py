@@ -9,7 +9,14 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from cogmap_env.agents.base import ControllerTeam, EpisodeResult, Policy, aec_action, run_episode
+from cogmap_env.agents.base import (
+    ControllerTeam,
+    EpisodeResult,
+    Policy,
+    aec_action,
+    obs_mode_of,
+    run_episode,
+)
 from cogmap_env.agents.random_walk import RandomWalk
 from cogmap_env.agents.wall_follower import WallFollower
 
@@ -56,5 +63,6 @@ __all__ = [
     "WallFollower",
     "aec_action",
     "make_policy",
+    "obs_mode_of",
     "run_episode",
 ]

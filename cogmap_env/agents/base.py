@@ -34,6 +34,11 @@ class Policy(Protocol):
         """Each robot's maps (for merging, drawing and export); {} if it keeps none."""
 
 
+def obs_mode_of(policy: Any) -> str:
+    """The env ``obs_mode`` a policy needs: its ``obs_mode`` attribute, default "vector"."""
+    return getattr(policy, "obs_mode", "vector")
+
+
 class Controller(Protocol):
     """One robot's decision maker inside a `ControllerTeam`."""
 

@@ -36,7 +36,8 @@ class PPOPolicy:
 
     Args:
         model: a ``stable_baselines3.PPO`` whose observation space is the env's ``Box(21,)``
-            and action space ``Box(-1, 1, (2,))``.
+            (``obs_mode="vector"``) or its Dict of vector and map crop (``obs_mode="dict"``,
+            recorded in `obs_mode`), and action space ``Box(-1, 1, (2,))``.
         deterministic: act with the mean action (True) or sample from the policy.
         shield: pass actions through the collision shield (`cogmap_env.agents.shield`);
             None: as the model was trained (its `SHIELD_ATTRIBUTE`, default off).
@@ -48,6 +49,8 @@ class PPOPolicy:
         if shield is None:
             shield = bool(getattr(model, SHIELD_ATTRIBUTE, False))
         self.shield = Shield() if shield else None
+        #: The env observation mode the model was trained on (run_episode's env must match).
+        self.obs_mode = "dict" if hasattr(model.observation_space, "spaces") else "vector"
 
     @classmethod
     def load(
@@ -82,7 +85,16 @@ class PPOPolicy:
         if not observations:
             return {}
         agents = list(observations)
-        batch = np.stack([np.asarray(observations[a], dtype=np.float32) for a in agents])
+        if self.obs_mode == "dict":
+            first = observations[agents[0]]
+            if not isinstance(first, dict):
+                raise ValueError(
+                    "this PPO policy was trained on obs_mode='dict' observations: "
+                    "create the env with obs_mode='dict'"
+                )
+            batch = {k: np.stack([observations[a][k] for a in agents]) for k in first}
+        else:
+            batch = np.stack([np.asarray(observations[a], dtype=np.float32) for a in agents])
         actions, _ = self.model.predict(batch, deterministic=self.deterministic)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
         out = {a: actions[i] for i, a in enumerate(agents)}
