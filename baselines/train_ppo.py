@@ -35,7 +35,7 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor, VecNormalize
 from tqdm import tqdm
 
 import cogmap_env
-from cogmap_env.agents.ppo import SHIELD_ATTRIBUTE
+from cogmap_env.agents.ppo import REPEAT_ATTRIBUTE, SHIELD_ATTRIBUTE
 from cogmap_env.agents.ppo_features import MapAndVector, ScaledObservation
 from cogmap_env.sb3_vec_env import EPISODE_INFO, make_sb3_vec_env
 from cogmap_env.world import WorldError
@@ -70,6 +70,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         action="store_true",
         help="train (and later evaluate) behind the collision shield: every action passes "
         "the SafetyFilter the random walk uses",
+    )
+    p.add_argument(
+        "--action-repeat",
+        type=int,
+        default=1,
+        help="apply each action for this many 100 ms env steps (saved with the policy, "
+        "which then holds its actions as long when evaluated); max-cycles counts env steps",
     )
     p.add_argument(
         "--obs-mode",
@@ -141,6 +148,7 @@ def make_env(args: argparse.Namespace, worlds: list[str]) -> VecEnv:
         worlds,
         subprocesses=not args.no_subprocesses,
         shield=args.shield,
+        action_repeat=args.action_repeat,
         **env_kwargs(args),
     )
     venv = VecMonitor(venv)
@@ -213,6 +221,7 @@ def train(args: argparse.Namespace) -> Path:
             verbose=0 if args.quiet else 1,
         )
         setattr(model, SHIELD_ATTRIBUTE, args.shield)  # saved in policy.zip and checkpoints
+        setattr(model, REPEAT_ATTRIBUTE, args.action_repeat)
         callbacks: list[BaseCallback] = [
             CheckpointCallback(
                 save_freq=max(args.checkpoint_freq // n_sb3_envs, 1),

@@ -36,7 +36,7 @@ from pettingzoo import ParallelEnv
 
 from cogmap_env.env import CogMapEnv
 from cogmap_env.world_catalog import is_family
-from cogmap_env.wrappers import SafetyShield
+from cogmap_env.wrappers import ActionRepeat, SafetyShield
 
 try:
     import supersuit
@@ -68,17 +68,26 @@ class WorldFamilyEnv(ParallelEnv, EzPickle):
         worlds: world specs accepted by ``CogMapEnv(world=...)``, e.g. "generated:maze".
         shield: pass actions through `cogmap_env.wrappers.SafetyShield` (the collision
             shield the policy is then evaluated with).
+        action_repeat: apply each action for this many env steps
+            (`cogmap_env.wrappers.ActionRepeat`; 1: every step).
         **env_kwargs: the other ``CogMapEnv`` arguments (n_robots, max_cycles, ...).
     """
 
     metadata = CogMapEnv.metadata
 
-    def __init__(self, worlds: Sequence[str], shield: bool = False, **env_kwargs: Any) -> None:
-        EzPickle.__init__(self, worlds, shield=shield, **env_kwargs)
+    def __init__(
+        self,
+        worlds: Sequence[str],
+        shield: bool = False,
+        action_repeat: int = 1,
+        **env_kwargs: Any,
+    ) -> None:
+        EzPickle.__init__(self, worlds, shield=shield, action_repeat=action_repeat, **env_kwargs)
         if not worlds:
             raise ValueError("worlds must not be empty")
         self.worlds = list(worlds)
         self.shield = shield
+        self.action_repeat = int(action_repeat)
         self.env_kwargs = dict(env_kwargs)
         self._envs: dict[str, ParallelEnv] = {}
         self._rng = np.random.default_rng()
@@ -90,7 +99,10 @@ class WorldFamilyEnv(ParallelEnv, EzPickle):
         if spec not in self._envs:
             family = isinstance(spec, str) and is_family(spec)
             env = CogMapEnv(world=spec, resample_world=family, **self.env_kwargs)
-            self._envs[spec] = SafetyShield(env) if self.shield else env
+            env = SafetyShield(env) if self.shield else env
+            self._envs[spec] = (
+                ActionRepeat(env, self.action_repeat) if self.action_repeat > 1 else env
+            )
         return self._envs[spec]
 
     @property
@@ -198,6 +210,7 @@ def make_sb3_vec_env(
     worlds: Sequence[str] = ("paper_two_robots",),
     subprocesses: bool = False,
     shield: bool = False,
+    action_repeat: int = 1,
     **env_kwargs: Any,
 ) -> SuperSuitFix:
     """An SB3 VecEnv of `n_envs` copies of `WorldFamilyEnv`, one index per (copy, robot).
@@ -208,7 +221,7 @@ def make_sb3_vec_env(
     """
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
-    par_env = WorldFamilyEnv(worlds, shield=shield, **env_kwargs)
+    par_env = WorldFamilyEnv(worlds, shield=shield, action_repeat=action_repeat, **env_kwargs)
     n_agents = len(par_env.possible_agents)
     markov = supersuit.pettingzoo_env_to_vec_env_v1(par_env)
     num_cpus = n_envs if subprocesses and n_envs > 1 else 0

@@ -46,3 +46,31 @@ class SafetyShield(BaseParallelWrapper):
         result = self.env.step(safe)
         self.last_observations = result[0]
         return result
+
+
+class ActionRepeat(BaseParallelWrapper):
+    """Applies each action for `repeat` env steps (of 100 ms) and returns the last
+    observations, terminations, truncations and infos with each agent's summed rewards; an
+    episode that ends inside a repeat ends the step there.
+
+    A policy trained through it acts once every `repeat` steps: ``train_ppo.py
+    --action-repeat`` saves the count with the model and ``PPOPolicy`` holds each action for
+    as many steps, so it is evaluated on the plain env exactly as it was trained.
+    """
+
+    def __init__(self, env: ParallelEnv, repeat: int) -> None:
+        if int(repeat) != repeat or repeat < 1:
+            raise ValueError(f"action repeat must be a whole number >= 1, got {repeat!r}")
+        super().__init__(env)
+        self.repeat = int(repeat)
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """`repeat` env steps with the same actions."""
+        total: dict[str, float] = {}
+        for _ in range(self.repeat):
+            observations, rewards, terminations, truncations, infos = self.env.step(actions)
+            for agent, reward in rewards.items():
+                total[agent] = total.get(agent, 0.0) + float(reward)
+            if not self.env.agents:
+                break
+        return observations, {a: total[a] for a in rewards}, terminations, truncations, infos

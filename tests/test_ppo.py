@@ -316,6 +316,27 @@ def test_map_observation_policy_trains_and_evaluates(tmp_path):
         policy.act(vector_env.reset(seed=0)[0])
 
 
+def test_action_repeat_is_trained_saved_and_held(tmp_path):
+    path = _train(_tiny_args(tmp_path, "--action-repeat", "3"))
+    policy = PPOPolicy.load(path)
+    assert policy.action_repeat == 3
+    calls = []
+    network = policy._network
+    policy._network = lambda obs: calls.append(1) or network(obs)
+    env = cogmap_env.parallel_env(world=WORLD, n_robots=2, max_cycles=7)
+    obs, _ = env.reset(seed=0)
+    policy.reset(seed=0)
+    actions = []
+    while env.agents:
+        actions.append(policy.act(obs))
+        obs, *_ = env.step(actions[-1])
+    assert len(calls) == 3  # steps 0, 3 and 6 of 7
+    for k in (1, 2, 4, 5):
+        start = k - k % 3
+        for a in actions[k]:
+            np.testing.assert_array_equal(actions[k][a], actions[start][a])
+
+
 def test_cli_entry_point_trains(tmp_path):
     from cogmap_env.training import main
 

@@ -27,6 +27,7 @@ import networkx as nx
 import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
+from cogmap_env.agents.map_sharing import MapSharing, Shared
 from cogmap_env.agents.reactive import (
     FRONT,
     PAIR_BASELINE,
@@ -84,6 +85,19 @@ class PaperConfig:
     position_gain: float = 0.04
     position_window: float = 0.4
     position_range: float = 1.5
+    #: Beyond the paper (`cogmap_env.agents.map_sharing`): "off" (each robot alone, as in
+    #: the paper), "merge" (link frames by merging the cognitive maps, tried every
+    #: `merge_every` steps) or "start_poses" (the env's ``share_start_poses=True``); linked
+    #: robots share where they have been every `share_every` steps and when they come
+    #: within `meet_range` m of each other.
+    share_maps: str = "off"
+    share_every: int = 200
+    merge_every: int = 500
+    meet_range: float = 5.0
+    #: A follow ends after this many steps within `shared_path_radius` m of a teammate's
+    #: trail: the teammate has already mapped that boundary.
+    shared_follow_steps: int = 30
+    shared_path_radius: float = 0.4
 
 
 @dataclass
@@ -182,6 +196,8 @@ class PaperRobot:
     #: Side-pair echo points (odometry frame, m) of the boundary being followed.
     follow_echoes: list[np.ndarray] = field(default_factory=list)
     follow_length: float = 0.0
+    #: Consecutive follow steps on a teammate's trail.
+    follow_shared: int = 0
     loops: list[Loop] = field(default_factory=list)
     route: list[np.ndarray] = field(default_factory=list)
     visits: dict[tuple[int, int], int] = field(default_factory=dict)
@@ -192,6 +208,8 @@ class PaperRobot:
     failed_targets: list[np.ndarray] = field(default_factory=list)
     pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
     heading_filter: HeadingFilter = field(default_factory=lambda: HeadingFilter())
+    #: What linked teammates mapped (their trails, visited cells, obstacle boundaries).
+    shared: Shared = field(default_factory=Shared)
     _odom: np.ndarray | None = None
     _lines_of: object = None
     _line_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
@@ -374,6 +392,7 @@ class PaperRobot:
         self.follow_path = [pose[:2].copy()]
         self.follow_echoes = []
         self.follow_length = 0.0
+        self.follow_shared = 0
 
     def _follow(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
         cfg = self.config
@@ -391,13 +410,23 @@ class PaperRobot:
         action, event = self.follower.step(sonar, pose)
         if event == "follow":
             self._record_side_echoes(sonar, pose)
-        if closed or event == "lost" or self.timer > cfg.follow_timeout:
+        self.follow_shared = self.follow_shared + 1 if self._on_shared_trail(pose) else 0
+        mapped = self.follow_shared >= cfg.shared_follow_steps
+        if closed or mapped or event == "lost" or self.timer > cfg.follow_timeout:
             path = np.array(self.follow_path)
             corners = self._loop_corners(path) if closed else None
             self.loops.append(Loop(path, closed, cfg.follow_side, corners, cfg.follow_distance))
             self._enter(PLAN)
             return np.zeros(2)
         return action
+
+    def _on_shared_trail(self, pose: np.ndarray) -> bool:
+        """Whether a teammate's trail passes within `shared_path_radius` m of the robot."""
+        trail = self.shared.trail
+        if not len(trail):
+            return False
+        d2 = (trail[:, 0] - pose[0]) ** 2 + (trail[:, 1] - pose[1]) ** 2
+        return bool(d2.min() < self.config.shared_path_radius**2)
 
     def _record_side_echoes(self, sonar: np.ndarray, pose: np.ndarray) -> None:
         """Keep the follow side pair's echoes of the boundary being tracked: seen square
@@ -504,7 +533,8 @@ class PaperRobot:
             novelty = 0
             for d in np.arange(0.5, reach + 1e-9, cell):
                 x, y = pose[0] + d * math.cos(h), pose[1] + d * math.sin(h)
-                novelty += self.visits.get((int(x // cell), int(y // cell)), 0) == 0
+                key = (int(x // cell), int(y // cell))
+                novelty += key not in self.visits and key not in self.shared.cells
             score = novelty + 0.2 * reach + self.rng.uniform(0.0, 0.5)
             if not rect.frozen and abs(rel) < math.radians(10.0):
                 score += self.config.straight_bonus
@@ -518,17 +548,18 @@ class PaperRobot:
         return float(pose[2] - side * math.pi / 2)
 
     def _known_obstacle(self, sonar: np.ndarray, pose: np.ndarray) -> bool:
-        """Whether the nearest echo ahead lies on a boundary the robot already followed
-        (within `known_obstacle_margin` m of it)."""
-        if not self.loops:
+        """Whether the nearest echo ahead lies on a boundary the robot (or a teammate,
+        when maps are shared) already followed, within `known_obstacle_margin` m of it, or
+        the robot stands on a teammate's trail (the teammate has mapped what is around)."""
+        if self._on_shared_trail(pose):
+            return True
+        if not self.loops and not self.shared.boundaries:
             return False
         k = FRONT[int(np.argmin(sonar[FRONT]))]
         echo = echo_point(pose, k, float(sonar[k]))
         margin = self.config.known_obstacle_margin
-        return any(
-            len(b) and np.min(np.hypot(*(b - echo).T)) < margin
-            for b in (loop.boundary for loop in self.loops)
-        )
+        boundaries = [loop.boundary for loop in self.loops] + self.shared.boundaries
+        return any(len(b) and np.min(np.hypot(*(b - echo).T)) < margin for b in boundaries)
 
     def _route_to_unvisited_partition(self, pose: np.ndarray) -> list[np.ndarray]:
         """Axis-parallel waypoints (odometry frame) to the nearest unvisited free partition."""
@@ -543,7 +574,7 @@ class PaperRobot:
         here = parts.locate(*here_r)
         if here is None or here not in graph:
             return []
-        trail = cmap.trail
+        trail = np.vstack([cmap.trail, self.shared.trail])
         trail_r = np.column_stack(
             [c * trail[:, 0] + s * trail[:, 1], -s * trail[:, 0] + c * trail[:, 1]]
         )
@@ -587,8 +618,22 @@ class PaperAgent(ControllerTeam):
     """
 
     def __init__(self, config: PaperConfig | None = None) -> None:
-        self.config = config or PaperConfig()
+        self.config = cfg = config or PaperConfig()
+        self.sharing = MapSharing(
+            cfg.share_maps, cfg.share_every, cfg.merge_every, cfg.meet_range, cfg.visit_cell
+        )
         super().__init__(lambda agent, rng: PaperRobot(self.config, rng))
+
+    def reset(self, seed: int | None = None) -> None:
+        super().reset(seed)
+        self.sharing.reset()
+
+    def act(
+        self, observations: dict[str, np.ndarray], infos: dict[str, dict] | None = None
+    ) -> dict[str, np.ndarray]:
+        actions = super().act(observations, infos)
+        self.sharing.update(self._controllers, infos)
+        return actions
 
     def maps(self) -> dict[str, CognitiveMap]:
         return {agent: robot.cmap for agent, robot in self._controllers.items()}

@@ -18,8 +18,10 @@ import numpy as np
 from cogmap_env.agents.shield import Shield
 
 SPEC_PREFIX = "ppo:"
-#: Model attribute (saved in the .zip by SB3) set by ``train_ppo.py --shield``.
+#: Model attributes (saved in the .zip by SB3) set by ``train_ppo.py --shield`` and
+#: ``--action-repeat``.
 SHIELD_ATTRIBUTE = "cogmap_shield"
+REPEAT_ATTRIBUTE = "cogmap_action_repeat"
 _INSTALL_HINT = "PPO policies need stable-baselines3 and torch: pip install cogmap-env[train]"
 
 
@@ -51,6 +53,10 @@ class PPOPolicy:
         self.shield = Shield() if shield else None
         #: The env observation mode the model was trained on (run_episode's env must match).
         self.obs_mode = "dict" if hasattr(model.observation_space, "spaces") else "vector"
+        #: Env steps each network action is held for (as trained, `REPEAT_ATTRIBUTE`).
+        self.action_repeat = int(getattr(model, REPEAT_ATTRIBUTE, 1))
+        self._held: dict[str, np.ndarray] = {}
+        self._steps = 0
 
     @classmethod
     def load(
@@ -73,6 +79,7 @@ class PPOPolicy:
         """Start an episode; `seed` seeds torch's sampling when the policy is stochastic."""
         if self.shield is not None:
             self.shield.reset()
+        self._held, self._steps = {}, 0
         if seed is not None and not self.deterministic:
             import torch
 
@@ -84,6 +91,17 @@ class PPOPolicy:
         """One action (2,) float32 in [-1, 1] per agent in `observations`."""
         if not observations:
             return {}
+        agents = list(observations)
+        hold = self._steps % self.action_repeat != 0 and set(agents) <= set(self._held)
+        self._steps += 1
+        out = {a: self._held[a] for a in agents} if hold else self._network(observations)
+        self._held = out
+        if self.shield is not None:
+            out = self.shield.filter(observations, out)
+        return out
+
+    def _network(self, observations: dict[str, Any]) -> dict[str, np.ndarray]:
+        """The network's actions (clipped to [-1, 1]) for `observations`."""
         agents = list(observations)
         if self.obs_mode == "dict":
             first = observations[agents[0]]
@@ -97,10 +115,7 @@ class PPOPolicy:
             batch = np.stack([np.asarray(observations[a], dtype=np.float32) for a in agents])
         actions, _ = self.model.predict(batch, deterministic=self.deterministic)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
-        out = {a: actions[i] for i, a in enumerate(agents)}
-        if self.shield is not None:
-            out = self.shield.filter(observations, out)
-        return out
+        return {a: actions[i] for i, a in enumerate(agents)}
 
     def maps(self) -> dict[str, Any]:
         """{}: a PPO policy keeps no maps of its own."""

@@ -71,13 +71,18 @@ class CornerMap:
 
 def intersection(a: Line, b: Line) -> np.ndarray | None:
     """Intersection point of the infinite lines of ``a`` and ``b`` (None when parallel)."""
-    (ux, uy), (vx, vy) = a.direction, b.direction
+    t = _intersection_along(a, b)
+    return None if t is None else a.centre + t * a.direction
+
+
+def _intersection_along(a: Line, b: Line) -> float | None:
+    """Position (m) along ``a`` (from its centre) where ``b``'s line crosses it."""
+    ux, uy, vx, vy = a._ux, a._uy, b._ux, b._uy
     det = -ux * vy + uy * vx
     if abs(det) < 1e-9:
         return None
-    rx, ry = b.centre - a.centre
-    t = (-rx * vy + ry * vx) / det
-    return a.centre + t * a.direction
+    rx, ry = b._cx - a._cx, b._cy - a._cy
+    return (-rx * vy + ry * vx) / det
 
 
 def find_corners(
@@ -92,14 +97,17 @@ def find_corners(
             b = lines[j]
             if abs(abs(wrap_half(a.angle - b.angle)) - np.pi / 2) > angle_tol:
                 continue
-            q = intersection(a, b)
-            if q is None:
+            t = _intersection_along(a, b)
+            if t is None:
                 continue
-            ta, tb = a.along(q)[0], b.along(q)[0]
-            ea = np.abs([ta - a.t0, ta - a.t1])
-            eb = np.abs([tb - b.t0, tb - b.t1])
-            if ea.min() <= join_dist and eb.min() <= join_dist:
-                cands.append((ea.min() + eb.min(), i, int(ea.argmin()), j, int(eb.argmin()), q))
+            qx, qy = a._cx + t * a._ux, a._cy + t * a._uy
+            ta, tb = a.along_of(qx, qy), b.along_of(qx, qy)
+            ea = (abs(ta - a.t0), abs(ta - a.t1))
+            eb = (abs(tb - b.t0), abs(tb - b.t1))
+            if min(ea) <= join_dist and min(eb) <= join_dist:
+                end_a, end_b = int(ea[1] < ea[0]), int(eb[1] < eb[0])  # argmin: first on ties
+                q = np.array([qx, qy])
+                cands.append((min(ea) + min(eb), i, end_a, j, end_b, q))
     cands.sort(key=lambda c: c[0])
     used: set[tuple[int, int]] = set()
     out = []

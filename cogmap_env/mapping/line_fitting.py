@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numba
@@ -54,9 +55,16 @@ class Line:
     normal: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
-        c, s = np.cos(self.angle), np.sin(self.angle)
+        c, s = math.cos(self.angle), math.sin(self.angle)
         self.direction = np.array([c, s])
         self.normal = np.array([-s, c])
+        # plain floats for the scalar helpers (numpy on 2-vectors costs microseconds a call)
+        self._cx, self._cy = float(self.centre[0]), float(self.centre[1])
+        self._ux, self._uy = c, s
+        self._ends = (
+            (self._cx + self.t0 * c, self._cy + self.t0 * s),
+            (self._cx + self.t1 * c, self._cy + self.t1 * s),
+        )
 
     @property
     def length(self) -> float:
@@ -75,6 +83,14 @@ class Line:
     def along(self, points: np.ndarray) -> np.ndarray:
         """Positions (m) of ``points`` (K, 2) along the line, from ``centre``."""
         return (np.atleast_2d(points) - self.centre) @ self.direction
+
+    def offset_of(self, x: float, y: float) -> float:
+        """`offset` of one point (x, y) (m), in plain floats."""
+        return (y - self._cy) * self._ux - (x - self._cx) * self._uy
+
+    def along_of(self, x: float, y: float) -> float:
+        """`along` of one point (x, y) (m), in plain floats."""
+        return (x - self._cx) * self._ux + (y - self._cy) * self._uy
 
 
 def _moments(points: np.ndarray, w: np.ndarray) -> np.ndarray:
@@ -130,10 +146,14 @@ def mergeable(a: Line, b: Line, angle_tol: float, dist: float) -> bool:
     """Aligned within ``angle_tol`` and closer than ``dist`` (orthogonal offset and end gap)."""
     if abs(wrap_half(a.angle - b.angle)) > angle_tol:
         return False
-    if np.abs(a.offset(b.endpoints)).max() > dist and np.abs(b.offset(a.endpoints)).max() > dist:
+    (p, q), (r, t) = a._ends, b._ends
+    if (
+        max(abs(a.offset_of(*r)), abs(a.offset_of(*t))) > dist
+        and max(abs(b.offset_of(*p)), abs(b.offset_of(*q))) > dist
+    ):
         return False
-    tb = a.along(b.endpoints)
-    gap = max(tb.min() - a.t1, a.t0 - tb.max(), 0.0)
+    t0, t1 = a.along_of(*r), a.along_of(*t)
+    gap = max(min(t0, t1) - a.t1, a.t0 - max(t0, t1), 0.0)
     return gap < dist
 
 
