@@ -34,14 +34,15 @@ def main() -> None:
     parser.add_argument("run", type=Path)
     parser.add_argument("--out", type=Path, default=None)
     args = parser.parse_args()
-    fig, axes = plt.subplots(1, 2, figsize=(10, 3.5))
+    fig, axes = plt.subplots(1, 3, figsize=(14, 3.5))
     for ax, tag, label in (
-        (axes[0], "rollout/ep_rew_mean", "episode reward (team, per robot)"),
+        (axes[0], "rollout/ep_rew_mean", "episode reward (per robot)"),
         (axes[1], "episode/coverage", "merged-map coverage at episode end"),
+        (axes[2], "episode/collisions", "collisions per episode (team)"),
     ):
         steps, values = scalars(args.run, tag)
         ax.plot(steps, values)
-        ax.set_xlabel("robot steps")
+        ax.set_xlabel("SB3 timesteps (robot decisions; x action repeat = robot steps)")
         ax.set_title(label)
         ax.grid(alpha=0.3)
     fig.tight_layout()

@@ -104,6 +104,9 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--clip-range", type=float, default=0.2)
     p.add_argument("--ent-coef", type=float, default=0.0)
     p.add_argument("--net-arch", default="128,128", help="hidden layer sizes")
+    p.add_argument(
+        "--log-std-init", type=float, default=0.0, help="initial log std of the Gaussian policy"
+    )
     p.add_argument("--no-norm-reward", action="store_true", help="keep raw reward scale")
     p.add_argument("--checkpoint-freq", type=int, default=100_000, help="robot steps")
     p.add_argument("--torch-threads", type=int, default=1)
@@ -213,6 +216,7 @@ def train(args: argparse.Namespace) -> Path:
             ent_coef=args.ent_coef,
             policy_kwargs={
                 "net_arch": [int(n) for n in args.net_arch.split(",")],
+                "log_std_init": args.log_std_init,
                 "features_extractor_class": MapAndVector if dict_obs else ScaledObservation,
             },
             tensorboard_log=str(args.out / "tb"),

@@ -74,6 +74,7 @@ class MapSharing:
         self.reset()
 
     def reset(self) -> None:
+        """Forget the links and exchanges (a new episode)."""
         self.steps = 0
         #: agent -> transform (x, y, theta) from its odometry frame into the team frame.
         self.transforms: dict[str, Transform] = {}

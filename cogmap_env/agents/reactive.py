@@ -243,6 +243,39 @@ def _rollouts(pts, planes, commands, v0, w0, steps, dt, up, down, turn):
     return out
 
 
+_NO_POINTS = np.zeros((0, 2))
+
+
+@numba.njit(cache=True)
+def _observe_points(ring, slot, sonar, origins, cos_k, sin_k, pose, extra):
+    """Write the scan's echo points (odometry frame; NaN beyond 1.5 m) into ring[slot] and
+    return every ring and `extra` point within 1 m (box) of the robot, in its frame."""
+    x, y = pose[0], pose[1]
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    for k in range(sonar.shape[0]):
+        px = origins[k, 0] + sonar[k] * cos_k[k]
+        py = origins[k, 1] + sonar[k] * sin_k[k]
+        far = sonar[k] >= 1.5
+        ring[slot, k, 0] = math.nan if far else x + c * px - s * py
+        ring[slot, k, 1] = math.nan if far else y + s * px + c * py
+    m, n = ring.shape[0] * ring.shape[1], 0
+    out = np.empty((m + extra.shape[0], 2))
+    for i in range(m + extra.shape[0]):
+        if i < m:
+            qx, qy = (
+                ring[i // ring.shape[1], i % ring.shape[1], 0],
+                ring[i // ring.shape[1], i % ring.shape[1], 1],
+            )
+        else:
+            qx, qy = extra[i - m, 0], extra[i - m, 1]
+        dx, dy = qx - x, qy - y
+        if abs(dx) < 1.0 and abs(dy) < 1.0:
+            out[n, 0] = c * dx + s * dy
+            out[n, 1] = -s * dx + c * dy
+            n += 1
+    return out[:n]
+
+
 def _body_planes() -> np.ndarray:
     """The footprint octagon as half-planes (8, 3): unit normal (a, b) and offset c."""
     fp = robot.FOOTPRINT
@@ -291,21 +324,22 @@ class SafetyFilter:
         self._command = np.zeros(2)
 
     def _observe(self, sonar: np.ndarray, pose: np.ndarray, extra: np.ndarray | None):
-        c, s = math.cos(pose[2]), math.sin(pose[2])
-        px = self._origins[:, 0] + sonar * self._cos
-        py = self._origins[:, 1] + sonar * self._sin
-        slot = self._ring[self._next]
-        slot[:, 0] = pose[0] + c * px - s * py
-        slot[:, 1] = pose[1] + s * px + c * py
-        slot[sonar >= 1.5] = np.nan
+        """Store this scan's echoes (odometry frame) and return the remembered and `extra`
+        points within 1 m (box) of the robot, in the robot frame (K, 2)."""
+        if extra is None or not len(extra):
+            extra = _NO_POINTS
+        out = _observe_points(
+            self._ring,
+            self._next,
+            sonar,
+            self._origins,
+            self._cos,
+            self._sin,
+            pose,
+            np.ascontiguousarray(extra, dtype=np.float64),
+        )
         self._next = (self._next + 1) % self.memory
-        pts = self._ring.reshape(-1, 2)
-        if extra is not None and len(extra):
-            pts = np.vstack([pts, extra])
-        dx, dy = pts[:, 0] - pose[0], pts[:, 1] - pose[1]
-        near = (np.abs(dx) < 1.0) & (np.abs(dy) < 1.0)
-        dx, dy = dx[near], dy[near]
-        return np.column_stack([c * dx + s * dy, -s * dx + c * dy])
+        return out
 
     def filter(
         self,
