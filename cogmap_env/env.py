@@ -335,7 +335,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         coverage = mapper.coverage
         self._coverage_series.append(coverage)
         collisions = physics.collisions.tolist()
-        new_collisions = [c - seen for c, seen in zip(collisions, self._collisions_seen)]
+        new_collisions = [c - s for c, s in zip(collisions, self._collisions_seen, strict=True)]
         values = self.reward_config.rewards(gains.tolist(), new_collisions)
         self._collisions_seen = collisions
         if self.merger is not None and self.merge_every and self.num_cycles % self.merge_every == 0:
