@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 from functools import cached_property
 
 import networkx as nx
+import numba
 import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
@@ -55,6 +56,33 @@ def echo_point(pose: np.ndarray, k: int, r: float) -> np.ndarray:
     px, py = x + r * math.cos(h), y + r * math.sin(h)
     c, s = math.cos(pose[2]), math.sin(pose[2])
     return np.array([pose[0] + c * px - s * py, pose[1] + s * px + c * py])
+
+
+@numba.njit(cache=True)
+def _points_near(count, sum_x, sum_y, min_hits, ox, oy, res, x, y, reach, line_points):
+    """Obstacle points (K, 2) within `reach` m (box) of (x, y): the edge map's points (cells
+    of at least `min_hits` echoes, at their mean echo position; grid origin (ox, oy), cells
+    of `res` m), then the `line_points` (M, 2) in the box."""
+    ny, nx = count.shape
+    ix0 = max(0, int((x - reach - ox) / res))
+    iy0 = max(0, int((y - reach - oy) / res))
+    ix1 = min(nx, int((x + reach - ox) / res) + 1)
+    iy1 = min(ny, int((y + reach - oy) / res) + 1)
+    out = np.empty((max(0, iy1 - iy0) * max(0, ix1 - ix0) + line_points.shape[0], 2))
+    n = 0
+    for iy in range(iy0, iy1):
+        for ix in range(ix0, ix1):
+            c = count[iy, ix]
+            if c >= min_hits:
+                out[n, 0] = sum_x[iy, ix] / c
+                out[n, 1] = sum_y[iy, ix] / c
+                n += 1
+    for k in range(line_points.shape[0]):
+        if abs(line_points[k, 0] - x) < reach and abs(line_points[k, 1] - y) < reach:
+            out[n, 0] = line_points[k, 0]
+            out[n, 1] = line_points[k, 1]
+            n += 1
+    return out[:n]
 
 
 @dataclass
@@ -248,24 +276,19 @@ class PaperRobot:
                 t = np.arange(ln.t0 - 0.1, ln.t1 + 0.1 + 1e-9, 0.05)
                 pts.append(ln.centre + t[:, None] * ln.direction)
             self._line_points = np.vstack(pts)
-        lp = self._line_points
-        near = lp[(np.abs(lp[:, 0] - pose[0]) < reach) & (np.abs(lp[:, 1] - pose[1]) < reach)]
-        return np.vstack([self._near_edges(pose, reach), near])
-
-    def _near_edges(self, pose: np.ndarray, reach: float = 1.0) -> np.ndarray:
-        """The cognitive map's edge points (K, 2) within `reach` m (box) of the robot."""
         e = self.cmap.edges
-        res = e.resolution
-        ny, nx = e.count.shape
-        ix0 = max(0, int((pose[0] - reach - e.origin[0]) / res))
-        iy0 = max(0, int((pose[1] - reach - e.origin[1]) / res))
-        ix1 = min(nx, int((pose[0] + reach - e.origin[0]) / res) + 1)
-        iy1 = min(ny, int((pose[1] + reach - e.origin[1]) / res) + 1)
-        count = e.count[iy0:iy1, ix0:ix1]
-        iy, ix = np.nonzero(count >= self.cmap.min_hits)
-        c = count[iy, ix]
-        return np.column_stack(
-            [e.sum_x[iy0:iy1, ix0:ix1][iy, ix] / c, e.sum_y[iy0:iy1, ix0:ix1][iy, ix] / c]
+        return _points_near(
+            e.count,
+            e.sum_x,
+            e.sum_y,
+            float(self.cmap.min_hits),
+            float(e.origin[0]),
+            float(e.origin[1]),
+            float(e.resolution),
+            float(pose[0]),
+            float(pose[1]),
+            reach,
+            self._line_points,
         )
 
     def _correct(self, sonar: np.ndarray, odom: np.ndarray, omega: float) -> np.ndarray:
