@@ -247,32 +247,27 @@ _NO_POINTS = np.zeros((0, 2))
 
 
 @numba.njit(cache=True)
-def _observe_points(ring, slot, sonar, origins, cos_k, sin_k, pose, extra):
-    """Write the scan's echo points (odometry frame; NaN beyond 1.5 m) into ring[slot] and
-    return every ring and `extra` point within 1 m (box) of the robot, in its frame."""
+def _observe_points(ring, first, sonar, origins, cos_k, sin_k, pose, extra):
+    """Write the scan's echo points (odometry frame; NaN beyond 1.5 m) into rows first ..
+    first + 15 of `ring` (K, 2) and return every ring and `extra` point within 1 m (box) of
+    the robot, in its frame."""
     x, y = pose[0], pose[1]
     c, s = math.cos(pose[2]), math.sin(pose[2])
     for k in range(sonar.shape[0]):
         px = origins[k, 0] + sonar[k] * cos_k[k]
         py = origins[k, 1] + sonar[k] * sin_k[k]
         far = sonar[k] >= 1.5
-        ring[slot, k, 0] = math.nan if far else x + c * px - s * py
-        ring[slot, k, 1] = math.nan if far else y + s * px + c * py
-    m, n = ring.shape[0] * ring.shape[1], 0
-    out = np.empty((m + extra.shape[0], 2))
-    for i in range(m + extra.shape[0]):
-        if i < m:
-            qx, qy = (
-                ring[i // ring.shape[1], i % ring.shape[1], 0],
-                ring[i // ring.shape[1], i % ring.shape[1], 1],
-            )
-        else:
-            qx, qy = extra[i - m, 0], extra[i - m, 1]
-        dx, dy = qx - x, qy - y
-        if abs(dx) < 1.0 and abs(dy) < 1.0:
-            out[n, 0] = c * dx + s * dy
-            out[n, 1] = -s * dx + c * dy
-            n += 1
+        ring[first + k, 0] = math.nan if far else x + c * px - s * py
+        ring[first + k, 1] = math.nan if far else y + s * px + c * py
+    out = np.empty((ring.shape[0] + extra.shape[0], 2))
+    n = 0
+    for points in (ring, extra):
+        for i in range(points.shape[0]):
+            dx, dy = points[i, 0] - x, points[i, 1] - y
+            if abs(dx) < 1.0 and abs(dy) < 1.0:
+                out[n, 0] = c * dx + s * dy
+                out[n, 1] = -s * dx + c * dy
+                n += 1
     return out[:n]
 
 
@@ -329,8 +324,8 @@ class SafetyFilter:
         if extra is None or not len(extra):
             extra = _NO_POINTS
         out = _observe_points(
-            self._ring,
-            self._next,
+            self._ring.reshape(-1, 2),
+            self._next * self._ring.shape[1],
             sonar,
             self._origins,
             self._cos,

@@ -69,14 +69,9 @@ class CornerMap:
         return out
 
 
-def intersection(a: Line, b: Line) -> np.ndarray | None:
-    """Intersection point of the infinite lines of ``a`` and ``b`` (None when parallel)."""
-    t = _intersection_along(a, b)
-    return None if t is None else a.centre + t * a.direction
-
-
 def _intersection_along(a: Line, b: Line) -> float | None:
-    """Position (m) along ``a`` (from its centre) where ``b``'s line crosses it."""
+    """Position (m) along ``a`` (from its centre) where ``b``'s infinite line crosses it
+    (None when parallel)."""
     ux, uy, vx, vy = a._ux, a._uy, b._ux, b._uy
     det = -ux * vy + uy * vx
     if abs(det) < 1e-9:

@@ -73,8 +73,7 @@ class Line:
     @property
     def endpoints(self) -> np.ndarray:
         """(2, 2) end points (m)."""
-        u = self.direction
-        return np.array([self.centre + self.t0 * u, self.centre + self.t1 * u])
+        return np.array(self._ends)
 
     def offset(self, points: np.ndarray) -> np.ndarray:
         """Signed orthogonal distances (m) of ``points`` (K, 2) from the line."""
