@@ -20,6 +20,7 @@ def _run(world: str, n: int, seed: int, steps: int = 3000):
     while env.agents:
         act = agent.act(obs, infos)
         actions.append(np.stack([act[a] for a in sorted(act)]))
+        env.seen_poses = env.robot_poses()  # the true poses of the observations just used
         obs, _, _, _, infos = env.step(act)
     return env, agent, np.array(actions)
 
@@ -53,7 +54,7 @@ def test_full_episode_single_no_wall_collisions_and_heading_held() -> None:
     assert env.mapper.coverage > 0.9
     # the heading filter keeps the estimate close to the truth (world = start o estimate)
     robot = agent._controllers["robot_0"]
-    true = env.robot_poses()[0]
+    true = env.seen_poses[0]
     err = math.remainder(env.start_poses[0][2] + robot.pose[2] - true[2], math.tau)
     assert abs(err) < math.radians(6.0)
 

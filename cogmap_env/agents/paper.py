@@ -19,6 +19,7 @@ Obstacles already followed are recognised by their loops and not followed again.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -43,10 +44,13 @@ from cogmap_env.agents.reactive import (
 )
 from cogmap_env.mapping.cognitive_map import CognitiveMap
 from cogmap_env.mapping.corners import extract_corner_map
+from cogmap_env.mapping.line_fitting import quarter_mean
 from cogmap_env.mapping.topological_graph import shortest_path, waypoints
 from cogmap_env.robot import SONAR_POSES
 
 EXPLORE, FOLLOW, PLAN, GOTO, ESCAPE = "explore", "follow", "plan", "goto", "escape"
+#: The transducers facing backward (within 40 deg of straight back).
+REAR = [10, 11, 12, 13]
 
 
 def echo_point(pose: np.ndarray, k: int, r: float) -> np.ndarray:
@@ -99,14 +103,26 @@ class PaperConfig:
     explore_timeout: int = 400
     stuck_steps: int = 40
     stuck_distance: float = 0.05
+    spin_steps: int = 150
+    #: Steps the map's remembered points may hold the robot still against a forward
+    #: command before the safety filter uses the sonar alone, for `sonar_only_steps`.
+    map_block_steps: int = 12
+    sonar_only_steps: int = 30
     visit_cell: float = 0.5
     known_obstacle_margin: float = 0.35
+    #: Exploring, a direction whose nearest echo within `obstacle_range` m lies off every
+    #: followed boundary scores `obstacle_bonus` more: head for obstacles still to map.
+    obstacle_bonus: float = 4.0
+    obstacle_range: float = 3.0
     #: Score bonus for keeping the current heading until the map's orientation is frozen:
     #: odometry slips in turns, so walls seen before the first turn fix it best.
     straight_bonus: float = 3.0
     #: Heading correction: gain per wall observation and the largest residual (rad) used.
     heading_gain: float = 0.05
     heading_window: float = math.radians(10.0)
+    #: Side-pair wall directions whose mean fixes the map's orientation.
+    axis_samples: int = 60
+    axis_heading_sd: float = math.radians(2.0)
     #: Translation correction against known map lines: gain per observation, the largest
     #: offset (m) between a side wall and a known parallel line that is still a match, and
     #: the longest side reading (m) used.
@@ -126,6 +142,9 @@ class PaperConfig:
     #: trail: the teammate has already mapped that boundary.
     shared_follow_steps: int = 30
     shared_path_radius: float = 0.4
+    #: A follow ends after this many steps within `shared_path_radius` m of the path of a
+    #: boundary the robot already closed (odometry drift can hide it from the approach).
+    retrace_steps: int = 40
 
 
 @dataclass
@@ -140,6 +159,9 @@ class Loop:
     corners: np.ndarray | None = None
     #: Distance (m) at which the boundary was followed.
     distance: float = 0.55
+    #: Why the follow ended: "closed", "lost" (the boundary vanished), "timeout",
+    #: "mapped" (on a teammate's trail or a boundary already closed) or "stuck".
+    reason: str = "closed"
 
     @cached_property
     def boundary(self) -> np.ndarray:
@@ -223,22 +245,36 @@ class PaperRobot:
     follow_path: list[np.ndarray] = field(default_factory=list)
     #: Side-pair echo points (odometry frame, m) of the boundary being followed.
     follow_echoes: list[np.ndarray] = field(default_factory=list)
+    #: Path length (m) at each follow-path point, and the echoes recorded by then.
+    follow_arc: list[float] = field(default_factory=list)
+    follow_marks: list[int] = field(default_factory=list)
     follow_length: float = 0.0
-    #: Consecutive follow steps on a teammate's trail.
+    #: Consecutive follow steps on a teammate's trail, and on a boundary already closed.
     follow_shared: int = 0
+    follow_retraced: int = 0
+    #: Steps into the current follow, times it was taken up again after being held, and
+    #: whether the escape under way takes it up again.
+    follow_steps: int = 0
+    follow_resumes: int = 0
+    resume_follow: bool = False
     loops: list[Loop] = field(default_factory=list)
     route: list[np.ndarray] = field(default_factory=list)
     visits: dict[tuple[int, int], int] = field(default_factory=dict)
-    history: list[np.ndarray] = field(default_factory=list)
+    history: list[tuple[float, float, float]] = field(default_factory=list)
     escape_turn: float = 1.0
     follower: WallFollowing | None = None
     safety: SafetyFilter = field(default_factory=SafetyFilter)
+    #: Consecutive steps the map's points held the robot still; steps left on sonar alone.
+    map_blocked: int = 0
+    sonar_only: int = 0
     failed_targets: list[np.ndarray] = field(default_factory=list)
     pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
     heading_filter: HeadingFilter = field(default_factory=lambda: HeadingFilter())
     #: What linked teammates mapped (their trails, visited cells, obstacle boundaries).
     shared: Shared = field(default_factory=Shared)
     _odom: np.ndarray | None = None
+    _axis_samples: list[float] = field(default_factory=list)
+    _closed_paths: np.ndarray | None = None
     _lines_of: object = None
     _line_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
@@ -250,8 +286,13 @@ class PaperRobot:
         self._visit(pose)
         self.timer += 1
         if self._stuck(pose) and self.state != ESCAPE:
+            # held in a follow: back off, turn away from the boundary and take it up again
+            self.resume_follow = self.state == FOLLOW and self.follow_resumes < 3
             self._enter(ESCAPE)
-            self.escape_turn = 1.0 if self.rng.random() < 0.5 else -1.0
+            if self.resume_follow:
+                self.escape_turn = -1.0 if self.config.follow_side == "left" else 1.0
+            else:
+                self.escape_turn = 1.0 if self.rng.random() < 0.5 else -1.0
         handler = {
             EXPLORE: self._explore,
             FOLLOW: self._follow,
@@ -260,9 +301,32 @@ class PaperRobot:
             ESCAPE: self._escape,
         }[self.state]
         action = handler(sonar, pose)
-        # escaping, trust only what the sonars saw: a drifted map can wall the robot in
-        extra = None if self.state == ESCAPE else self._obstacle_points(pose)
-        return self.safety.filter(sonar, pose, action, extra)
+        # escaping, or held still by the map, trust only what the sonars saw: a drifted
+        # map can wall the robot in
+        trust_map = self.state != ESCAPE and self.sonar_only == 0
+        extra = self._obstacle_points(pose) if trust_map else None
+        out = self.safety.filter(sonar, pose, action, extra)
+        self._watch_map_block(action, out, trust_map)
+        return out
+
+    def _watch_map_block(self, wanted: np.ndarray, out: np.ndarray, trust_map: bool) -> None:
+        """Count the steps the safety filter holds the robot still against a command to
+        move or turn while it uses the map's points; after `map_block_steps` of them, use the
+        sonar alone for `sonar_only_steps` (the map has drifted where the robot stands)."""
+        cfg = self.config
+        if self.sonar_only:
+            self.sonar_only -= 1
+            return
+        held = (
+            trust_map
+            and (wanted[0] > 0.1 or abs(wanted[1]) > 0.1)
+            and abs(out[0]) < 0.05
+            and abs(out[1]) < 0.05
+        )
+        self.map_blocked = self.map_blocked + 1 if held else 0
+        if self.map_blocked >= cfg.map_block_steps:
+            self.map_blocked = 0
+            self.sonar_only = cfg.sonar_only_steps
 
     def _obstacle_points(self, pose: np.ndarray, reach: float = 1.0) -> np.ndarray:
         """Remembered obstacle points (K, 2) near the robot: the map's edge points and its
@@ -315,7 +379,7 @@ class PaperRobot:
         self.pose[1] += kf.scale * (s * fx + c * fy)
         th = kf.predict(th, heading_error(float(odom[2]), float(last[2])), math.hypot(fx, fy))
         rect = self.cmap.rectifier
-        if rect.theta is not None and abs(omega) < 0.5:
+        if abs(omega) < 0.5:
             for side, sign in (("left", 1.0), ("right", -1.0)):
                 front, rear = SIDE_PAIRS[side]
                 a, b = float(sonar[front]), float(sonar[rear])
@@ -324,12 +388,44 @@ class PaperRobot:
                 phi = math.atan2(a - b, PAIR_BASELINE)
                 if abs(phi) > math.radians(12.0):
                     continue
-                residual = math.remainder(th + sign * phi - rect.theta, math.pi / 2)
-                th = kf.correct(th, residual)
+                if not rect.frozen:
+                    # only while driving straight: a robot held still or turning by
+                    # clutter repeats one bad reading
+                    if abs(omega) < 0.2 and math.hypot(fx, fy) > 0.01:
+                        self._observe_axis(th + sign * phi, kf.heading_sd)
+                elif rect.theta is not None:
+                    residual = math.remainder(th + sign * phi - rect.theta, math.pi / 2)
+                    th = kf.correct(th, residual)
         self.pose[2] = math.remainder(th, math.tau)
         if rect.frozen and abs(omega) < 0.5:
             self._correct_position(sonar)
         return self.pose.copy()
+
+    def _observe_axis(self, wall: float, heading_sd: float) -> None:
+        """Collect a straight wall's direction (rad, odometry frame) seen by a side pair
+        before the map's orientation is frozen, while the heading is still good to
+        `axis_heading_sd` (rad); freeze it at their mean modulo 90 deg (samples beyond 2.5
+        robust standard deviations dropped) with `axis_samples` in, or with at least a
+        third of them once the heading has become worse.
+
+        Odometry has drifted least at the start, so the first walls fix the axes best: the
+        map's own lines come later and hold the heading drift of their time. One pair
+        reading is about 6 deg off (sonar noise over the 0.23 m baseline); the mean of 60
+        is within about 1 deg.
+        """
+        samples = self._axis_samples
+        cfg = self.config
+        good = heading_sd < cfg.axis_heading_sd
+        if good:
+            samples.append(wall)
+        if len(samples) < (cfg.axis_samples if good else cfg.axis_samples // 3):
+            return
+        mean = quarter_mean(samples, np.ones(len(samples)))
+        off = np.array([math.remainder(a - mean, math.pi / 2) for a in samples])
+        spread = 1.4826 * float(np.median(np.abs(off)))
+        keep = np.abs(off) <= 2.5 * spread
+        self.cmap.rectifier.fix(mean + float(off[keep].mean()))
+        samples.clear()
 
     def _correct_position(self, sonar: np.ndarray) -> None:
         """Pull the position estimate toward the known map lines the side pairs see.
@@ -384,12 +480,24 @@ class PaperRobot:
         self.visits[key] = self.visits.get(key, 0) + 1
 
     def _stuck(self, pose: np.ndarray) -> bool:
-        self.history.append(pose[:2].copy())
-        n = self.config.stuck_steps
-        if len(self.history) > n:
-            self.history.pop(0)
-            return math.dist(self.history[0], self.history[-1]) < self.config.stuck_distance
-        return False
+        """Whether the robot has been held in place: it moved less than `stuck_distance` m
+        in the last `stuck_steps` without turning (45 deg or more in all), or in the last
+        `spin_steps` whatever it turned (turning in place cannot last longer)."""
+        cfg = self.config
+        h = self.history
+        h.append((float(pose[0]), float(pose[1]), float(pose[2])))
+        if len(h) > cfg.spin_steps:
+            h.pop(0)
+        if len(h) > cfg.spin_steps - 1 and math.dist(h[0][:2], h[-1][:2]) < cfg.stuck_distance:
+            return True
+        n = cfg.stuck_steps
+        if len(h) <= n:
+            return False
+        first, last = h[-n - 1], h[-1]
+        if math.dist(first[:2], last[:2]) >= cfg.stuck_distance:
+            return False
+        turned = sum(abs(heading_error(b[2], a[2])) for a, b in zip(h[-n - 1 :], h[-n:]))
+        return turned < math.radians(45.0)
 
     # ------------------------------------------------------------------ states
     def _explore(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -409,39 +517,82 @@ class PaperRobot:
 
     def _start_follow(self, pose: np.ndarray) -> None:
         self._enter(FOLLOW)
-        self.follower = WallFollowing(
-            self.config.follow_side, self.config.follow_distance, acquire=True, narrow_gaps=True
-        )
+        self.follower = self._new_follower()
+        self.follow_steps = 0
+        self.follow_resumes = 0
         self.follow_path = [pose[:2].copy()]
+        self.follow_arc = [0.0]
+        self.follow_marks = [0]
         self.follow_echoes = []
         self.follow_length = 0.0
         self.follow_shared = 0
+        self.follow_retraced = 0
+
+    def _new_follower(self) -> WallFollowing:
+        cfg = self.config
+        return WallFollowing(cfg.follow_side, cfg.follow_distance, acquire=True, narrow_gaps=True)
 
     def _follow(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
         cfg = self.config
+        self.follow_steps += 1
         last = self.follow_path[-1]
         step = math.dist(last, pose[:2])
+        loop_from = None
         if step > 0.05:
             self.follow_path.append(pose[:2].copy())
             self.follow_length += step
-        start = self.follow_path[0]
-        closed = (
-            self.follow_length > cfg.loop_min_length
-            and math.dist(start, pose[:2]) < cfg.loop_close_distance
-        )
+            self.follow_arc.append(self.follow_length)
+            self.follow_marks.append(len(self.follow_echoes))
+            loop_from = self._cycle_start(pose)
+        closed = loop_from is not None
         self.follower.axis = self.cmap.rectifier.theta
         action, event = self.follower.step(sonar, pose)
         if event == "follow":
             self._record_side_echoes(sonar, pose)
         self.follow_shared = self.follow_shared + 1 if self._on_shared_trail(pose) else 0
-        mapped = self.follow_shared >= cfg.shared_follow_steps
-        if closed or mapped or event == "lost" or self.timer > cfg.follow_timeout:
-            path = np.array(self.follow_path)
-            corners = self._loop_corners(path) if closed else None
-            self.loops.append(Loop(path, closed, cfg.follow_side, corners, cfg.follow_distance))
+        self.follow_retraced = self.follow_retraced + 1 if self._on_closed_loop(pose) else 0
+        mapped = (
+            self.follow_shared >= cfg.shared_follow_steps
+            or self.follow_retraced >= cfg.retrace_steps
+        )
+        if closed or mapped or event == "lost" or self.follow_steps > cfg.follow_timeout:
+            path = np.array(self.follow_path[loop_from or 0 :])
+            corners = self._loop_corners(path, self.follow_marks[loop_from]) if closed else None
+            why = "closed" if closed else "mapped" if mapped else event
+            why = why if why in ("closed", "mapped", "lost") else "timeout"
+            self.loops.append(
+                Loop(path, closed, cfg.follow_side, corners, cfg.follow_distance, why)
+            )
+            self._closed_paths = None
             self._enter(PLAN)
             return np.zeros(2)
         return action
+
+    def _cycle_start(self, pose: np.ndarray) -> int | None:
+        """The index of the earliest follow-path point, at least `loop_min_length` m of
+        path back, within `loop_close_distance` m of the robot: the boundary has come round
+        (to the start, or, around a room left through no door, to a later point)."""
+        cfg = self.config
+        n = bisect.bisect_right(self.follow_arc, self.follow_length - cfg.loop_min_length)
+        if n == 0:
+            return None
+        p = np.asarray(self.follow_path[:n])
+        near = np.flatnonzero(
+            (p[:, 0] - pose[0]) ** 2 + (p[:, 1] - pose[1]) ** 2 < cfg.loop_close_distance**2
+        )
+        return int(near[0]) if len(near) else None
+
+    def _on_closed_loop(self, pose: np.ndarray) -> bool:
+        """Whether the robot is within `shared_path_radius` m of the path of a boundary
+        it already closed (it is following that boundary again)."""
+        if self._closed_paths is None:
+            paths = [lp.path for lp in self.loops if lp.closed]
+            self._closed_paths = np.vstack(paths) if paths else np.zeros((0, 2))
+        p = self._closed_paths
+        if not len(p):
+            return False
+        d2 = (p[:, 0] - pose[0]) ** 2 + (p[:, 1] - pose[1]) ** 2
+        return bool(d2.min() < self.config.shared_path_radius**2)
 
     def _on_shared_trail(self, pose: np.ndarray) -> bool:
         """Whether a teammate's trail passes within `shared_path_radius` m of the robot."""
@@ -459,15 +610,16 @@ class PaperRobot:
             if sonar[k] < reach:
                 self.follow_echoes.append(echo_point(pose, int(k), float(sonar[k])))
 
-    def _loop_corners(self, path: np.ndarray) -> np.ndarray:
+    def _loop_corners(self, path: np.ndarray, first_echo: int = 0) -> np.ndarray:
         """The convex corners (K, 2) of the boundary just followed around `path`: lines
-        fitted to the side pair's echoes of that boundary alone (one revolution of drift,
-        no cone-smeared corner echoes, no other wall to merge with)."""
-        if len(self.follow_echoes) < 4:
+        fitted to the side pair's echoes of that boundary alone (from `first_echo` on: one
+        revolution of drift, no cone-smeared corner echoes, no other wall to merge with)."""
+        echoes = self.follow_echoes[first_echo:]
+        if len(echoes) < 4:
             return np.zeros((0, 2))
         cm = self.cmap
         local = extract_corner_map(
-            np.array(self.follow_echoes),
+            np.array(echoes),
             cm.line_resolution,
             free_points=path,
             rectifier=cm.rectifier,
@@ -501,9 +653,20 @@ class PaperRobot:
 
     def _escape(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
         if self.timer < 10:
-            return np.array([-0.4, 0.0]) if sonar[8:16].min() > 0.3 else np.zeros(2)
+            return np.array([-0.4, 0.0]) if sonar[REAR].min() > 0.3 else np.zeros(2)
+        if self.timer == 10:
+            # turn toward the side with more room (a wedged robot cannot turn the other way)
+            left, right = float(sonar[0:3].min()), float(sonar[5:8].min())
+            if abs(left - right) > 0.1:
+                self.escape_turn = 1.0 if left > right else -1.0
         if self.timer < 25:
             return np.array([0.0, self.escape_turn])
+        if self.resume_follow:
+            self.resume_follow = False
+            self.follow_resumes += 1
+            self._enter(FOLLOW)
+            self.follower = self._new_follower()
+            return np.zeros(2)
         self.heading = self._open_heading(sonar, pose)
         self.route = []
         self._enter(EXPLORE)
@@ -559,11 +722,27 @@ class PaperRobot:
                 key = (int(x // cell), int(y // cell))
                 novelty += key not in self.visits and key not in self.shared.cells
             score = novelty + 0.2 * reach + self.rng.uniform(0.0, 0.5)
+            if self._unmapped_echo(sonar, pose, near or [k]):
+                score += self.config.obstacle_bonus
             if not rect.frozen and abs(rel) < math.radians(10.0):
                 score += self.config.straight_bonus
             if score > best_score:
                 best, best_score = h, score
         return best
+
+    def _unmapped_echo(self, sonar: np.ndarray, pose: np.ndarray, beams: list[int]) -> bool:
+        """Whether the nearest echo of `beams` lies within `obstacle_range` m and away
+        from every boundary already followed (an obstacle still to map)."""
+        k = min(beams, key=lambda j: float(sonar[j]))
+        if not 0.5 < float(sonar[k]) < self.config.obstacle_range:
+            return False
+        return not self._on_followed_boundary(echo_point(pose, k, float(sonar[k])), 0.5)
+
+    def _on_followed_boundary(self, point: np.ndarray, margin: float) -> bool:
+        """Whether `point` (odometry frame) lies within `margin` m of a boundary the robot
+        (or a teammate, when maps are shared) followed."""
+        boundaries = [loop.boundary for loop in self.loops] + self.shared.boundaries
+        return any(len(b) and np.min(np.hypot(*(b - point).T)) < margin for b in boundaries)
 
     def _away_from_obstacle(self, sonar: np.ndarray, pose: np.ndarray) -> float:
         """After a loop: leave perpendicular to the boundary, away from the obstacle."""
@@ -580,9 +759,7 @@ class PaperRobot:
             return False
         k = FRONT[int(np.argmin(sonar[FRONT]))]
         echo = echo_point(pose, k, float(sonar[k]))
-        margin = self.config.known_obstacle_margin
-        boundaries = [loop.boundary for loop in self.loops] + self.shared.boundaries
-        return any(len(b) and np.min(np.hypot(*(b - echo).T)) < margin for b in boundaries)
+        return self._on_followed_boundary(echo, self.config.known_obstacle_margin)
 
     def _route_to_unvisited_partition(self, pose: np.ndarray) -> list[np.ndarray]:
         """Axis-parallel waypoints (odometry frame) to the nearest unvisited free partition."""

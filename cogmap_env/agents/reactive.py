@@ -86,7 +86,9 @@ class WallFollowing:
     robot keeps to the obstacle rather than the far wall.
     With `acquire` it starts facing an obstacle: it approaches it and turns away in place
     until the side pair sees it (`search_length` m of approach without one: lost).
-    `step` returns (action, event) with event in "follow", "concave", "convex", "lost".
+    Closing in on or backing off from the wall, the robot holds at most `max_approach`
+    (rad) to it. `step` returns (action, event) with event in "follow", "concave", "convex",
+    "lost".
     """
 
     def __init__(
@@ -98,12 +100,18 @@ class WallFollowing:
         search_length: float = 1.2,
         acquire: bool = False,
         narrow_gaps: bool = False,
+        max_approach: float = math.radians(17.0),
+        turn_at: float | None = None,
     ) -> None:
         if side not in SIDE_PAIRS:
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
         self.side, self.distance, self.speed = side, distance, speed
         self.pass_length = max(0.1, distance - 0.25) if pass_length is None else pass_length
         self.search_length = search_length
+        self.max_approach = max_approach
+        #: Front reading (m) at which a wall ahead makes it turn in place: the robot's
+        #: centre then stands about `distance` from that wall.
+        self.turn_at = distance - 0.15 if turn_at is None else turn_at
         self.toward = -1.0 if side == "right" else 1.0  # sign of a turn toward the wall
         self.phase = "acquire" if acquire else "track"
         self.narrow_gaps = narrow_gaps
@@ -111,6 +119,7 @@ class WallFollowing:
         self._approach_from: np.ndarray | None = None  # where the acquire approach began
         self._mark = np.zeros(3)
         self._target = 0.0
+        self._wall_dir: float | None = None
         #: The walls' dominant orientation (rad) in the pose frame, when known: the convex
         #: manoeuvre then drives and turns along these axes, never diagonally at a corner.
         self.axis: float | None = None
@@ -131,7 +140,7 @@ class WallFollowing:
         front_range = front_distance(sonar)
         if self.phase == "acquire":
             return self._acquire(sonar, pose, front_range)
-        blocked = front_range < self.distance + 0.05
+        blocked = front_range < self.turn_at
         wall = side_wall(sonar, self.side, max_range=self.distance + 0.6)
         # blocked right where the tracked side wall ends is a narrow gap past a convex
         # corner, not a concave one (during a concave turn the side pair loses the wall)
@@ -140,14 +149,16 @@ class WallFollowing:
         turning_past = self.narrow_gaps and self.phase in ("pass", "turn")
         if blocked and not (gap or turning_past):
             self.phase, self._last = "track", "concave"
+            self._wall_dir = None
             return np.array([0.0, -self.toward]), "concave"
         self._last = "follow"
         travelled = math.hypot(pose[0] - self._mark[0], pose[1] - self._mark[1])
         if self.phase == "track":
             if wall is not None:
+                self._remember_wall(pose, wall)
                 return self._track(sonar, wall), "follow"
             self.phase, self._mark = "pass", np.array(pose, dtype=float)
-            self._target = self._snap(float(pose[2]))
+            self._target = self._snap(self._wall_heading(pose))
             travelled = 0.0
         if self.phase == "pass":
             # a wall ahead while passing a convex corner is a narrow gap: turn early
@@ -170,15 +181,27 @@ class WallFollowing:
             return np.zeros(2), "lost"
         return self._straight(pose, self._target), "convex"
 
+    def _remember_wall(self, pose: np.ndarray, wall: tuple[float, float]) -> None:
+        """Average the tracked wall's direction (rad, pose frame) over the last steps."""
+        direction = float(pose[2]) + self.toward * wall[1]
+        if self._wall_dir is None:
+            self._wall_dir = direction
+        else:
+            self._wall_dir += 0.2 * heading_error(direction, self._wall_dir)
+
+    def _wall_heading(self, pose: np.ndarray) -> float:
+        """The direction (rad) of the wall just tracked, else the current heading."""
+        return float(pose[2]) if self._wall_dir is None else self._wall_dir
+
     def _acquire(self, sonar: np.ndarray, pose: np.ndarray, front: float) -> tuple[np.ndarray, str]:
         """Bring the obstacle ahead onto the follow side: approach it, then turn away from
         it in place until the side pair sees it."""
         if side_wall(sonar, self.side, max_range=self.distance + 0.2) is not None:
             self.phase = "track"
             return self.step(sonar, pose)
-        if front < self.distance + 0.35 or self._approach_from is None:
+        if front < self.turn_at or self._approach_from is None:
             self._approach_from = np.array(pose, dtype=float)
-        if front < self.distance + 0.35:
+        if front < self.turn_at:
             self._last = "concave"
             return np.array([0.0, -self.toward]), "concave"
         start = self._approach_from
@@ -190,9 +213,12 @@ class WallFollowing:
     def _track(self, sonar: np.ndarray, wall: tuple[float, float]) -> np.ndarray:
         d, angle = wall
         toward = self.toward
-        # angle > 0: the wall diverges ahead, so turn toward it; err > 0: too far
-        err = float(np.clip(d - self.distance, -0.4, 0.4))
-        turn = toward * (2.0 * err + 1.5 * angle)
+        # angle > 0: the wall diverges ahead, so turn toward it; err > 0: too far. The
+        # distance error sets the angle to hold to the wall, at most `max_approach`: at
+        # steeper angles the side transducers see the wall specularly and lose it.
+        err = d - self.distance
+        hold = float(np.clip(1.33 * err, -self.max_approach, self.max_approach))
+        turn = toward * 1.5 * (angle + hold)
         diagonal = float(sonar[DIAGONAL[self.side]])
         if diagonal < 0.7 * (self.distance - DIAGONAL_OFFSET) / DIAGONAL_SIN:  # wall ahead-side
             turn -= toward * 0.6

@@ -224,6 +224,12 @@ class Rectifier:
                 self.frozen = sum(lengths) >= self.freeze_length
         return self.theta
 
+    def fix(self, theta: float) -> None:
+        """Freeze the orientation at ``theta`` (rad, taken modulo pi/2), measured by other
+        means (e.g. the side sonar pairs along walls before odometry drifts)."""
+        self.theta = wrap_quarter(theta)
+        self.frozen = True
+
     def snap(self, line: Line) -> Line:
         """``line`` refitted along the nearest dominant axis when within ``snap_tol``."""
         if self.theta is None:
