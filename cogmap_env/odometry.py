@@ -3,6 +3,8 @@
 Error model: the odometry motion model of Probabilistic Robotics (Thrun, Burgard, Fox,
 table 5.6) applied to every 100 ms motion increment (rot1, trans, rot2), plus a constant
 per-robot scale bias drawn at reset (Stage: +/-1.5 % on translation, +/-2.5 % on rotation).
+The rotation noise comes from what the wheels turn: a sideways slide (contact with a
+wall) or an increment under 5 mm adds no bearing noise (as in AMCL).
 The estimate starts at (0, 0, 0); the true start pose is unknown to the robot.
 """
 
@@ -60,6 +62,10 @@ def _wrap(angle):
     return angle - math.tau * math.floor((angle + math.pi) / math.tau)
 
 
+#: Increments shorter than this (m) are too short to take a bearing from.
+MIN_BEARING_TRANSLATION = 0.005
+
+
 @numba.njit(cache=True)
 def _integrate(estimate, previous, current, scale, alphas, noise, dt, velocity):
     """Advance estimates (N, 3) by the noisy increments between true poses; fill velocity;
@@ -78,10 +84,18 @@ def _integrate(estimate, previous, current, scale, alphas, noise, dt, velocity):
                 rot1 = _wrap(rot1 - math.pi)
                 trans = -trans
         rot2 = _wrap(dtheta - rot1)
+        # noise as the wheels see the motion: a sideways slide (a wall contact) or an
+        # increment too short to take a bearing from turns the wheels only by the rotation;
+        # its bearing of up to +/-90 deg must not add rotation noise (AMCL does the same)
+        lateral = abs(-dx * math.sin(previous[r, 2]) + dy * math.cos(previous[r, 2]))
+        if abs(trans) < MIN_BEARING_TRANSLATION or lateral > 0.5 * abs(trans):
+            n_rot1 = n_rot2 = 0.5 * dtheta
+        else:
+            n_rot1, n_rot2 = rot1, rot2
         a1, a2, a3, a4 = alphas[0], alphas[1], alphas[2], alphas[3]
-        sd_rot1 = math.sqrt(a1 * rot1 * rot1 + a2 * trans * trans)
-        sd_trans = math.sqrt(a3 * trans * trans + a4 * (rot1 * rot1 + rot2 * rot2))
-        sd_rot2 = math.sqrt(a1 * rot2 * rot2 + a2 * trans * trans)
+        sd_rot1 = math.sqrt(a1 * n_rot1 * n_rot1 + a2 * trans * trans)
+        sd_trans = math.sqrt(a3 * trans * trans + a4 * (n_rot1 * n_rot1 + n_rot2 * n_rot2))
+        sd_rot2 = math.sqrt(a1 * n_rot2 * n_rot2 + a2 * trans * trans)
         n0, n1, n2 = (noise[r, 0], noise[r, 1], noise[r, 2]) if noisy else (0.0, 0.0, 0.0)
         h_rot1 = (rot1 + sd_rot1 * n0) * scale[r, 1]
         h_trans = (trans + sd_trans * n1) * scale[r, 0]

@@ -49,6 +49,9 @@ from cogmap_env.mapping.topological_graph import shortest_path, waypoints
 from cogmap_env.robot import SONAR_POSES
 
 EXPLORE, FOLLOW, PLAN, GOTO, ESCAPE = "explore", "follow", "plan", "goto", "escape"
+#: Clearance (m) the safety filter keeps: a little more than the default, since the
+#: agent drives close along boundaries whose corners sonar may miss.
+SAFETY_MARGIN = 0.12
 #: The transducers facing backward (within 40 deg of straight back).
 REAR = [10, 11, 12, 13]
 
@@ -95,6 +98,13 @@ class PaperConfig:
 
     follow_side: str = "left"
     follow_distance: float = 0.55
+    #: Observations one side-pair echo of a followed boundary counts for in the cognitive
+    #: map's edge points (0: the map uses the local grid alone, as in the paper).
+    echo_weight: float = 2.0
+    #: Speed (fraction of the top speed) along a straight boundary.
+    follow_speed: float = 0.7
+    #: Front reading (m) at which the follower turns in place at a wall ahead.
+    follow_turn_at: float = 0.5
     approach_distance: float = 0.75
     loop_close_distance: float = 0.4
     loop_min_length: float = 3.0
@@ -104,10 +114,11 @@ class PaperConfig:
     stuck_steps: int = 40
     stuck_distance: float = 0.05
     spin_steps: int = 150
-    #: Steps the map's remembered points may hold the robot still against a forward
-    #: command before the safety filter uses the sonar alone, for `sonar_only_steps`.
+    #: Steps the map's remembered points may hold the robot still before the safety
+    #: filter counts them `map_slack` m farther away, for `map_relaxed_steps`.
     map_block_steps: int = 12
-    sonar_only_steps: int = 30
+    map_relaxed_steps: int = 30
+    map_slack: float = 0.08
     visit_cell: float = 0.5
     known_obstacle_margin: float = 0.35
     #: Exploring, a direction whose nearest echo within `obstacle_range` m lies off every
@@ -120,6 +131,8 @@ class PaperConfig:
     #: Heading correction: gain per wall observation and the largest residual (rad) used.
     heading_gain: float = 0.05
     heading_window: float = math.radians(10.0)
+    #: The longest side-pair reading (m) used to measure the heading.
+    heading_range: float = 0.9
     #: Side-pair wall directions whose mean fixes the map's orientation.
     axis_samples: int = 60
     axis_heading_sd: float = math.radians(2.0)
@@ -201,11 +214,13 @@ class HeadingFilter:
         window: float = math.radians(12.0),
     ) -> None:
         self.scale = 1.0
-        self.translation_scale = 1.0
         self.p = [[1e-6, 0.0], [0.0, scale_sd**2]]
         self.r = sigma**2
         self.gate = gate
         self.window = window
+        self.relock_count = 20
+        self.relock_spread = math.radians(8.0)
+        self._rejected: list[float] = []
 
     @property
     def heading_sd(self) -> float:
@@ -225,11 +240,28 @@ class HeadingFilter:
         (a, b), (_, d) = self.p
         s = a + self.r
         if residual * residual > min(self.gate * self.gate * s, self.window**2):
-            return heading
+            return self._relock(heading, residual)
+        self._rejected.clear()
         k0, k1 = a / s, b / s
         self.scale = min(max(self.scale - k1 * residual, 0.95), 1.05)
         self.p = [[(1 - k0) * a, (1 - k0) * b], [(1 - k0) * b, d - k1 * b]]
         return heading - k0 * residual
+
+    def _relock(self, heading: float, residual: float) -> float:
+        """Gated residuals that keep agreeing mean the heading itself is off (a slip
+        larger than the gate): after `relock_count` in a row within `relock_spread` (rad)
+        of their median, the heading jumps by that median."""
+        rejected = self._rejected
+        rejected.append(residual)
+        if len(rejected) < self.relock_count:
+            return heading
+        del rejected[: -self.relock_count]
+        median = float(np.median(rejected))
+        if sum(abs(r - median) < self.relock_spread for r in rejected) < 0.75 * len(rejected):
+            return heading
+        rejected.clear()
+        self.p[0][0] = max(self.p[0][0], self.r)
+        return heading - median
 
 
 @dataclass
@@ -263,10 +295,10 @@ class PaperRobot:
     history: list[tuple[float, float, float]] = field(default_factory=list)
     escape_turn: float = 1.0
     follower: WallFollowing | None = None
-    safety: SafetyFilter = field(default_factory=SafetyFilter)
-    #: Consecutive steps the map's points held the robot still; steps left on sonar alone.
+    safety: SafetyFilter = field(default_factory=lambda: SafetyFilter(margin=SAFETY_MARGIN))
+    #: Consecutive steps the map's points held the robot still; steps left relaxed.
     map_blocked: int = 0
-    sonar_only: int = 0
+    map_relaxed: int = 0
     failed_targets: list[np.ndarray] = field(default_factory=list)
     pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
     heading_filter: HeadingFilter = field(default_factory=lambda: HeadingFilter())
@@ -301,24 +333,27 @@ class PaperRobot:
             ESCAPE: self._escape,
         }[self.state]
         action = handler(sonar, pose)
-        # escaping, or held still by the map, trust only what the sonars saw: a drifted
-        # map can wall the robot in
-        trust_map = self.state != ESCAPE and self.sonar_only == 0
-        extra = self._obstacle_points(pose) if trust_map else None
+        # escaping, trust only what the sonars saw: a drifted map can wall the robot in
+        extra = None if self.state == ESCAPE else self._obstacle_points(pose)
+        if extra is not None and self.map_relaxed:
+            # held still by the map: its points count `map_slack` m farther away
+            d = extra - pose[:2]
+            extra = extra + self.config.map_slack * d / np.maximum(np.hypot(*d.T), 1e-6)[:, None]
         out = self.safety.filter(sonar, pose, action, extra)
-        self._watch_map_block(action, out, trust_map)
+        self._watch_map_block(action, out, extra is not None)
         return out
 
-    def _watch_map_block(self, wanted: np.ndarray, out: np.ndarray, trust_map: bool) -> None:
+    def _watch_map_block(self, wanted: np.ndarray, out: np.ndarray, used_map: bool) -> None:
         """Count the steps the safety filter holds the robot still against a command to
-        move or turn while it uses the map's points; after `map_block_steps` of them, use the
-        sonar alone for `sonar_only_steps` (the map has drifted where the robot stands)."""
+        move or turn while it uses the map's points; after `map_block_steps` of them, the
+        map's points count `map_slack` m farther away for `map_relaxed_steps` (the map has
+        drifted where the robot stands, but a real corner stays an obstacle)."""
         cfg = self.config
-        if self.sonar_only:
-            self.sonar_only -= 1
+        if self.map_relaxed:
+            self.map_relaxed -= 1
             return
         held = (
-            trust_map
+            used_map
             and (wanted[0] > 0.1 or abs(wanted[1]) > 0.1)
             and abs(out[0]) < 0.05
             and abs(out[1]) < 0.05
@@ -326,7 +361,7 @@ class PaperRobot:
         self.map_blocked = self.map_blocked + 1 if held else 0
         if self.map_blocked >= cfg.map_block_steps:
             self.map_blocked = 0
-            self.sonar_only = cfg.sonar_only_steps
+            self.map_relaxed = cfg.map_relaxed_steps
 
     def _obstacle_points(self, pose: np.ndarray, reach: float = 1.0) -> np.ndarray:
         """Remembered obstacle points (K, 2) near the robot: the map's edge points and its
@@ -372,18 +407,19 @@ class PaperRobot:
         c, s = math.cos(last[2]), math.sin(last[2])
         dx, dy = odom[0] - last[0], odom[1] - last[1]
         fx, fy = c * dx + s * dy, -s * dx + c * dy
+        cfg = self.config
         kf = self.heading_filter
         th = float(self.pose[2])
         c, s = math.cos(th), math.sin(th)
-        self.pose[0] += kf.scale * (c * fx - s * fy)
-        self.pose[1] += kf.scale * (s * fx + c * fy)
+        self.pose[0] += c * fx - s * fy
+        self.pose[1] += s * fx + c * fy
         th = kf.predict(th, heading_error(float(odom[2]), float(last[2])), math.hypot(fx, fy))
         rect = self.cmap.rectifier
         if abs(omega) < 0.5:
             for side, sign in (("left", 1.0), ("right", -1.0)):
                 front, rear = SIDE_PAIRS[side]
                 a, b = float(sonar[front]), float(sonar[rear])
-                if not (0.15 < a < 0.9 and 0.15 < b < 0.9):
+                if not (0.15 < a < cfg.heading_range and 0.15 < b < cfg.heading_range):
                     continue
                 phi = math.atan2(a - b, PAIR_BASELINE)
                 if abs(phi) > math.radians(12.0):
@@ -530,7 +566,14 @@ class PaperRobot:
 
     def _new_follower(self) -> WallFollowing:
         cfg = self.config
-        return WallFollowing(cfg.follow_side, cfg.follow_distance, acquire=True, narrow_gaps=True)
+        return WallFollowing(
+            cfg.follow_side,
+            cfg.follow_distance,
+            cfg.follow_speed,
+            acquire=True,
+            narrow_gaps=True,
+            turn_at=cfg.follow_turn_at,
+        )
 
     def _follow(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
         cfg = self.config
@@ -608,7 +651,10 @@ class PaperRobot:
         reach = self.config.follow_distance + 0.3
         for k in SIDE_PAIRS[self.config.follow_side]:
             if sonar[k] < reach:
-                self.follow_echoes.append(echo_point(pose, int(k), float(sonar[k])))
+                echo = echo_point(pose, int(k), float(sonar[k]))
+                self.follow_echoes.append(echo)
+                if self.config.echo_weight:
+                    self.cmap.edges.add(echo, self.config.echo_weight)
 
     def _loop_corners(self, path: np.ndarray, first_echo: int = 0) -> np.ndarray:
         """The convex corners (K, 2) of the boundary just followed around `path`: lines

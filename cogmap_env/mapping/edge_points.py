@@ -87,6 +87,18 @@ class EdgePointMap:
         if added:
             self.version += 1
 
+    def add(self, xy: np.ndarray, weight: float = 1.0) -> None:
+        """Add one sure obstacle point ``xy`` (2,) m as ``weight`` observations (e.g. a
+        side sonar's square-on echo of a wall being followed)."""
+        x, y = float(xy[0]), float(xy[1])
+        self._grow(np.array([x, y]), np.array([x, y]))
+        ix = int(np.floor((x - self.origin[0]) / self.resolution))
+        iy = int(np.floor((y - self.origin[1]) / self.resolution))
+        self.count[iy, ix] += weight
+        self.sum_x[iy, ix] += weight * x
+        self.sum_y[iy, ix] += weight * y
+        self.version += 1
+
     def points(self, min_count: float = 1.0) -> tuple[np.ndarray, np.ndarray]:
         """Mean positions (K, 2) of the remembered edge cells and their observation counts."""
         iy, ix = np.nonzero(self.count >= min_count)
