@@ -144,3 +144,19 @@ def test_filled_obstacle_and_open_wall_run():
     g = corner_graph_from_points(run, 0.1, free_points=np.array([[1.0, 1.0]]))
     assert [d["kind"] for _, d in g.nodes(data=True)] == ["concave"]
     assert g.number_of_edges() == 0
+
+
+def test_edge_map_takes_weighted_sure_points_and_grows():
+    from cogmap_env.mapping.edge_points import EdgePointMap
+
+    edges = EdgePointMap(resolution=0.05, extent=2.0)
+    version = edges.version
+    edges.add(np.array([0.512, -0.311]), weight=2.0)
+    edges.add(np.array([0.522, -0.321]), weight=2.0)  # the same 5 cm cell
+    edges.add(np.array([5.0, 3.0]), weight=1.0)  # outside the initial 2 x 2 m: it grows
+    pts, w = edges.points(min_count=2.0)
+    assert edges.version == version + 3
+    np.testing.assert_allclose(pts, [[0.517, -0.316]], atol=1e-9)
+    np.testing.assert_allclose(w, [4.0])
+    pts, _ = edges.points(min_count=1.0)
+    assert any(np.allclose(p, [5.0, 3.0]) for p in pts)

@@ -8,7 +8,10 @@ import numpy as np
 import pytest
 
 import cogmap_env
-from cogmap_env.agents.paper import PaperAgent
+from cogmap_env.agents.paper import HeadingFilter, PaperAgent, PaperConfig, PaperRobot
+from cogmap_env.merging import merge, true_relative_transform
+from cogmap_env.merging.geometry import transform_error
+from cogmap_env.world import World
 
 
 def _run(world: str, n: int, seed: int, steps: int = 3000):
@@ -72,10 +75,27 @@ def test_two_robots_full_episode_no_wall_collisions(two_robots) -> None:
 
 
 @pytest.mark.slow
+def test_two_robots_maps_merge_near_the_true_relative_pose(two_robots) -> None:
+    """The two maps agree well enough that the merger's best transform (grid-correlation
+    fallback, ICP-refined) is the true relative start pose: 0.13-0.32 m and 0.6-1.7 deg off
+    on seeds 0-7. This world is nearly point-symmetric, so the merge is (rightly) refused as
+    ambiguous on most seeds; the test checks the geometry, not the acceptance."""
+    env, agent, _ = two_robots
+    maps = list(agent.maps().values())
+    result = merge(maps[0], maps[1], correlation="fallback")
+    assert result.transform is not None
+    err = transform_error(
+        result.transform, true_relative_transform(env.start_poses[0], env.start_poses[1])
+    )
+    assert err[0] < 0.4 and err[1] < math.radians(3.0)
+
+
+@pytest.mark.slow
 @pytest.mark.xfail(
-    reason="seed 0: the nearest corner of the other robot's map is 0.55 m away or more "
-    "(need 3 within 30 cm): each map holds its robot's drift (0.1-0.6 m on paper_single "
-    "seeds 0-3) and the two robots map mostly different obstacles"
+    reason="seeds 0-7 give 2, 3, 4, 0, 1, 1, 1, 2 corners within 30 cm (need 3; seed 0: "
+    "0.17, 0.30, 0.45 m): each map is 0.1-0.3 m off in the world (position drift, and a "
+    "0.6 deg median error of the map axes rotates it about the start), and the two robots "
+    "map only some corners in common (the room's corners and one or two obstacles)"
 )
 def test_two_robots_corner_maps_overlap(two_robots) -> None:
     env, agent, _ = two_robots
@@ -99,3 +119,78 @@ def test_closes_a_loop_around_an_obstacle_with_its_corners() -> None:
         d = np.hypot(w[:, None, 0] - truth[None, :, 0], w[:, None, 1] - truth[None, :, 1])
         good += int((d.min(axis=1) < 0.2).sum() >= 4)
     assert good >= 1
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.3])
+def test_map_axes_fixed_from_the_first_walls(heading: float) -> None:
+    """The side pairs' first wall sightings fix the map's orientation within 2 deg (the
+    map's own lines froze it up to 5-9 deg off, with the heading drift of their time)."""
+    env = cogmap_env.parallel_env(world="paper_single", n_robots=1, max_cycles=400)
+    agent = PaperAgent()
+    obs, infos = env.reset(seed=0, options={"start_poses": [(1.0, 0.65, heading)]})
+    agent.reset(0)
+    while env.agents:
+        obs, _, _, _, infos = env.step(agent.act(obs, infos))
+    rect = agent._controllers["robot_0"].cmap.rectifier
+    assert rect.frozen
+    assert abs(math.remainder(rect.theta + heading, math.pi / 2)) < math.radians(2.0)
+
+
+LONE_BOX = World.from_dict(
+    {"bounds": [0, 0, 8, 8], "rectangles": [[3.0, 3.0, 5.0, 4.5]], "starts": [[1.2, 3.95, 0.3]]}
+)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_closes_the_loop_around_a_lone_box_and_maps_its_corners(seed: int) -> None:
+    env = cogmap_env.parallel_env(world=LONE_BOX, n_robots=1, max_cycles=1500)
+    agent = PaperAgent()
+    obs, infos = env.reset(seed=seed)
+    agent.reset(seed)
+    robot = agent._controllers
+    while env.agents:
+        obs, _, _, _, infos = env.step(agent.act(obs, infos))
+        loops = robot["robot_0"].loops
+        if loops and loops[-1].around_obstacle:
+            break
+    loop = robot["robot_0"].loops[-1]
+    assert loop.around_obstacle and loop.reason == "closed"
+    assert env.physics.wall_collisions.tolist() == [0]
+    truth = _true_corners(env)
+    w = _to_world(env.start_poses[0], loop.corners)
+    d = np.hypot(w[:, None, 0] - truth[None, :, 0], w[:, None, 1] - truth[None, :, 1])
+    assert len(w) == 4 and sorted(d.argmin(axis=1).tolist()) == [0, 1, 2, 3]
+    assert d.min(axis=1).max() < 0.2
+
+
+def test_heading_filter_relocks_after_a_slip() -> None:
+    """Residuals beyond the gate that keep agreeing mean the heading slipped: it jumps back;
+    scattered ones (clutter) do not move it."""
+    rng = np.random.default_rng(0)
+    kf = HeadingFilter()
+    heading = 0.0
+    for _ in range(19):
+        heading = kf.correct(heading, math.radians(25.0 + rng.normal(0.0, 3.0)))
+    assert heading == 0.0
+    for _ in range(5):
+        heading = kf.correct(heading, math.radians(25.0 + rng.normal(0.0, 3.0)))
+    assert abs(math.degrees(heading) + 25.0) < 2.0
+    kf, heading = HeadingFilter(), 0.0
+    for _ in range(100):
+        heading = kf.correct(heading, math.radians(rng.choice([-1.0, 1.0]) * rng.uniform(15, 40)))
+    assert heading == 0.0
+
+
+def test_map_points_relaxed_after_holding_the_robot() -> None:
+    cfg = PaperConfig()
+    robot = PaperRobot(cfg, np.random.default_rng(0))
+    held = (np.array([0.5, 0.0]), np.zeros(2), True)
+    for _ in range(cfg.map_block_steps - 1):
+        robot._watch_map_block(*held)
+    assert robot.map_relaxed == 0
+    robot._watch_map_block(np.array([0.5, 0.0]), np.array([0.3, 0.0]), True)  # it moved
+    for _ in range(cfg.map_block_steps - 1):
+        robot._watch_map_block(*held)
+    assert robot.map_relaxed == 0
+    robot._watch_map_block(*held)
+    assert robot.map_relaxed == cfg.map_relaxed_steps

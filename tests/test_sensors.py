@@ -108,3 +108,21 @@ def test_no_echo_reads_exactly_max_range_even_with_noise():
     assert (r == np.float32(5.0)).any()
     # noise never pushes an echo past max range nor a missing echo just below it
     assert not ((r > 4.9) & (r < 5.0)).any()
+
+
+def test_sideways_slides_add_no_bearing_noise_to_odometry():
+    """A robot pressed against a wall slides sideways a little each step; the wheels see
+    no bearing in that, so the heading estimate must not pick up rotation noise from it (it
+    used to, about 4 deg per step: +/-90 deg bearings)."""
+    from cogmap_env.odometry import ODOMETRY_PRESETS, Odometry
+
+    rng = np.random.default_rng(0)
+    odo = Odometry(1, ODOMETRY_PRESETS["pioneer"])
+    pose = np.array([[1.0, 1.0, 0.3]])
+    odo.reset(pose, rng)
+    for _ in range(100):  # 2 cm sideways per step, no rotation
+        pose = pose + np.array([[-0.02 * math.sin(0.3), 0.02 * math.cos(0.3), 0.0]])
+        odo.update(pose, rng, 0.1)
+    assert abs(odo.estimate[0, 2]) < math.radians(1.0)
+    # the slide itself is still integrated (the estimate follows the body)
+    assert np.hypot(*odo.estimate[0, :2]) == pytest.approx(2.0, abs=0.1)
