@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 import cogmap_env
-from cogmap_env.agents.paper import HeadingFilter, PaperAgent, PaperConfig, PaperRobot
+from cogmap_env.agents.heading_filter import HeadingFilter
+from cogmap_env.agents.paper import PaperAgent, PaperConfig, PaperRobot
 from cogmap_env.merging import merge, true_relative_transform
 from cogmap_env.merging.geometry import transform_error
 from cogmap_env.world import World

@@ -13,8 +13,17 @@ odometry only):
 - GOTO: drive the waypoints; an unknown obstacle in the way starts a new FOLLOW.
 
 Low-level safety on every state: obstacle avoidance of walls and other robots (sonar),
-stuck detection (back off and turn), bounded timeouts everywhere, so it never spins forever.
-Obstacles already followed are recognised by their loops and not followed again.
+stuck detection (back off and turn; a held follow is taken up again), bounded timeouts
+everywhere, so it never spins forever. Obstacles already followed are recognised by their
+loops and not followed again; a follow that comes round to any earlier point of its own
+path has closed its loop.
+
+Pose estimate (odometry frame): odometry increments re-integrated along a heading that a
+small Kalman filter corrects with the side pairs' wall angles against the map's axes. The
+axes are fixed from the first side-pair wall sightings, before odometry drifts (`fix` of the
+map's `Rectifier`); the side pairs' square-on echoes of a followed boundary also enter the
+cognitive map's edge points (`echo_weight`), which places its faces and corners better than
+the cone-smeared local grid alone.
 """
 
 from __future__ import annotations
@@ -29,6 +38,7 @@ import numba
 import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
+from cogmap_env.agents.heading_filter import HeadingFilter
 from cogmap_env.agents.map_sharing import MapSharing, Shared
 from cogmap_env.agents.reactive import (
     FRONT,
@@ -195,73 +205,6 @@ class Loop:
         x, y = self.path[:, 0], self.path[:, 1]
         area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
         return self.closed and area * (1.0 if self.side == "left" else -1.0) > 0.0
-
-
-class HeadingFilter:
-    """Kalman filter of the heading (rad) and the odometry's rotation scale (true/odometry).
-
-    ``predict`` integrates one odometry increment (rotation rad, translation m) with the
-    Pioneer preset's noise; ``correct`` applies a heading residual (estimate - measurement,
-    rad) of sonar standard deviation ``sigma`` (rad), gated at ``gate`` sigmas and at
-    ``window`` (rad).
-    """
-
-    def __init__(
-        self,
-        sigma: float = math.radians(8.0),
-        scale_sd: float = 0.025,
-        gate: float = 2.5,
-        window: float = math.radians(12.0),
-    ) -> None:
-        self.scale = 1.0
-        self.p = [[1e-6, 0.0], [0.0, scale_sd**2]]
-        self.r = sigma**2
-        self.gate = gate
-        self.window = window
-        self.relock_count = 20
-        self.relock_spread = math.radians(8.0)
-        self._rejected: list[float] = []
-
-    @property
-    def heading_sd(self) -> float:
-        """Standard deviation (rad) of the heading estimate."""
-        return math.sqrt(self.p[0][0])
-
-    def predict(self, heading: float, rotation: float, translation: float) -> float:
-        (a, b), (_, d) = self.p
-        q = 0.002 * rotation * rotation + 0.0005 * translation * translation
-        self.p = [
-            [a + 2 * rotation * b + rotation * rotation * d + q, b + rotation * d],
-            [b + rotation * d, d + 1e-10],
-        ]
-        return heading + self.scale * rotation
-
-    def correct(self, heading: float, residual: float) -> float:
-        (a, b), (_, d) = self.p
-        s = a + self.r
-        if residual * residual > min(self.gate * self.gate * s, self.window**2):
-            return self._relock(heading, residual)
-        self._rejected.clear()
-        k0, k1 = a / s, b / s
-        self.scale = min(max(self.scale - k1 * residual, 0.95), 1.05)
-        self.p = [[(1 - k0) * a, (1 - k0) * b], [(1 - k0) * b, d - k1 * b]]
-        return heading - k0 * residual
-
-    def _relock(self, heading: float, residual: float) -> float:
-        """Gated residuals that keep agreeing mean the heading itself is off (a slip
-        larger than the gate): after `relock_count` in a row within `relock_spread` (rad)
-        of their median, the heading jumps by that median."""
-        rejected = self._rejected
-        rejected.append(residual)
-        if len(rejected) < self.relock_count:
-            return heading
-        del rejected[: -self.relock_count]
-        median = float(np.median(rejected))
-        if sum(abs(r - median) < self.relock_spread for r in rejected) < 0.75 * len(rejected):
-            return heading
-        rejected.clear()
-        self.p[0][0] = max(self.p[0][0], self.r)
-        return heading - median
 
 
 @dataclass
