@@ -250,6 +250,8 @@ class PaperRobot:
     _odom: np.ndarray | None = None
     _axis_samples: list[float] = field(default_factory=list)
     _closed_paths: np.ndarray | None = None
+    #: The follow path as an array, refreshed when a longer prefix is needed.
+    _path_array: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     _lines_of: object = None
     _line_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
@@ -500,6 +502,7 @@ class PaperRobot:
         self.follow_steps = 0
         self.follow_resumes = 0
         self.follow_path = [pose[:2].copy()]
+        self._path_array = np.zeros((0, 2))
         self.follow_arc = [0.0]
         self.follow_marks = [0]
         self.follow_echoes = []
@@ -562,7 +565,9 @@ class PaperRobot:
         n = bisect.bisect_right(self.follow_arc, self.follow_length - cfg.loop_min_length)
         if n == 0:
             return None
-        p = np.asarray(self.follow_path[:n])
+        if len(self._path_array) < n:
+            self._path_array = np.asarray(self.follow_path)
+        p = self._path_array[:n]
         near = np.flatnonzero(
             (p[:, 0] - pose[0]) ** 2 + (p[:, 1] - pose[1]) ** 2 < cfg.loop_close_distance**2
         )

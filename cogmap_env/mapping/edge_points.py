@@ -9,6 +9,8 @@ artefacts that later readings cleared do not survive as edge points.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
@@ -91,9 +93,13 @@ class EdgePointMap:
         """Add one sure obstacle point ``xy`` (2,) m as ``weight`` observations (e.g. a
         side sonar's square-on echo of a wall being followed)."""
         x, y = float(xy[0]), float(xy[1])
-        self._grow(np.array([x, y]), np.array([x, y]))
-        ix = int(np.floor((x - self.origin[0]) / self.resolution))
-        iy = int(np.floor((y - self.origin[1]) / self.resolution))
+        ix = math.floor((x - self.origin[0]) / self.resolution)
+        iy = math.floor((y - self.origin[1]) / self.resolution)
+        ny, nx = self.count.shape
+        if not (0 <= ix < nx and 0 <= iy < ny):
+            self._grow(np.array([x, y]), np.array([x, y]))
+            ix = math.floor((x - self.origin[0]) / self.resolution)
+            iy = math.floor((y - self.origin[1]) / self.resolution)
         self.count[iy, ix] += weight
         self.sum_x[iy, ix] += weight * x
         self.sum_y[iy, ix] += weight * y
