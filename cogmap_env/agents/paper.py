@@ -121,6 +121,8 @@ class PaperConfig:
     follow_timeout: int = 1500
     goto_timeout: int = 600
     explore_timeout: int = 400
+    #: Held in place: under `stuck_distance` m in `stuck_steps` without turning, or in
+    #: `spin_steps` whatever it turned.
     stuck_steps: int = 40
     stuck_distance: float = 0.05
     spin_steps: int = 150
@@ -138,12 +140,10 @@ class PaperConfig:
     #: Score bonus for keeping the current heading until the map's orientation is frozen:
     #: odometry slips in turns, so walls seen before the first turn fix it best.
     straight_bonus: float = 3.0
-    #: Heading correction: gain per wall observation and the largest residual (rad) used.
-    heading_gain: float = 0.05
-    heading_window: float = math.radians(10.0)
-    #: The longest side-pair reading (m) used to measure the heading.
+    #: The longest side-pair reading (m) used to measure the heading (`HeadingFilter`).
     heading_range: float = 0.9
-    #: Side-pair wall directions whose mean fixes the map's orientation.
+    #: Side-pair wall directions whose mean fixes the map's orientation, collected while
+    #: the heading's standard deviation is below `axis_heading_sd` (rad).
     axis_samples: int = 60
     axis_heading_sd: float = math.radians(2.0)
     #: Translation correction against known map lines: gain per observation, the largest
