@@ -113,8 +113,11 @@ class PaperConfig:
     echo_weight: float = 2.0
     #: Speed (fraction of the top speed) along a straight boundary.
     follow_speed: float = 0.7
-    #: Front reading (m) at which the follower turns in place at a wall ahead.
+    #: Front reading (m) at which the follower turns in place at a wall ahead, and the
+    #: largest angle (rad) it holds to a wall while closing in (the side transducers see a
+    #: wall at steeper angles specularly and lose it).
     follow_turn_at: float = 0.5
+    follow_max_approach: float = math.radians(17.0)
     approach_distance: float = 0.75
     loop_close_distance: float = 0.4
     loop_min_length: float = 3.0
@@ -518,7 +521,9 @@ class PaperRobot:
             cfg.follow_speed,
             acquire=True,
             narrow_gaps=True,
+            max_approach=cfg.follow_max_approach,
             turn_at=cfg.follow_turn_at,
+            remember_wall=True,
         )
 
     def _follow(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:

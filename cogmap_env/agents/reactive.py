@@ -86,9 +86,12 @@ class WallFollowing:
     robot keeps to the obstacle rather than the far wall.
     With `acquire` it starts facing an obstacle: it approaches it and turns away in place
     until the side pair sees it (`search_length` m of approach without one: lost).
-    Closing in on or backing off from the wall, the robot holds at most `max_approach`
-    (rad) to it. `step` returns (action, event) with event in "follow", "concave", "convex",
-    "lost".
+    With `max_approach` (rad) the robot holds at most that angle to the wall while closing
+    in or backing off; `turn_at` (m) is the front reading that makes it turn in place
+    (default `distance` + 0.05, acquiring `distance` + 0.35); with `remember_wall` the
+    convex manoeuvre starts from the tracked wall's averaged direction rather than the
+    current heading. `step` returns (action, event) with event in "follow", "concave",
+    "convex", "lost".
     """
 
     def __init__(
@@ -100,8 +103,9 @@ class WallFollowing:
         search_length: float = 1.2,
         acquire: bool = False,
         narrow_gaps: bool = False,
-        max_approach: float = math.radians(17.0),
+        max_approach: float | None = None,
         turn_at: float | None = None,
+        remember_wall: bool = False,
     ) -> None:
         if side not in SIDE_PAIRS:
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -109,9 +113,11 @@ class WallFollowing:
         self.pass_length = max(0.1, distance - 0.25) if pass_length is None else pass_length
         self.search_length = search_length
         self.max_approach = max_approach
-        #: Front reading (m) at which a wall ahead makes it turn in place: the robot's
-        #: centre then stands about `distance` from that wall.
-        self.turn_at = distance - 0.15 if turn_at is None else turn_at
+        #: Front readings (m) at which a wall ahead makes it turn in place, tracking and
+        #: acquiring.
+        self.turn_at = distance + 0.05 if turn_at is None else turn_at
+        self.acquire_turn_at = distance + 0.35 if turn_at is None else turn_at
+        self.remember_wall = remember_wall
         self.toward = -1.0 if side == "right" else 1.0  # sign of a turn toward the wall
         self.phase = "acquire" if acquire else "track"
         self.narrow_gaps = narrow_gaps
@@ -155,7 +161,8 @@ class WallFollowing:
         travelled = math.hypot(pose[0] - self._mark[0], pose[1] - self._mark[1])
         if self.phase == "track":
             if wall is not None:
-                self._remember_wall(pose, wall)
+                if self.remember_wall:
+                    self._remember_wall(pose, wall)
                 return self._track(sonar, wall), "follow"
             self.phase, self._mark = "pass", np.array(pose, dtype=float)
             self._target = self._snap(self._wall_heading(pose))
@@ -199,9 +206,9 @@ class WallFollowing:
         if side_wall(sonar, self.side, max_range=self.distance + 0.2) is not None:
             self.phase = "track"
             return self.step(sonar, pose)
-        if front < self.turn_at or self._approach_from is None:
+        if front < self.acquire_turn_at or self._approach_from is None:
             self._approach_from = np.array(pose, dtype=float)
-        if front < self.turn_at:
+        if front < self.acquire_turn_at:
             self._last = "concave"
             return np.array([0.0, -self.toward]), "concave"
         start = self._approach_from
@@ -213,12 +220,15 @@ class WallFollowing:
     def _track(self, sonar: np.ndarray, wall: tuple[float, float]) -> np.ndarray:
         d, angle = wall
         toward = self.toward
-        # angle > 0: the wall diverges ahead, so turn toward it; err > 0: too far. The
-        # distance error sets the angle to hold to the wall, at most `max_approach`: at
-        # steeper angles the side transducers see the wall specularly and lose it.
-        err = d - self.distance
-        hold = float(np.clip(1.33 * err, -self.max_approach, self.max_approach))
-        turn = toward * 1.5 * (angle + hold)
+        # angle > 0: the wall diverges ahead, so turn toward it; err > 0: too far
+        if self.max_approach is None:
+            err = float(np.clip(d - self.distance, -0.4, 0.4))
+            turn = toward * (2.0 * err + 1.5 * angle)
+        else:
+            # the distance error sets the angle to hold to the wall, at most
+            # `max_approach`: at steeper angles the side transducers see it specularly
+            hold = float(np.clip(1.33 * (d - self.distance), -self.max_approach, self.max_approach))
+            turn = toward * 1.5 * (angle + hold)
         diagonal = float(sonar[DIAGONAL[self.side]])
         if diagonal < 0.7 * (self.distance - DIAGONAL_OFFSET) / DIAGONAL_SIN:  # wall ahead-side
             turn -= toward * 0.6
