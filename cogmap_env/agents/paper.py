@@ -102,6 +102,14 @@ def _points_near(count, sum_x, sum_y, min_hits, ox, oy, res, x, y, reach, line_p
     return out[:n]
 
 
+def _any_within(points: np.ndarray, pose: np.ndarray, radius: float) -> bool:
+    """Whether any of `points` (K, 2) lies within `radius` m of `pose`'s position."""
+    if not len(points):
+        return False
+    d2 = (points[:, 0] - pose[0]) ** 2 + (points[:, 1] - pose[1]) ** 2
+    return bool(d2.min() < radius * radius)
+
+
 @dataclass
 class PaperConfig:
     """Tuning of the paper agent (m, steps of 100 ms)."""
@@ -186,7 +194,7 @@ class Loop:
     #: Distance (m) at which the boundary was followed.
     distance: float = 0.55
     #: Why the follow ended: "closed", "lost" (the boundary vanished), "timeout",
-    #: "mapped" (on a teammate's trail or a boundary already closed) or "stuck".
+    #: or "mapped" (on a teammate's trail or a boundary already closed).
     reason: str = "closed"
 
     @cached_property
@@ -549,11 +557,11 @@ class PaperRobot:
             self.follow_shared >= cfg.shared_follow_steps
             or self.follow_retraced >= cfg.retrace_steps
         )
-        if closed or mapped or event == "lost" or self.follow_steps > cfg.follow_timeout:
+        lost = event == "lost"
+        if closed or mapped or lost or self.follow_steps > cfg.follow_timeout:
             path = np.array(self.follow_path[loop_from or 0 :])
             corners = self._loop_corners(path, self.follow_marks[loop_from]) if closed else None
-            why = "closed" if closed else "mapped" if mapped else event
-            why = why if why in ("closed", "mapped", "lost") else "timeout"
+            why = "closed" if closed else "mapped" if mapped else "lost" if lost else "timeout"
             self.loops.append(
                 Loop(path, closed, cfg.follow_side, corners, cfg.follow_distance, why)
             )
@@ -584,19 +592,11 @@ class PaperRobot:
         if self._closed_paths is None:
             paths = [lp.path for lp in self.loops if lp.closed]
             self._closed_paths = np.vstack(paths) if paths else np.zeros((0, 2))
-        p = self._closed_paths
-        if not len(p):
-            return False
-        d2 = (p[:, 0] - pose[0]) ** 2 + (p[:, 1] - pose[1]) ** 2
-        return bool(d2.min() < self.config.shared_path_radius**2)
+        return _any_within(self._closed_paths, pose, self.config.shared_path_radius)
 
     def _on_shared_trail(self, pose: np.ndarray) -> bool:
         """Whether a teammate's trail passes within `shared_path_radius` m of the robot."""
-        trail = self.shared.trail
-        if not len(trail):
-            return False
-        d2 = (trail[:, 0] - pose[0]) ** 2 + (trail[:, 1] - pose[1]) ** 2
-        return bool(d2.min() < self.config.shared_path_radius**2)
+        return _any_within(self.shared.trail, pose, self.config.shared_path_radius)
 
     def _record_side_echoes(self, sonar: np.ndarray, pose: np.ndarray) -> None:
         """Keep the follow side pair's echoes of the boundary being tracked: seen square
