@@ -18,12 +18,10 @@ everywhere, so it never spins forever. Obstacles already followed are recognised
 loops and not followed again; a follow that comes round to any earlier point of its own
 path has closed its loop.
 
-Pose estimate (odometry frame): odometry increments re-integrated along a heading that a
-small Kalman filter corrects with the side pairs' wall angles against the map's axes. The
-axes are fixed from the first side-pair wall sightings, before odometry drifts (`fix` of the
-map's `Rectifier`); the side pairs' square-on echoes of a followed boundary also enter the
-cognitive map's edge points (`echo_weight`), which places its faces and corners better than
-the cone-smeared local grid alone.
+Pose estimate (odometry frame): `cogmap_env.agents.pose_estimate` (odometry re-integrated
+along a heading corrected against the map's axes). The side pairs' square-on echoes of a
+followed boundary also enter the cognitive map's edge points (`echo_weight`), which places
+its faces and corners better than the cone-smeared local grid alone.
 """
 
 from __future__ import annotations
@@ -38,12 +36,10 @@ import numba
 import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
-from cogmap_env.agents.heading_filter import HeadingFilter
 from cogmap_env.agents.map_sharing import MapSharing, Shared
+from cogmap_env.agents.pose_estimate import PoseEstimate
 from cogmap_env.agents.reactive import (
     FRONT,
-    PAIR_BASELINE,
-    SIDE_OFFSET,
     SIDE_PAIRS,
     SafetyFilter,
     WallFollowing,
@@ -54,7 +50,6 @@ from cogmap_env.agents.reactive import (
 )
 from cogmap_env.mapping.cognitive_map import CognitiveMap
 from cogmap_env.mapping.corners import extract_corner_map
-from cogmap_env.mapping.line_fitting import quarter_mean
 from cogmap_env.mapping.topological_graph import shortest_path, waypoints
 from cogmap_env.robot import SONAR_POSES
 
@@ -254,22 +249,27 @@ class PaperRobot:
     map_blocked: int = 0
     map_relaxed: int = 0
     failed_targets: list[np.ndarray] = field(default_factory=list)
-    pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    heading_filter: HeadingFilter = field(default_factory=lambda: HeadingFilter())
     #: What linked teammates mapped (their trails, visited cells, obstacle boundaries).
     shared: Shared = field(default_factory=Shared)
-    _odom: np.ndarray | None = None
-    _axis_samples: list[float] = field(default_factory=list)
     _closed_paths: np.ndarray | None = None
     #: The follow path as an array, refreshed when a longer prefix is needed.
     _path_array: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     _lines_of: object = None
     _line_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
+    def __post_init__(self) -> None:
+        self.estimate = PoseEstimate(self.config)
+
+    @property
+    def pose(self) -> np.ndarray:
+        """The pose estimate (x, y m, theta rad; start frame)."""
+        return self.estimate.pose
+
     # ------------------------------------------------------------------ step
     def act(self, obs: np.ndarray) -> np.ndarray:
         sonar = np.asarray(obs[:16], dtype=np.float64)
-        pose = self._correct(sonar, np.asarray(obs[16:19], dtype=np.float64), float(obs[20]))
+        odom = np.asarray(obs[16:19], dtype=np.float64)
+        pose = self.estimate.update(sonar, odom, float(obs[20]), self.cmap)
         self.cmap.update(sonar, pose)
         self._visit(pose)
         self.timer += 1
@@ -345,122 +345,6 @@ class PaperRobot:
             reach,
             self._line_points,
         )
-
-    def _correct(self, sonar: np.ndarray, odom: np.ndarray, omega: float) -> np.ndarray:
-        """The pose estimate (start frame): odometry increments re-integrated along a
-        heading that a small Kalman filter corrects whenever a side pair sees a straight wall.
-
-        Walls are parallel or perpendicular to the map's dominant orientation (the paper's
-        rectification), so a straight wall's direction in the map frame measures the heading
-        modulo 90 degrees. The filter's state is the heading and the odometry's rotation
-        scale (Stage-like constant bias), so the heading also stays right between walls.
-        """
-        if self._odom is None:
-            self._odom = odom.copy()
-            self.pose = odom.copy()
-            return self.pose.copy()
-        last, self._odom = self._odom, odom.copy()
-        c, s = math.cos(last[2]), math.sin(last[2])
-        dx, dy = odom[0] - last[0], odom[1] - last[1]
-        fx, fy = c * dx + s * dy, -s * dx + c * dy
-        cfg = self.config
-        kf = self.heading_filter
-        th = float(self.pose[2])
-        c, s = math.cos(th), math.sin(th)
-        self.pose[0] += c * fx - s * fy
-        self.pose[1] += s * fx + c * fy
-        th = kf.predict(th, heading_error(float(odom[2]), float(last[2])), math.hypot(fx, fy))
-        rect = self.cmap.rectifier
-        if abs(omega) < 0.5:
-            for side, sign in (("left", 1.0), ("right", -1.0)):
-                front, rear = SIDE_PAIRS[side]
-                a, b = float(sonar[front]), float(sonar[rear])
-                if not (0.15 < a < cfg.heading_range and 0.15 < b < cfg.heading_range):
-                    continue
-                phi = math.atan2(a - b, PAIR_BASELINE)
-                if abs(phi) > math.radians(12.0):
-                    continue
-                if not rect.frozen:
-                    # only while driving straight: a robot held still or turning by
-                    # clutter repeats one bad reading
-                    if abs(omega) < 0.2 and math.hypot(fx, fy) > 0.01:
-                        self._observe_axis(th + sign * phi, kf.heading_sd)
-                elif rect.theta is not None:
-                    residual = math.remainder(th + sign * phi - rect.theta, math.pi / 2)
-                    th = kf.correct(th, residual)
-        self.pose[2] = math.remainder(th, math.tau)
-        if rect.frozen and abs(omega) < 0.5:
-            self._correct_position(sonar)
-        return self.pose.copy()
-
-    def _observe_axis(self, wall: float, heading_sd: float) -> None:
-        """Collect a straight wall's direction (rad, odometry frame) seen by a side pair
-        before the map's orientation is frozen, while the heading is still good to
-        `axis_heading_sd` (rad); freeze it at their mean modulo 90 deg (samples beyond 2.5
-        robust standard deviations dropped) with `axis_samples` in, or with at least a
-        third of them once the heading has become worse.
-
-        Odometry has drifted least at the start, so the first walls fix the axes best: the
-        map's own lines come later and hold the heading drift of their time. One pair
-        reading is about 6 deg off (sonar noise over the 0.23 m baseline); the mean of 60
-        is within about 1 deg.
-        """
-        samples = self._axis_samples
-        cfg = self.config
-        good = heading_sd < cfg.axis_heading_sd
-        if good:
-            samples.append(wall)
-        if len(samples) < (cfg.axis_samples if good else cfg.axis_samples // 3):
-            return
-        mean = quarter_mean(samples, np.ones(len(samples)))
-        off = np.array([math.remainder(a - mean, math.pi / 2) for a in samples])
-        spread = 1.4826 * float(np.median(np.abs(off)))
-        keep = np.abs(off) <= 2.5 * spread
-        self.cmap.rectifier.fix(mean + float(off[keep].mean()))
-        samples.clear()
-
-    def _correct_position(self, sonar: np.ndarray) -> None:
-        """Pull the position estimate toward the known map lines the side pairs see.
-
-        A side pair reading a straight wall measures the perpendicular distance (m) to it.
-        When the map already holds a line of the same orientation (rectified frame) within
-        `position_window` m of the seen wall, and the robot is alongside that line, the
-        seen wall's offset from the line is the position error along the line's normal; a
-        fraction `position_gain` of it is removed (a complementary filter: drift grows
-        slowly, sonar is noisy).
-        """
-        cfg = self.config
-        cm = self.cmap.last_corner_map
-        if cm is None or not cm.lines:
-            return
-        rect = self.cmap.rectifier.theta
-        th = float(self.pose[2])
-        for side, sign in (("left", 1.0), ("right", -1.0)):
-            front, rear = SIDE_PAIRS[side]
-            a, b = float(sonar[front]), float(sonar[rear])
-            if not (0.15 < a < cfg.position_range and 0.15 < b < cfg.position_range):
-                continue
-            phi = math.atan2(a - b, PAIR_BASELINE)
-            out = th + sign * math.pi / 2  # toward the wall
-            axis = rect + round((out - rect) / (math.pi / 2)) * (math.pi / 2)
-            # the pair's wall angle must agree with the (corrected) heading
-            if abs(heading_error(out + sign * phi, axis)) > math.radians(6.0):
-                continue
-            d = (0.5 * (a + b) + SIDE_OFFSET) * math.cos(phi)
-            normal = np.array([math.cos(axis), math.sin(axis)])
-            wall = self.pose[:2] + d * normal
-            best = None
-            for ln in cm.lines:
-                if ln.length < 0.8 or abs(float(ln.direction @ normal)) > 0.1:
-                    continue
-                t = float((self.pose[:2] - ln.centre) @ ln.direction)
-                if not ln.t0 + 0.15 < t < ln.t1 - 0.15:
-                    continue
-                r = float((wall - ln.centre) @ normal)  # > 0: seen beyond the line
-                if abs(r) < cfg.position_window and (best is None or abs(r) < abs(best)):
-                    best = r
-            if best is not None:
-                self.pose[:2] -= cfg.position_gain * best * normal
 
     def _enter(self, state: str) -> None:
         self.state = state
