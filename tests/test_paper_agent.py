@@ -9,7 +9,7 @@ import pytest
 
 import cogmap_env
 from cogmap_env.agents.heading_filter import HeadingFilter
-from cogmap_env.agents.paper import PaperAgent, PaperConfig, PaperRobot
+from cogmap_env.agents.paper import Loop, PaperAgent, PaperConfig, PaperRobot
 from cogmap_env.merging import merge, true_relative_transform
 from cogmap_env.merging.geometry import transform_error
 from cogmap_env.world import World
@@ -89,6 +89,30 @@ def test_two_robots_maps_merge_near_the_true_relative_pose(two_robots) -> None:
         result.transform, true_relative_transform(env.start_poses[0], env.start_poses[1])
     )
     assert err[0] < 0.4 and err[1] < math.radians(3.0)
+
+
+@pytest.mark.slow
+def test_two_robots_each_close_a_loop_around_an_obstacle(two_robots) -> None:
+    """The boxes stand 1.5 m from the room's walls: following a box's face keeps the robot
+    within 0.4 m of the room loop's path, which must not end the follow as a retrace (before
+    the fix neither robot closed an obstacle on seed 0)."""
+    _, agent, _ = two_robots
+    for robot in agent._controllers.values():
+        assert any(loop.around_obstacle for loop in robot.loops)
+
+
+def test_retrace_is_the_same_boundary_not_a_nearby_path() -> None:
+    cfg = PaperConfig()
+    robot = PaperRobot(cfg, np.random.default_rng(0))
+    # a closed clockwise loop 0.55 m inside the walls of a 6 x 4 m room (left follow)
+    ring = [(0.55, 0.55), (0.55, 3.45), (5.45, 3.45), (5.45, 0.55), (0.55, 0.55)]
+    path = np.vstack([np.linspace(a, b, 60, endpoint=False) for a, b in zip(ring[:-1], ring[1:])])
+    robot.loops.append(Loop(path, closed=True, side="left", distance=0.55))
+    assert robot.loops[0].closed and not robot.loops[0].around_obstacle
+    # back on the room's west wall, going the same way: a retrace
+    assert robot._on_closed_loop(np.array([0.6, 2.0, math.pi / 2]))
+    # 0.35 m from the loop's path, but following a box face 1.5 m above the south wall
+    assert not robot._on_closed_loop(np.array([3.0, 0.9, 0.0]))
 
 
 @pytest.mark.slow

@@ -252,6 +252,7 @@ class PaperRobot:
     #: What linked teammates mapped (their trails, visited cells, obstacle boundaries).
     shared: Shared = field(default_factory=Shared)
     _closed_paths: np.ndarray | None = None
+    _closed_boundaries: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     #: The follow path as an array, refreshed when a longer prefix is needed.
     _path_array: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     _lines_of: object = None
@@ -471,12 +472,21 @@ class PaperRobot:
         return int(near[0]) if len(near) else None
 
     def _on_closed_loop(self, pose: np.ndarray) -> bool:
-        """Whether the robot is within `shared_path_radius` m of the path of a boundary
-        it already closed (it is following that boundary again)."""
+        """Whether the robot follows a boundary it already closed again: it is within
+        `shared_path_radius` m of that loop's path, and the point `follow_distance` m to
+        its follow side is as near that loop's boundary (a box beside a wall keeps the
+        robot near the room loop's path, but its face is far from the room's walls)."""
         if self._closed_paths is None:
-            paths = [lp.path for lp in self.loops if lp.closed]
-            self._closed_paths = np.vstack(paths) if paths else np.zeros((0, 2))
-        return _any_within(self._closed_paths, pose, self.config.shared_path_radius)
+            closed = [lp for lp in self.loops if lp.closed]
+            self._closed_paths = np.vstack([np.zeros((0, 2))] + [lp.path for lp in closed])
+            self._closed_boundaries = np.vstack([np.zeros((0, 2))] + [lp.boundary for lp in closed])
+        radius = self.config.shared_path_radius
+        if not _any_within(self._closed_paths, pose, radius):
+            return False
+        sign = 1.0 if self.config.follow_side == "left" else -1.0
+        d = sign * self.config.follow_distance
+        side = (pose[0] - d * math.sin(pose[2]), pose[1] + d * math.cos(pose[2]))
+        return _any_within(self._closed_boundaries, side, radius)
 
     def _on_shared_trail(self, pose: np.ndarray) -> bool:
         """Whether a teammate's trail passes within `shared_path_radius` m of the robot."""
