@@ -117,10 +117,12 @@ def test_retrace_is_the_same_boundary_not_a_nearby_path() -> None:
 
 @pytest.mark.slow
 @pytest.mark.xfail(
-    reason="seeds 0-7 give 2, 3, 4, 0, 1, 1, 1, 2 corners within 30 cm (need 3; seed 0: "
-    "0.17, 0.30, 0.45 m): each map is 0.1-0.3 m off in the world (position drift, and a "
-    "0.6 deg median error of the map axes rotates it about the start), and the two robots "
-    "map only some corners in common (the room's corners and one or two obstacles)"
+    reason="seeds 0-7 give 3, 4, 4, 0, 1, 0, 1, 2 corners within 30 cm (need 3, so 3 of 8 "
+    "seeds pass, seed 0 with none to spare): in 3,000 steps each robot spends about 1,500 on "
+    "the room's walls and closes one box, often not the same one; the room's concave corners "
+    "are often missed (the wall lines stop 0.3-0.9 m short of them); and each map is "
+    "0.1-0.3 m off in the world (position drift, a 0.6 deg median axis error)",
+    strict=False,
 )
 def test_two_robots_corner_maps_overlap(two_robots) -> None:
     env, agent, _ = two_robots
