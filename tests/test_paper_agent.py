@@ -115,6 +115,36 @@ def test_retrace_is_the_same_boundary_not_a_nearby_path() -> None:
     assert not robot._on_closed_loop(np.array([3.0, 0.9, 0.0]))
 
 
+def _lay_follow_path(robot: PaperRobot, points: np.ndarray) -> int | None:
+    """Drive `robot`'s follow bookkeeping along `points` (K, 2); the loop start found."""
+    robot._start_follow(np.array([*points[0], 0.0]))
+    for p in points[1:]:
+        robot.follow_length += math.dist(robot.follow_path[-1], p)
+        robot.follow_path.append(np.asarray(p))
+        robot.follow_arc.append(robot.follow_length)
+        robot.follow_marks.append(0)
+    return robot._cycle_start(points[-1])
+
+
+def test_a_curl_of_the_path_does_not_close_a_loop() -> None:
+    robot = PaperRobot(PaperConfig(), np.random.default_rng(0))
+    straight = np.column_stack([np.arange(0.0, 2.0, 0.05), np.zeros(40)])
+    a = np.linspace(-math.pi / 2, 1.5 * math.pi, 64)
+    curl = np.column_stack([2.0 + 0.5 * np.cos(a), 0.5 + 0.5 * np.sin(a)])  # 3.1 m, 0.8 m^2
+    assert _lay_follow_path(robot, np.vstack([straight, curl])) is None
+    side = np.arange(0.0, 2.0, 0.05)
+    square = np.vstack(
+        [
+            np.column_stack([side, np.zeros_like(side)]),
+            np.column_stack([np.full_like(side, 2.0), side]),
+            np.column_stack([2.0 - side, np.full_like(side, 2.0)]),
+            np.column_stack([np.zeros_like(side), 2.0 - side]),
+            [[0.0, 0.0]],
+        ]
+    )
+    assert _lay_follow_path(robot, square) == 0
+
+
 @pytest.mark.slow
 @pytest.mark.xfail(
     reason="seeds 0-7 give 3, 4, 4, 0, 1, 0, 1, 2 corners within 30 cm (need 3, so 3 of 8 "

@@ -105,6 +105,15 @@ def _any_within(points: np.ndarray, pose: np.ndarray, radius: float) -> bool:
     return bool(d2.min() < radius * radius)
 
 
+def side_area(path: np.ndarray, side: str) -> float:
+    """The area (m^2) the closed `path` (K, 2) encloses, positive when the follow `side`
+    ("left" or "right") faces its inside (around an obstacle), negative when it faces out
+    (along a room's walls)."""
+    x, y = path[:, 0], path[:, 1]
+    area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
+    return area if side == "left" else -area
+
+
 @dataclass
 class PaperConfig:
     """Tuning of the paper agent (m, steps of 100 ms)."""
@@ -116,6 +125,9 @@ class PaperConfig:
     echo_weight: float = 2.0
     #: Speed (fraction of the top speed) along a straight boundary.
     follow_speed: float = 0.7
+    #: Speed along a long wall: tracked for over 1.5 m with over 2 m free ahead (None:
+    #: `follow_speed` everywhere; see `WallFollowing`).
+    follow_cruise_speed: float | None = 0.9
     #: Front reading (m) at which the follower turns in place at a wall ahead, and the
     #: largest angle (rad) it holds to a wall while closing in (the side transducers see a
     #: wall at steeper angles specularly and lose it).
@@ -124,6 +136,9 @@ class PaperConfig:
     approach_distance: float = 0.75
     loop_close_distance: float = 0.4
     loop_min_length: float = 3.0
+    #: A cycle must enclose this much (m^2) to close a loop: a smaller one is the path
+    #: curling on itself (around a 0.2 m thin wall at 0.55 m it encloses over 2 m^2).
+    min_loop_area: float = 1.0
     follow_timeout: int = 1500
     goto_timeout: int = 600
     explore_timeout: int = 400
@@ -208,9 +223,7 @@ class Loop:
     def around_obstacle(self) -> bool:
         """Whether the loop went around an obstacle (boundary on the follow side inside
         the loop: counter-clockwise for the left side), not along the room's walls."""
-        x, y = self.path[:, 0], self.path[:, 1]
-        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-        return self.closed and area * (1.0 if self.side == "left" else -1.0) > 0.0
+        return self.closed and side_area(self.path, self.side) > 0.0
 
 
 @dataclass
@@ -417,6 +430,7 @@ class PaperRobot:
             max_approach=cfg.follow_max_approach,
             turn_at=cfg.follow_turn_at,
             remember_wall=True,
+            cruise_speed=cfg.follow_cruise_speed,
         )
 
     def _follow(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -458,7 +472,8 @@ class PaperRobot:
     def _cycle_start(self, pose: np.ndarray) -> int | None:
         """The index of the earliest follow-path point, at least `loop_min_length` m of
         path back, within `loop_close_distance` m of the robot: the boundary has come round
-        (to the start, or, around a room left through no door, to a later point)."""
+        (to the start, or, around a room left through no door, to a later point). The cycle
+        must enclose `min_loop_area` m^2 or more."""
         cfg = self.config
         n = bisect.bisect_right(self.follow_arc, self.follow_length - cfg.loop_min_length)
         if n == 0:
@@ -469,7 +484,13 @@ class PaperRobot:
         near = np.flatnonzero(
             (p[:, 0] - pose[0]) ** 2 + (p[:, 1] - pose[1]) ** 2 < cfg.loop_close_distance**2
         )
-        return int(near[0]) if len(near) else None
+        if not len(near):
+            return None
+        first = int(near[0])
+        cycle = np.asarray(self.follow_path[first:])
+        if abs(side_area(cycle, cfg.follow_side)) < cfg.min_loop_area:
+            return None  # the path curled on itself
+        return first
 
     def _on_closed_loop(self, pose: np.ndarray) -> bool:
         """Whether the robot follows a boundary it already closed again: it is within

@@ -19,6 +19,10 @@ RIGHT = [6, 7]
 #: Side pairs (front, rear transducer) and their lateral offset from the centreline (m).
 SIDE_PAIRS = {"right": (7, 8), "left": (0, 15)}
 SIDE_OFFSET = 0.136
+#: A wall follower with a cruise speed uses it along a wall tracked for over CRUISE_AFTER m
+#: with more than CRUISE_CLEAR m free ahead (not along a box's short faces).
+CRUISE_CLEAR = 2.0
+CRUISE_AFTER = 1.5
 #: The +/-50 deg transducers (1 left, 6 right): lateral offset (m) and sin of their angle.
 DIAGONAL = {"right": 6, "left": 1}
 DIAGONAL_OFFSET = 0.119
@@ -90,7 +94,10 @@ class WallFollowing:
     in or backing off; `turn_at` (m) is the front reading that makes it turn in place
     (default `distance` + 0.05, acquiring `distance` + 0.35); with `remember_wall` the
     convex manoeuvre starts from the tracked wall's averaged direction rather than the
-    current heading. `step` returns (action, event) with event in "follow", "concave",
+    current heading. With `cruise_speed` (fraction of the top speed, as `speed`) it drives
+    that fast along a wall it has tracked for `CRUISE_AFTER` m with `CRUISE_CLEAR` m free
+    ahead (a room's long walls; a box's short faces, whose corners a fast robot overshoots,
+    keep `speed`). `step` returns (action, event) with event in "follow", "concave",
     "convex", "lost".
     """
 
@@ -106,6 +113,7 @@ class WallFollowing:
         max_approach: float | None = None,
         turn_at: float | None = None,
         remember_wall: bool = False,
+        cruise_speed: float | None = None,
     ) -> None:
         if side not in SIDE_PAIRS:
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -118,6 +126,7 @@ class WallFollowing:
         self.turn_at = distance + 0.05 if turn_at is None else turn_at
         self.acquire_turn_at = distance + 0.35 if turn_at is None else turn_at
         self.remember_wall = remember_wall
+        self.cruise_speed = cruise_speed
         self.toward = -1.0 if side == "right" else 1.0  # sign of a turn toward the wall
         self.phase = "acquire" if acquire else "track"
         self.narrow_gaps = narrow_gaps
@@ -126,6 +135,7 @@ class WallFollowing:
         self._mark = np.zeros(3)
         self._target = 0.0
         self._wall_dir: float | None = None
+        self._tracked_from: np.ndarray | None = None  # where tracking this wall began
         #: The walls' dominant orientation (rad) in the pose frame, when known: the convex
         #: manoeuvre then drives and turns along these axes, never diagonally at a corner.
         self.axis: float | None = None
@@ -155,7 +165,7 @@ class WallFollowing:
         turning_past = self.narrow_gaps and self.phase in ("pass", "turn")
         if blocked and not (gap or turning_past):
             self.phase, self._last = "track", "concave"
-            self._wall_dir = None
+            self._wall_dir = self._tracked_from = None
             return np.array([0.0, -self.toward]), "concave"
         self._last = "follow"
         travelled = math.hypot(pose[0] - self._mark[0], pose[1] - self._mark[1])
@@ -163,7 +173,15 @@ class WallFollowing:
             if wall is not None:
                 if self.remember_wall:
                     self._remember_wall(pose, wall)
-                return self._track(sonar, wall), "follow"
+                if self._tracked_from is None:
+                    self._tracked_from = np.array(pose[:2], dtype=float)
+                cruise = (
+                    self.cruise_speed is not None
+                    and front_range > CRUISE_CLEAR
+                    and math.dist(self._tracked_from, pose[:2]) > CRUISE_AFTER
+                )
+                return self._track(sonar, wall, cruise), "follow"
+            self._tracked_from = None
             self.phase, self._mark = "pass", np.array(pose, dtype=float)
             self._target = self._snap(self._wall_heading(pose))
             travelled = 0.0
@@ -217,7 +235,9 @@ class WallFollowing:
             return np.zeros(2), "lost"
         return np.array([0.3, 0.0]), "follow"
 
-    def _track(self, sonar: np.ndarray, wall: tuple[float, float]) -> np.ndarray:
+    def _track(
+        self, sonar: np.ndarray, wall: tuple[float, float], cruise: bool = False
+    ) -> np.ndarray:
         d, angle = wall
         toward = self.toward
         # angle > 0: the wall diverges ahead, so turn toward it; err > 0: too far
@@ -232,7 +252,7 @@ class WallFollowing:
         diagonal = float(sonar[DIAGONAL[self.side]])
         if diagonal < 0.7 * (self.distance - DIAGONAL_OFFSET) / DIAGONAL_SIN:  # wall ahead-side
             turn -= toward * 0.6
-        v = self.speed * (1.0 - min(abs(turn), 1.0) * 0.6)
+        v = (self.cruise_speed if cruise else self.speed) * (1.0 - min(abs(turn), 1.0) * 0.6)
         return np.array([v, float(np.clip(turn, -1.0, 1.0))])
 
 
