@@ -10,6 +10,7 @@ map already holds pull the position back toward them.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING
 
@@ -22,6 +23,17 @@ from cogmap_env.mapping.line_fitting import quarter_mean
 
 if TYPE_CHECKING:
     from cogmap_env.agents.paper import PaperConfig
+
+
+def side_pair_walls(sonar: np.ndarray, reach: float) -> Iterator[tuple[float, float, float]]:
+    """For each side pair whose two readings lie within (0.15, `reach`) m: the side's sign
+    (+1 left, -1 right), the pair's mean reading (m) and the wall's angle to the heading
+    (rad, > 0: the wall is farther ahead than behind)."""
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        front, rear = SIDE_PAIRS[side]
+        a, b = float(sonar[front]), float(sonar[rear])
+        if 0.15 < a < reach and 0.15 < b < reach:
+            yield sign, 0.5 * (a + b), math.atan2(a - b, PAIR_BASELINE)
 
 
 @dataclass
@@ -68,12 +80,7 @@ class PoseEstimate:
         th = kf.predict(th, heading_error(float(odom[2]), float(last[2])), math.hypot(fx, fy))
         rect = cmap.rectifier
         if abs(omega) < 0.5:
-            for side, sign in (("left", 1.0), ("right", -1.0)):
-                front, rear = SIDE_PAIRS[side]
-                a, b = float(sonar[front]), float(sonar[rear])
-                if not (0.15 < a < cfg.heading_range and 0.15 < b < cfg.heading_range):
-                    continue
-                phi = math.atan2(a - b, PAIR_BASELINE)
+            for sign, _, phi in side_pair_walls(sonar, cfg.heading_range):
                 if abs(phi) > math.radians(12.0):
                     continue
                 if not rect.frozen:
@@ -131,18 +138,13 @@ class PoseEstimate:
             return
         rect = cmap.rectifier.theta
         th = float(self.pose[2])
-        for side, sign in (("left", 1.0), ("right", -1.0)):
-            front, rear = SIDE_PAIRS[side]
-            a, b = float(sonar[front]), float(sonar[rear])
-            if not (0.15 < a < cfg.position_range and 0.15 < b < cfg.position_range):
-                continue
-            phi = math.atan2(a - b, PAIR_BASELINE)
+        for sign, mean, phi in side_pair_walls(sonar, cfg.position_range):
             out = th + sign * math.pi / 2  # toward the wall
             axis = rect + round((out - rect) / (math.pi / 2)) * (math.pi / 2)
             # the pair's wall angle must agree with the (corrected) heading
             if abs(heading_error(out + sign * phi, axis)) > math.radians(6.0):
                 continue
-            d = (0.5 * (a + b) + SIDE_OFFSET) * math.cos(phi)
+            d = (mean + SIDE_OFFSET) * math.cos(phi)
             normal = np.array([math.cos(axis), math.sin(axis)])
             wall = self.pose[:2] + d * normal
             best = None
