@@ -271,6 +271,9 @@ class PaperRobot:
     _lines_of: object = None
     _line_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
+    #: The pose estimate (odometry re-integrated along the corrected heading).
+    estimate: PoseEstimate = field(init=False)
+
     def __post_init__(self) -> None:
         self.estimate = PoseEstimate(self.config)
 
