@@ -160,3 +160,25 @@ def test_edge_map_takes_weighted_sure_points_and_grows():
     np.testing.assert_allclose(w, [4.0])
     pts, _ = edges.points(min_count=1.0)
     assert any(np.allclose(p, [5.0, 3.0]) for p in pts)
+
+
+def _run_of(x0, y0, x1, y1, step=0.05):
+    n = int(round(max(abs(x1 - x0), abs(y1 - y0)) / step)) + 1
+    return np.column_stack([np.linspace(x0, x1, n), np.linspace(y0, y1, n)])
+
+
+def test_concave_corner_joins_walls_that_stop_short() -> None:
+    """A follower turns in place 0.5 m before a room's corner, so the wall it approached
+    is seen only up to 0.4-0.5 m short of the corner: the corner is still found, concave."""
+    walls = np.vstack([_run_of(0.0, 0.0, 0.0, 3.55), _run_of(0.4, 4.0, 3.0, 4.0)])
+    cm = extract_corner_map(walls, 0.1, free_points=np.array([[1.0, 2.0], [2.0, 3.0]]))
+    assert [c.kind for c in cm.corners] == ["concave"]
+    assert np.hypot(*(cm.corners[0].pos - [0.0, 4.0])) < 0.1
+
+
+def test_convex_corner_needs_the_short_join() -> None:
+    """The same 0.4-0.5 m gaps at an obstacle's outer corner are not a corner: a box's
+    faces end where the box does."""
+    faces = np.vstack([_run_of(0.0, 0.0, 0.0, 3.55), _run_of(0.4, 4.0, 3.0, 4.0)])
+    cm = extract_corner_map(faces, 0.1, free_points=np.array([[-1.0, 2.0], [2.0, 5.0]]))
+    assert cm.corners == []

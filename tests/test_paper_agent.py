@@ -79,9 +79,10 @@ def test_two_robots_full_episode_no_wall_collisions(two_robots) -> None:
 def test_two_robots_maps_merge_near_the_true_relative_pose(two_robots) -> None:
     """The two maps agree well enough that the merger's best transform (grid-correlation
     fallback, ICP-refined) is the true relative start pose: 0.14-0.27 m and 0.3-1.6 deg off
-    on 7 of seeds 0-7 (on seed 3 it is the world's point-symmetric twin, 180 deg off). The
-    merge is (rightly) refused as ambiguous on 4 of them and accepted on the other 4; the
-    test checks the geometry, not the acceptance."""
+    on 7 of seeds 0-7 (on seed 3 it is the world's point-symmetric twin, 180 deg off, and
+    accepted: a rectangular room with boxes is ambiguous). The merge is refused as ambiguous
+    on 2 seeds and accepted on 6, 5 of them right; the test checks the geometry, not the
+    acceptance."""
     env, agent, _ = two_robots
     maps = list(agent.maps().values())
     result = merge(maps[0], maps[1], correlation="fallback")
@@ -147,16 +148,12 @@ def test_a_curl_of_the_path_does_not_close_a_loop() -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    reason="seeds 0-7 give 3, 1, 0, 1, 1, 4, 0, 4 corners within 30 cm (need 3, so 3 of 8 "
-    "seeds pass, seed 0 with none to spare): in 3,000 steps each robot spends about 1,400 on "
-    "the room's walls and closes one or two boxes, the same one as its teammate on 4 of 8 "
-    "seeds; the room's concave corners are often missed (the wall lines stop 0.3-0.9 m short "
-    "of them); and each map is 0.1-0.3 m off in the world (position drift, a 0.6 deg median "
-    "axis error)",
-    strict=False,
-)
 def test_two_robots_corner_maps_overlap(two_robots) -> None:
+    """At least 3 corners of robot 0's map lie within 30 cm of robot 1's, in the world
+    frame (true start poses): the room's concave corners and the boxes both closed. Seeds
+    0-7 give 4, 4, 1, 2, 5, 5, 3, 5 (6 of 8 pass); each map is 0.1-0.3 m off in the world
+    (position drift, a 0.6 deg median axis error) and in 3,000 steps the two robots close
+    the same box on 4 of the 8."""
     env, agent, _ = two_robots
     corners = []
     for i, cmap in enumerate(agent.maps().values()):

@@ -197,6 +197,11 @@ def _unit_from_corner(line: Line, end: int) -> np.ndarray:
     return line.direction if end == 0 else -line.direction
 
 
+#: Concave corners (a room's, where a follower turns in place and its side transducers
+#: never see the last 0.3-0.5 m of the wall it approached) join over this distance (m).
+CONCAVE_JOIN = 0.5
+
+
 def analyse_lines(
     lines: list[Line],
     theta: float,
@@ -206,6 +211,31 @@ def analyse_lines(
 ) -> CornerMap:
     """Corners, their types, boundaries and the corner graph of (rectified) ``lines``."""
     corners = find_corners(lines, join_dist)
+    if join_dist < CONCAVE_JOIN:
+        wide = _typed(lines, find_corners(lines, CONCAVE_JOIN), points, free_points)
+        used = {(i, e) for c in corners for i, e in zip(c.lines, c.ends)}
+        corners += [c for c in wide if c.kind == "concave" and not used & set(zip(c.lines, c.ends))]
+    return _typed_map(lines, theta, corners, points, free_points)
+
+
+def _typed(
+    lines: list[Line],
+    corners: list[Corner],
+    points: np.ndarray,
+    free_points: np.ndarray | None,
+) -> list[Corner]:
+    """`corners` with their kinds (convex or concave)."""
+    return _typed_map(lines, 0.0, corners, points, free_points).corners
+
+
+def _typed_map(
+    lines: list[Line],
+    theta: float,
+    corners: list[Corner],
+    points: np.ndarray,
+    free_points: np.ndarray | None,
+) -> CornerMap:
+    """The corner map of `lines` joined at `corners`: kinds, boundaries, corner graph."""
     boundary = _components(len(lines), corners)
     closed = {}
     for b in np.unique(boundary):
