@@ -209,23 +209,17 @@ def analyse_lines(
     free_points: np.ndarray | None = None,
     join_dist: float = 0.3,
 ) -> CornerMap:
-    """Corners, their types, boundaries and the corner graph of (rectified) ``lines``."""
+    """Corners, their types, boundaries and the corner graph of (rectified) ``lines``:
+    line ends join within ``join_dist`` (m), or within `CONCAVE_JOIN` at a concave corner."""
     corners = find_corners(lines, join_dist)
     if join_dist < CONCAVE_JOIN:
-        wide = _typed(lines, find_corners(lines, CONCAVE_JOIN), points, free_points)
+        wide = _typed_map(lines, theta, find_corners(lines, CONCAVE_JOIN), points, free_points)
+        # of the wider joins, only concave corners on line ends not joined already
         used = {(i, e) for c in corners for i, e in zip(c.lines, c.ends)}
-        corners += [c for c in wide if c.kind == "concave" and not used & set(zip(c.lines, c.ends))]
+        corners += [
+            c for c in wide.corners if c.kind == "concave" and not used & set(zip(c.lines, c.ends))
+        ]
     return _typed_map(lines, theta, corners, points, free_points)
-
-
-def _typed(
-    lines: list[Line],
-    corners: list[Corner],
-    points: np.ndarray,
-    free_points: np.ndarray | None,
-) -> list[Corner]:
-    """`corners` with their kinds (convex or concave)."""
-    return _typed_map(lines, 0.0, corners, points, free_points).corners
 
 
 def _typed_map(
