@@ -20,6 +20,7 @@ import numpy as np
 
 import cogmap_env
 from cogmap_env.agents.paper import PaperAgent
+from cogmap_env.merging.geometry import apply
 from cogmap_env.world import World
 
 #: (x0, y0, width, height, start heading rad) of each room's box.
@@ -65,10 +66,7 @@ def episode(args: tuple[int, int]) -> tuple[bool, int, float, float, int]:
         dist = float(np.median(_box_distance(np.array(following), box))) if following else dist
         corners = robot.loops[-1].corners
         if corners is not None and len(corners):
-            x, y, th = env.start_poses[0]
-            c, s = math.cos(th), math.sin(th)
-            cx, cy = corners[:, 0], corners[:, 1]
-            w = np.column_stack([x + c * cx - s * cy, y + s * cx + c * cy])
+            w = apply(env.start_poses[0], corners)
             x0, y0, x1, y1 = box
             truth = np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]])
             err = float(np.hypot(*(w[:, None] - truth[None]).transpose(2, 0, 1)).min(axis=1).mean())

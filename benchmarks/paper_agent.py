@@ -18,6 +18,7 @@ import numpy as np
 
 import cogmap_env
 from cogmap_env.agents import make_policy, run_episode
+from cogmap_env.merging.geometry import apply
 
 
 def _corner_error(env, policy) -> float:
@@ -34,9 +35,7 @@ def _corner_error(env, policy) -> float:
         pts = np.array([c.pos for c in cmap.corner_map().corners if c.kind == "convex"])
         if not len(pts):
             continue
-        x, y, th = env.start_poses[i]
-        c, s = math.cos(th), math.sin(th)
-        w = np.column_stack([x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]])
+        w = apply(env.start_poses[i], pts)
         d = np.hypot(w[:, None, 0] - truth[None, :, 0], w[:, None, 1] - truth[None, :, 1])
         errs.extend(d.min(axis=1).tolist())
     return float(np.median(errs)) if errs else math.nan

@@ -11,7 +11,7 @@ import cogmap_env
 from cogmap_env.agents.heading_filter import HeadingFilter
 from cogmap_env.agents.paper import Loop, PaperAgent, PaperConfig, PaperRobot
 from cogmap_env.merging import merge, true_relative_transform
-from cogmap_env.merging.geometry import transform_error
+from cogmap_env.merging.geometry import apply, transform_error
 from cogmap_env.world import World
 
 
@@ -27,12 +27,6 @@ def _run(world: str, n: int, seed: int, steps: int = 3000):
         env.seen_poses = env.robot_poses()  # the true poses of the observations just used
         obs, _, _, _, infos = env.step(act)
     return env, agent, np.array(actions)
-
-
-def _to_world(start: np.ndarray, pts: np.ndarray) -> np.ndarray:
-    x, y, th = start
-    c, s = math.cos(th), math.sin(th)
-    return np.column_stack([x + c * pts[:, 0] - s * pts[:, 1], y + s * pts[:, 0] + c * pts[:, 1]])
 
 
 def _true_corners(env) -> np.ndarray:
@@ -158,7 +152,7 @@ def test_two_robots_corner_maps_overlap(two_robots) -> None:
     corners = []
     for i, cmap in enumerate(agent.maps().values()):
         pts = np.array([c.pos for c in cmap.corner_map().corners]).reshape(-1, 2)
-        corners.append(_to_world(env.start_poses[i], pts))
+        corners.append(apply(env.start_poses[i], pts))
     d = np.hypot(*(corners[0][:, None, :] - corners[1][None, :, :]).transpose(2, 0, 1))
     assert int((d.min(axis=1) < 0.3).sum()) >= 3
 
@@ -171,7 +165,7 @@ def test_closes_a_loop_around_an_obstacle_with_its_corners() -> None:
     for loop in robot.loops:
         if not loop.around_obstacle or loop.corners is None or len(loop.corners) < 4:
             continue
-        w = _to_world(env.start_poses[0], loop.corners)
+        w = apply(env.start_poses[0], loop.corners)
         d = np.hypot(w[:, None, 0] - truth[None, :, 0], w[:, None, 1] - truth[None, :, 1])
         good += int((d.min(axis=1) < 0.2).sum() >= 4)
     assert good >= 1
@@ -213,7 +207,7 @@ def test_closes_the_loop_around_a_lone_box_and_maps_its_corners(seed: int) -> No
     assert loop.around_obstacle and loop.reason == "closed"
     assert env.physics.wall_collisions.tolist() == [0]
     truth = _true_corners(env)
-    w = _to_world(env.start_poses[0], loop.corners)
+    w = apply(env.start_poses[0], loop.corners)
     d = np.hypot(w[:, None, 0] - truth[None, :, 0], w[:, None, 1] - truth[None, :, 1])
     assert len(w) == 4 and sorted(d.argmin(axis=1).tolist()) == [0, 1, 2, 3]
     assert d.min(axis=1).max() < 0.2

@@ -105,13 +105,18 @@ def _any_within(points: np.ndarray, pose: np.ndarray, radius: float) -> bool:
     return bool(d2.min() < radius * radius)
 
 
+def side_sign(side: str) -> float:
+    """+1 for the "left" follow side, -1 for "right" (the sign of a turn toward it)."""
+    return 1.0 if side == "left" else -1.0
+
+
 def side_area(path: np.ndarray, side: str) -> float:
     """The area (m^2) the closed `path` (K, 2) encloses, positive when the follow `side`
     ("left" or "right") faces its inside (around an obstacle), negative when it faces out
     (along a room's walls)."""
     x, y = path[:, 0], path[:, 1]
     area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-    return area if side == "left" else -area
+    return side_sign(side) * area
 
 
 @dataclass
@@ -216,8 +221,8 @@ class Loop:
             return p
         d = np.diff(p, axis=0)
         d /= np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-9)[:, None]
-        sign = 1.0 if self.side == "left" else -1.0
-        return 0.5 * (p[1:] + p[:-1]) + sign * self.distance * np.column_stack([-d[:, 1], d[:, 0]])
+        offset = side_sign(self.side) * self.distance
+        return 0.5 * (p[1:] + p[:-1]) + offset * np.column_stack([-d[:, 1], d[:, 0]])
 
     @property
     def around_obstacle(self) -> bool:
@@ -264,8 +269,8 @@ class PaperRobot:
     failed_targets: list[np.ndarray] = field(default_factory=list)
     #: What linked teammates mapped (their trails, visited cells, obstacle boundaries).
     shared: Shared = field(default_factory=Shared)
-    _closed_paths: np.ndarray | None = None
-    _closed_boundaries: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
+    #: The closed loops' paths and boundaries (stacked), rebuilt when a loop ends.
+    _closed: tuple[np.ndarray, np.ndarray] | None = None
     #: The follow path as an array, refreshed when a longer prefix is needed.
     _path_array: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
     _lines_of: object = None
@@ -295,7 +300,7 @@ class PaperRobot:
             self.resume_follow = self.state == FOLLOW and self.follow_resumes < 3
             self._enter(ESCAPE)
             if self.resume_follow:
-                self.escape_turn = -1.0 if self.config.follow_side == "left" else 1.0
+                self.escape_turn = -side_sign(self.config.follow_side)
             else:
                 self.escape_turn = 1.0 if self.rng.random() < 0.5 else -1.0
         handler = {
@@ -467,7 +472,7 @@ class PaperRobot:
             self.loops.append(
                 Loop(path, closed, cfg.follow_side, corners, cfg.follow_distance, why)
             )
-            self._closed_paths = None
+            self._closed = None
             self._enter(PLAN)
             return np.zeros(2)
         return action
@@ -500,17 +505,19 @@ class PaperRobot:
         `shared_path_radius` m of that loop's path, and the point `follow_distance` m to
         its follow side is as near that loop's boundary (a box beside a wall keeps the
         robot near the room loop's path, but its face is far from the room's walls)."""
-        if self._closed_paths is None:
+        if self._closed is None:
             closed = [lp for lp in self.loops if lp.closed]
-            self._closed_paths = np.vstack([np.zeros((0, 2))] + [lp.path for lp in closed])
-            self._closed_boundaries = np.vstack([np.zeros((0, 2))] + [lp.boundary for lp in closed])
+            self._closed = (
+                np.vstack([np.zeros((0, 2))] + [lp.path for lp in closed]),
+                np.vstack([np.zeros((0, 2))] + [lp.boundary for lp in closed]),
+            )
+        paths, boundaries = self._closed
         radius = self.config.shared_path_radius
-        if not _any_within(self._closed_paths, pose, radius):
+        if not _any_within(paths, pose, radius):
             return False
-        sign = 1.0 if self.config.follow_side == "left" else -1.0
-        d = sign * self.config.follow_distance
+        d = side_sign(self.config.follow_side) * self.config.follow_distance
         side = (pose[0] - d * math.sin(pose[2]), pose[1] + d * math.cos(pose[2]))
-        return _any_within(self._closed_boundaries, side, radius)
+        return _any_within(boundaries, side, radius)
 
     def _on_shared_trail(self, pose: np.ndarray) -> bool:
         """Whether a teammate's trail passes within `shared_path_radius` m of the robot."""
@@ -663,8 +670,7 @@ class PaperRobot:
 
     def _away_from_obstacle(self, sonar: np.ndarray, pose: np.ndarray) -> float:
         """After a loop: leave perpendicular to the boundary, away from the obstacle."""
-        side = 1.0 if self.config.follow_side == "left" else -1.0
-        return float(pose[2] - side * math.pi / 2)
+        return float(pose[2] - side_sign(self.config.follow_side) * math.pi / 2)
 
     def _known_obstacle(self, sonar: np.ndarray, pose: np.ndarray) -> bool:
         """Whether the nearest echo ahead lies on a boundary the robot (or a teammate,

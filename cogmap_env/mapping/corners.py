@@ -219,7 +219,9 @@ def analyse_lines(
         corners += [
             c for c in wide.corners if c.kind == "concave" and not used & set(zip(c.lines, c.ends))
         ]
-    return _typed_map(lines, theta, corners, points, free_points)
+    cmap = _typed_map(lines, theta, corners, points, free_points)
+    cmap.graph = _corner_graph(cmap)
+    return cmap
 
 
 def _typed_map(
@@ -229,7 +231,7 @@ def _typed_map(
     points: np.ndarray,
     free_points: np.ndarray | None,
 ) -> CornerMap:
-    """The corner map of `lines` joined at `corners`: kinds, boundaries, corner graph."""
+    """The corner map of `lines` joined at `corners`: kinds and boundaries (no graph)."""
     boundary = _components(len(lines), corners)
     closed = {}
     for b in np.unique(boundary):
@@ -242,9 +244,7 @@ def _typed_map(
         ui, uj = _unit_from_corner(lines[i], ei), _unit_from_corner(lines[j], ej)
         c.kind = "convex" if normals[i] @ uj + normals[j] @ ui < 0 else "concave"
         c.boundary = int(boundary[i])
-    cmap = CornerMap(theta, lines, corners, normals, boundary, closed)
-    cmap.graph = _corner_graph(cmap)
-    return cmap
+    return CornerMap(theta, lines, corners, normals, boundary, closed)
 
 
 def _corner_graph(cmap: CornerMap) -> nx.Graph:
