@@ -354,7 +354,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
                 self._run_merger()
             episode = self.episode_metrics()
             for info in infos.values():
-                info["episode"] = dict(episode)
+                info["cogmap_episode"] = dict(episode)
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 

@@ -9,12 +9,42 @@ import numpy as np
 from gymnasium import spaces
 
 from cogmap_env.env import CogMapEnv
+from cogmap_env.occupancy import OccupancyGrid
 
 
-class CogMapGymEnv(gymnasium.Env):
+class _GroundTruth:
+    """Ground-truth helpers of the wrapped `CogMapEnv` (``self.multi``): for metrics and tests.
+
+    On a ``gymnasium.make(...)`` env reach them through ``env.unwrapped``.
+    """
+
+    multi: CogMapEnv
+
+    def robot_poses(self) -> np.ndarray:
+        """True world poses (N, 3) of the robots (see `CogMapEnv.robot_poses`)."""
+        return self.multi.robot_poses()
+
+    def robot_maps(self) -> list[OccupancyGrid]:
+        """Each robot's occupancy grid in its own odometry frame (`CogMapEnv.robot_maps`)."""
+        return self.multi.robot_maps()
+
+    def merged_map(self) -> OccupancyGrid:
+        """The known-pose merged grid in the world frame (`CogMapEnv.merged_map`)."""
+        return self.multi.merged_map()
+
+    def episode_metrics(self) -> dict[str, Any]:
+        """The metrics of the episode so far (`CogMapEnv.episode_metrics`)."""
+        return self.multi.episode_metrics()
+
+
+class CogMapGymEnv(_GroundTruth, gymnasium.Env):
     """One robot exploring a world: the observation and action of `CogMapEnv`'s robot_0.
 
-    Arguments are those of `CogMapEnv` (``n_robots`` is fixed to 1).
+    Arguments are those of `CogMapEnv` (``n_robots`` is fixed to 1). The wrapped parallel
+    env is ``multi``; ``robot_poses()``, ``robot_maps()``, ``merged_map()`` and
+    ``episode_metrics()`` give its ground truth (``env.unwrapped.merged_map()`` after
+    ``gymnasium.make``). The last step's info holds the episode metrics under
+    ``"cogmap_episode"``, clear of the "episode" key of Gymnasium's and SB3's wrappers.
     """
 
     metadata = CogMapEnv.metadata
@@ -46,11 +76,12 @@ class CogMapGymEnv(gymnasium.Env):
         self.multi.close()
 
 
-class CogMapTeamGymEnv(gymnasium.Env):
+class CogMapTeamGymEnv(_GroundTruth, gymnasium.Env):
     """N robots under one centralised policy: stacked observations (N, 21), joint action (N, 2).
 
     The reward is the team reward (the sum of the robots' rewards); the info is robot_0's,
-    which carries the team metrics, plus ``robots`` with every robot's info.
+    which carries the team metrics, plus ``robots`` with every robot's info. Ground truth
+    as in `CogMapGymEnv` (``robot_poses()``, ``robot_maps()``, ``merged_map()``).
     """
 
     metadata = CogMapEnv.metadata

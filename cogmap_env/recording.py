@@ -22,9 +22,21 @@ def _imageio():  # noqa: ANN202 - module
 
 
 def save_gif(frames: Iterable[np.ndarray], path: str | Path, fps: float = 10.0) -> Path:
-    """Write uint8 (H, W, 3) frames as an animated GIF at `fps` frames per second."""
+    """Write uint8 (H, W, 3) frames as an animated GIF at `fps` frames per second.
+
+    Pillow writes it (a core dependency: no extra needed); it loops forever.
+    """
     path = Path(path)
-    _imageio().mimsave(path, list(frames), duration=1000.0 / fps, loop=0)
+    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in frames]
+    if not images:
+        raise ValueError("save_gif needs at least one frame")
+    images[0].save(
+        path,
+        save_all=True,
+        append_images=images[1:],
+        duration=max(int(round(1000.0 / fps)), 1),
+        loop=0,
+    )
     return path
 
 

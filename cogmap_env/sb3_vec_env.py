@@ -12,8 +12,8 @@ SB3 2.9.2):
 - a ``max_cycles`` truncation reached SB3 as a plain ``done`` without
   ``TimeLimit.truncated``, so SB3 never bootstrapped it: the flag is now set (the
   ``terminal_observation`` SuperSuit stores is kept) and SB3 adds ``gamma * V(s_T)``.
-- the env's end-of-episode metrics (info "episode") clash with SB3's "episode" info (return
-  ``r``, length ``l``, written by VecMonitor): they move to info `EPISODE_INFO`.
+- the env's end-of-episode metrics are info `EPISODE_INFO` ("cogmap_episode"), so SB3's
+  "episode" info (return ``r``, length ``l``, written by VecMonitor) does not touch them.
 - with several copies per worker process, SuperSuit seeds copies with overlapping seeds
   (worker ``i``, copy ``j`` gets ``seed + i + j``), so some copies replay identical
   episodes: `make_sb3_vec_env` runs one copy per process, and `SuperSuitFix` refuses a stack
@@ -35,6 +35,7 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
 from cogmap_env.env import CogMapEnv
+from cogmap_env.info_keys import EPISODE_INFO  # noqa: F401 - re-exported
 from cogmap_env.world_catalog import is_family
 from cogmap_env.wrappers import ActionRepeat, SafetyShield
 
@@ -48,9 +49,6 @@ except ImportError as exc:  # pragma: no cover - depends on the installed extras
         "pip install cogmap-env[train]"
     ) from exc
 
-#: Info key that receives the env's end-of-episode metrics (the env's "episode" info), so that
-#: SB3's "episode" key stays free for VecMonitor's return and length.
-EPISODE_INFO = "cogmap_episode"
 #: Copy k of a vector env seeded with s is reset with seed s * SEED_STRIDE + k, so runs with
 #: consecutive seeds share no copy seed (for fewer than SEED_STRIDE copies).
 SEED_STRIDE = 10_000
@@ -200,8 +198,6 @@ class SuperSuitFix(VecEnvWrapper):
         infos = [dict(info) for info in infos]
         for i in np.flatnonzero(terms | truncs):
             infos[i]["TimeLimit.truncated"] = bool(truncs[i] and not terms[i])
-            if "episode" in infos[i]:
-                infos[i][EPISODE_INFO] = infos[i].pop("episode")
         return obs, np.asarray(rewards, dtype=np.float32), terms | truncs, infos
 
 

@@ -62,7 +62,7 @@ def test_episode_info_and_reward_is_coverage_gain():
         _, rew, _, trunc, infos = env.step(random_actions(env, rng))
         total += rew["robot_0"]
         area0 = area0 if area0 is not None else infos["robot_0"]["coverage_area"] - total
-    episode = infos["robot_0"]["episode"]
+    episode = infos["robot_0"]["cogmap_episode"]
     for key in (
         "coverage",
         "explored",
@@ -100,7 +100,7 @@ def test_coverage_goal_terminates():
     env.reset(seed=0)
     _, _, term, trunc, infos = env.step({"robot_0": np.zeros(2)})
     assert term["robot_0"] and not trunc["robot_0"]
-    assert infos["robot_0"]["coverage"] >= 0.3 and "episode" in infos["robot_0"]
+    assert infos["robot_0"]["coverage"] >= 0.3 and "cogmap_episode" in infos["robot_0"]
     assert env.agents == []
 
 

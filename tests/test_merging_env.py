@@ -33,7 +33,7 @@ def run(world: str, policy: str, n_robots: int, cycles: int, **kwargs):
     team.reset(0)
     while env.agents:
         obs, _, _, _, infos = env.step(team.act(obs, infos))
-    return env.unwrapped, next(iter(infos.values()))["episode"]
+    return env.unwrapped, next(iter(infos.values()))["cogmap_episode"]
 
 
 @pytest.fixture(scope="module")

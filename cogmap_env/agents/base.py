@@ -14,6 +14,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from cogmap_env.info_keys import EPISODE_INFO
+
 
 class Policy(Protocol):
     """What every agent implements."""
@@ -90,8 +92,9 @@ def aec_action(policy: Policy, agent: str, observation: np.ndarray) -> np.ndarra
 class EpisodeResult:
     """What `run_episode` returns.
 
-    `metrics` is the env's final ``episode`` info (or the last info); `series` holds per-step
-    team values (e.g. coverage) when the env reports them; `frames` rendered RGB frames.
+    `metrics` is the env's final ``cogmap_episode`` info (`EPISODE_INFO`; else the last
+    info); `series` holds per-step team values (e.g. coverage) when the env reports them;
+    `frames` rendered RGB frames.
     """
 
     metrics: dict[str, Any]
@@ -113,7 +116,9 @@ def run_episode(
     record_every: int = 1,
     series_keys: tuple[str, ...] = ("coverage", "explored"),
 ) -> EpisodeResult:
-    """Run one episode of a parallel env with `policy`; return its metrics.
+    """Run one episode of a parallel env with `policy`; return an `EpisodeResult`.
+
+    The end-of-episode metrics are its ``metrics`` (the env's ``cogmap_episode`` info).
 
     Args:
         env: a PettingZoo parallel env (e.g. `cogmap_env.parallel_env(...)`).
@@ -148,6 +153,6 @@ def run_episode(
                     result.series[key].append(float(last_info[key]))
         if record and result.steps % record_every == 0:
             result.frames.append(env.render())
-    result.metrics = dict(last_info.get("episode", last_info))
+    result.metrics = dict(last_info.get(EPISODE_INFO, last_info))
     result.maps = policy.maps()
     return result

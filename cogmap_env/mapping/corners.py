@@ -17,7 +17,6 @@ from dataclasses import dataclass, field
 
 import networkx as nx
 import numpy as np
-from matplotlib.path import Path
 
 from cogmap_env.mapping.line_fitting import (
     Line,
@@ -142,6 +141,28 @@ def _cycle(lines_in: list[int], corners: list[Corner]) -> list[int] | None:
     return [e[0] for e in cyc] if len(cyc) == g.number_of_nodes() else None
 
 
+def points_in_polygon(polygon: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """Whether each of ``points`` (K, 2) lies inside ``polygon`` (M, 2), closed implicitly.
+
+    The even-odd crossing rule (as ``matplotlib.path.Path.contains_points``, without
+    matplotlib): a horizontal ray from the point crosses the polygon's edges an odd number
+    of times. Points on an edge may count either way.
+    """
+    poly = np.asarray(polygon, dtype=np.float64).reshape(-1, 2)
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    inside = np.zeros(len(pts), dtype=bool)
+    if len(poly) < 3:
+        return inside
+    x, y = pts[:, 0], pts[:, 1]
+    for (x0, y0), (x1, y1) in zip(poly, np.roll(poly, -1, axis=0), strict=True):
+        if y0 == y1:
+            continue
+        straddles = (y0 > y) != (y1 > y)
+        x_cross = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+        inside ^= straddles & (x < x_cross)
+    return inside
+
+
 def free_normals(
     lines: list[Line],
     corners: list[Corner],
@@ -164,13 +185,13 @@ def free_normals(
     fp = fp if fp is not None and len(fp) else None
     decided = np.zeros(len(lines), dtype=bool)
     for b, cyc in closed.items():
-        poly = Path(np.array([corners[k].pos for k in cyc]))
+        poly = np.array([corners[k].pos for k in cyc])
         if fp is not None:
-            room = poly.contains_points(fp).any()
+            room = points_in_polygon(poly, fp).any()
         else:
-            room = poly.contains_points(mids[boundary != b]).any()
+            room = points_in_polygon(poly, mids[boundary != b]).any()
         for i in np.flatnonzero(boundary == b):
-            if poly.contains_point(mids[i] + 1e-3 * normals[i]) != room:
+            if points_in_polygon(poly, mids[i] + 1e-3 * normals[i])[0] != room:
                 normals[i] *= -1
             decided[i] = True
     for i in np.flatnonzero(~decided):
