@@ -38,6 +38,23 @@ OBS_SIZE = robot.N_SONARS + 5
 _COMMAND_SCALE = (float(robot.MAX_SPEED), float(robot.MAX_TURN_RATE))
 
 
+#: Limits of the constructor's size arguments (README: "Trusted files and size limits").
+MAX_ROBOTS = 64
+MAX_CYCLES = 10_000_000
+MAX_SUBSTEPS = 100
+MIN_MAP_SIZE, MAX_MAP_SIZE = 8, 512
+
+
+def _check_int(name: str, value: Any, low: int, high: int) -> None:
+    """ValueError naming `name` unless `value` is an integer (not a bool) in [low, high]."""
+    if (
+        not isinstance(value, int | np.integer)
+        or isinstance(value, bool | np.bool_)
+        or not low <= value <= high
+    ):
+        raise ValueError(f"{name} must be an integer in [{low}, {high}], got {value!r:.60}")
+
+
 def _observation_space() -> spaces.Box:
     n = robot.N_SONARS
     low = np.concatenate(
@@ -167,19 +184,41 @@ class CogMapEnv(ParallelEnv, EzPickle):
             sensor_model=sensor_model,
             share_start_poses=share_start_poses,
         )
-        if not isinstance(n_robots, int | np.integer) or n_robots < 1:
-            raise ValueError(f"n_robots must be a positive integer, got {n_robots!r}")
-        if not isinstance(max_cycles, int | np.integer) or max_cycles < 1:
-            raise ValueError(f"max_cycles must be a positive integer, got {max_cycles!r}")
+        _check_int("n_robots", n_robots, 1, MAX_ROBOTS)
+        _check_int("max_cycles", max_cycles, 1, MAX_CYCLES)
+        if world_seed is not None:
+            _check_int("world_seed", world_seed, 0, 2**63 - 1)
+        _check_int("substeps", substeps, 1, MAX_SUBSTEPS)
+        _check_int("map_size", map_size, MIN_MAP_SIZE, MAX_MAP_SIZE)
+        _check_int("merge_every", merge_every, 0, MAX_CYCLES)
+        for name, flag in (
+            ("resample_world", resample_world),
+            ("random_starts", random_starts),
+            ("share_start_poses", share_start_poses),
+        ):
+            if not isinstance(flag, bool | np.bool_):
+                raise ValueError(f"{name} must be True or False, got {flag!r:.60}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
-                f"got {render_mode!r}"
+                f"got {render_mode!r:.60}"
             )
         if obs_mode not in ("vector", "dict"):
-            raise ValueError(f"obs_mode must be 'vector' or 'dict', got {obs_mode!r}")
-        if coverage_goal is not None and not 0.0 < coverage_goal <= 1.0:
-            raise ValueError(f"coverage_goal must be in (0, 1], got {coverage_goal!r}")
+            raise ValueError(f"obs_mode must be 'vector' or 'dict', got {obs_mode!r:.60}")
+        if coverage_goal is not None:
+            real = isinstance(coverage_goal, int | float | np.integer | np.floating)
+            if isinstance(coverage_goal, bool | np.bool_) or not real or not 0 < coverage_goal <= 1:
+                raise ValueError(
+                    f"coverage_goal must be None or a number in (0, 1], got {coverage_goal!r:.60}"
+                )
+        if sensor_model is not None and not (
+            callable(getattr(sensor_model, "update", None))
+            and callable(getattr(sensor_model, "reach", None))
+        ):
+            raise ValueError(
+                "sensor_model must be None or an inverse sensor model with update() and "
+                f"reach() (e.g. cogmap_env.occupancy.ConeModel()), got {sensor_model!r:.60}"
+            )
         if resample_world and not (isinstance(world, str) and is_family(world)):
             raise ValueError(
                 f"resample_world needs a world family such as 'generated:rooms', got {world!r}"
@@ -200,6 +239,15 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self.merge_every = int(merge_every)
         self.sensor_model = sensor_model
         self.sonar_model = sonar_model(sonar)
+        if not (
+            self.sonar_model.min_range >= robot.SONAR_MIN_RANGE
+            and self.sonar_model.max_range <= robot.SONAR_MAX_RANGE
+        ):
+            raise ValueError(
+                f"sonar fields 'min_range' and 'max_range' must lie in the observation's "
+                f"[{robot.SONAR_MIN_RANGE}, {robot.SONAR_MAX_RANGE}] m, got "
+                f"{self.sonar_model.min_range} and {self.sonar_model.max_range}"
+            )
         self.odometry_model = odometry_model(odometry)
         self.possible_agents = [f"robot_{i}" for i in range(self.n_robots)]
         self.agents: list[str] = []
@@ -255,9 +303,15 @@ class CogMapEnv(ParallelEnv, EzPickle):
         validated (inside the bounds, clear of obstacles and of the other robots).
         """
         if seed is not None:
-            self._rng = np.random.default_rng(seed)
+            _check_int("seed", seed, 0, 2**63 - 1)
+            self._rng = np.random.default_rng(int(seed))
+        if options is not None and not isinstance(options, dict):
+            raise ValueError(
+                f"reset options must be a dict such as {{'start_poses': ...}}, got "
+                f"{type(options).__name__}"
+            )
         options = options or {}
-        unknown = set(options) - {"start_poses"}
+        unknown = {str(k) for k in options} - {"start_poses"}
         if unknown:
             warnings.warn(
                 f"ignoring unknown reset option(s) {sorted(unknown)}; known: ['start_poses']",
@@ -286,28 +340,19 @@ class CogMapEnv(ParallelEnv, EzPickle):
 
     def _start_poses(self, requested: Any) -> np.ndarray:
         w = self.world
-        clearance = robot.BODY_RADIUS + 0.02
         if requested is not None:
             try:
+                if isinstance(requested, str | bytes | dict):
+                    raise TypeError
                 arr = np.asarray(requested, dtype=np.float64)
-            except (TypeError, ValueError):
-                raise WorldError(f"start_poses must be numbers, got {requested!r}") from None
+            except (TypeError, ValueError, OverflowError):
+                raise WorldError(f"start_poses must be numbers, got {requested!r:.80}") from None
             if arr.shape != (self.n_robots, 3):
                 raise WorldError(
                     f"start_poses must have shape ({self.n_robots}, 3) for {self.n_robots} "
                     f"robots, got {arr.shape}"
                 )
-            poses = np.stack(
-                [w.check_pose(p, clearance, f"start_poses[{i}]") for i, p in enumerate(arr)]
-            )
-            for i in range(self.n_robots):
-                for j in range(i):
-                    gap = math.hypot(*(poses[i, :2] - poses[j, :2]))
-                    if gap < 2 * robot.BODY_RADIUS + 0.02:
-                        raise WorldError(
-                            f"start_poses[{i}] and start_poses[{j}] overlap ({gap:.3f} m apart)"
-                        )
-            return poses
+            return w.check_starts(arr, "start_poses")  # the world files' check
         if not self.random_starts and len(w.starts) >= self.n_robots:
             return np.array(w.starts[: self.n_robots], dtype=np.float64)
         return w.sample_poses(self.n_robots, self._rng, clearance=START_CLEARANCE)
@@ -392,9 +437,14 @@ class CogMapEnv(ParallelEnv, EzPickle):
     @staticmethod
     def _check_action(agent: str, action: Any) -> None:
         try:
-            a = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError):
-            raise ValueError(f"{agent}: action must be 2 numbers, got {action!r}") from None
+            raw = np.asarray(action)  # no dtype: strings, complex, dates... stay what they are
+        except (TypeError, ValueError, OverflowError):
+            raise ValueError(f"{agent}: action must be 2 numbers, got {action!r:.60}") from None
+        if raw.dtype.kind not in "fiu":
+            raise ValueError(
+                f"{agent}: action must be 2 numbers (real, not {raw.dtype}), got {action!r:.60}"
+            )
+        a = raw.astype(np.float64)
         if a.shape != (2,):
             raise ValueError(f"{agent}: action must have shape (2,), got {a.shape}")
         if not np.all(np.isfinite(a)):

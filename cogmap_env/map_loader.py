@@ -18,6 +18,7 @@ warning (the world stays in the image frame), as many ROS nodes do.
 
 from __future__ import annotations
 
+import io
 import math
 import warnings
 from pathlib import Path
@@ -29,7 +30,8 @@ import yaml
 from PIL import Image, UnidentifiedImageError
 from scipy import ndimage
 
-from cogmap_env.world import START_CLEARANCE, World, WorldError
+from cogmap_env import safe_io
+from cogmap_env.world import MAX_WORLD_SIDE, START_CLEARANCE, World, WorldError
 
 #: Solid structures thinner than this (m) are thickened, so that no wall can vanish between
 #: the 0.1 m ground-truth raster's cell centres and nothing tunnels through it.
@@ -42,6 +44,12 @@ POCKET_AREA = 0.25
 #: cell centre falls into the crack between two of them. A centre exactly on a face then
 #: counts as solid on right and top faces and free on left and bottom ones (unbiased).
 OVERLAP = 1e-6
+#: Most pixels of an image map (4096 x 4096); checked from the header, before decoding.
+MAX_IMAGE_PIXELS = 4096 * 4096
+#: Finest image map resolution (m per pixel): finer pixels make thickening cost explode.
+MIN_MAP_RESOLUTION = 0.005
+#: Largest `thin` (m) a map loader thickens to.
+MAX_THIN = 1.0
 
 
 # ---------------------------------------------------------------------- mask -> rectangles
@@ -158,32 +166,68 @@ def world_from_mask(
             except WorldError:
                 if clearance == 0.05:
                     raise
-    starts = np.asarray(starts, dtype=np.float64).reshape(-1, 3)
-    for i, pose in enumerate(starts):
-        world.check_pose(pose, clearance=0.0, what=f"{source}: starts[{i}]")
-    return world.with_starts(starts)
+    return world.with_starts(world.check_starts(starts, "starts"))
 
 
 # ---------------------------------------------------------------------- images
-def _read_grey(path: Path, what: str) -> tuple[np.ndarray, np.ndarray | None]:
-    """Grey values (float, 0..255) [row, col] of an image, row 0 at the top, and its alpha.
+def _read_grey(
+    path: Path, what: str, resolution: tuple[float, float] | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """Grey values (float32, 0..255) [row, col] of an image, row 0 at the top, and its alpha.
 
-    `what` names the image in error messages (e.g. "map.yaml: map image").
+    `what` names the image in error messages (e.g. "map.yaml: map image"). The file must be
+    a regular file of at most `safe_io.MAX_IMAGE_FILE_BYTES`; an image of more than
+    `MAX_IMAGE_PIXELS`, or one whose extent at `resolution` (m per pixel, x and y) is
+    outside 1 m .. MAX_WORLD_SIDE, is refused from its header, before decoding.
     """
+    data = safe_io.read_limited(path, safe_io.MAX_IMAGE_FILE_BYTES, WorldError, what)
     try:
-        with Image.open(path) as img:
-            img.load()
-            alpha = np.asarray(img.getchannel("A"), dtype=np.float64) if "A" in img.mode else None
-            if img.mode in {"L", "LA", "P", "PA", "1", "RGB", "RGBA"}:
-                rgb = np.asarray(img.convert("RGB"), dtype=np.float64)
-                grey = rgb.mean(axis=2)
+        with Image.open(io.BytesIO(data)) as img:
+            nx, ny = img.size
+            if nx * ny > MAX_IMAGE_PIXELS:
+                raise WorldError(
+                    f"{what} {path} is {nx} x {ny} pixels, over the limit of "
+                    f"{MAX_IMAGE_PIXELS} pixels"
+                )
+            if nx * ny == 0:
+                raise WorldError(f"{what} {path} is empty")
+            if resolution is not None:
+                w, h = nx * resolution[0], ny * resolution[1]
+                if max(w, h) > MAX_WORLD_SIDE:
+                    raise WorldError(
+                        f"{what} {path}: {nx} x {ny} pixels at {resolution[0]:g} m is "
+                        f"{w:g} x {h:g} m, over the limit of {MAX_WORLD_SIDE:g} m a side"
+                    )
+                if min(w, h) < 1.0:
+                    raise WorldError(
+                        f"{what} {path}: {nx} x {ny} pixels at {resolution[0]:g} m is "
+                        f"{w:g} x {h:g} m; a world spans at least 1 m each way"
+                    )
+            with warnings.catch_warnings():
+                warnings.simplefilter("error", Image.DecompressionBombWarning)
+                img.load()
+            alpha = np.asarray(img.getchannel("A"), dtype=np.float32) if "A" in img.mode else None
+            if img.mode in {"L", "LA", "1"}:
+                grey = np.asarray(img.convert("L"), dtype=np.float32)
+            elif img.mode in {"P", "PA", "RGB", "RGBA"}:
+                rgb = np.asarray(img.convert("RGB"))  # uint8: 3 bytes a pixel
+                grey = rgb.sum(axis=2, dtype=np.float32) / np.float32(3.0)
             else:
-                grey = np.asarray(img.convert("F"), dtype=np.float64)
+                grey = np.asarray(img.convert("F"), dtype=np.float32)
                 if img.mode.startswith("I;16") or img.mode == "I":
-                    grey = grey / 257.0
-    except FileNotFoundError:
-        raise WorldError(f"{what} {path} not found") from None
-    except (OSError, UnidentifiedImageError, SyntaxError, ValueError) as exc:
+                    grey = grey / np.float32(257.0)
+    except (
+        OSError,
+        UnidentifiedImageError,
+        SyntaxError,
+        ValueError,
+        TypeError,
+        EOFError,
+        Image.DecompressionBombError,
+        Image.DecompressionBombWarning,
+    ) as exc:
+        if isinstance(exc, WorldError):
+            raise
         raise WorldError(f"{what} {path}: cannot read: {exc}") from None
     if grey.ndim != 2 or grey.size == 0:
         raise WorldError(f"{what} {path} is empty")
@@ -196,12 +240,21 @@ def _number(data: dict, key: str, source: str, default: float | None = None) -> 
             raise WorldError(f"{source}: missing field '{key}'")
         return default
     try:
+        if isinstance(data[key], str):
+            raise TypeError
         value = float(data[key])
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise WorldError(f"{source}: '{key}' must be a number, got {data[key]!r}") from None
     if not math.isfinite(value):
         raise WorldError(f"{source}: '{key}' must be finite, got {value}")
     return value
+
+
+def _check_thin(thin: Any, source: str) -> None:
+    if isinstance(thin, bool) or not isinstance(thin, int | float | np.number):
+        raise WorldError(f"{source}: thin must be a number of metres, got {thin!r}")
+    if not 0.0 <= thin <= MAX_THIN:
+        raise WorldError(f"{source}: thin must be in [0, {MAX_THIN}] m, got {thin}")
 
 
 def _rotate_quarter_turns(
@@ -235,42 +288,48 @@ def read_map_server(
     """
     path = Path(yaml_path)
     source = str(path)
-    try:
-        data = yaml.safe_load(path.read_text())
-    except FileNotFoundError:
-        raise WorldError(f"{source}: map YAML not found") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise WorldError(f"{source}: cannot read map YAML: {exc}") from None
-    except yaml.YAMLError as exc:
-        raise WorldError(f"{source}: not valid YAML: {exc}") from None
+    _check_thin(thin, source)
+    raw = safe_io.read_limited(path, safe_io.MAX_MAP_YAML_BYTES, WorldError, "map YAML")
+    text = safe_io.decode_text(raw, WorldError, f"map YAML {source}")
+    data = safe_io.parse_document(text, False, WorldError, f"map YAML {source}")
     if not isinstance(data, dict):
         raise WorldError(f"{source}: a map YAML must be a mapping, got {type(data).__name__}")
     if not isinstance(data.get("image"), str) or not data["image"]:
         raise WorldError(f"{source}: missing field 'image' (the image file name)")
     res = _number(data, "resolution", source)
-    if res <= 0:
-        raise WorldError(f"{source}: 'resolution' must be positive, got {res}")
+    if res < MIN_MAP_RESOLUTION:
+        raise WorldError(
+            f"{source}: 'resolution' must be positive and at least "
+            f"{MIN_MAP_RESOLUTION} m per pixel "
+            f"(the limit), got {res}"
+        )
     origin = data.get("origin", [0.0, 0.0, 0.0])
     try:
+        if not isinstance(origin, list | tuple) or not 2 <= len(origin) <= 3:
+            raise TypeError
         ox, oy, yaw = (float(v) for v in (list(origin) + [0.0])[:3])
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise WorldError(f"{source}: 'origin' must be [x, y, yaw], got {origin!r}") from None
     if not all(math.isfinite(v) for v in (ox, oy, yaw)):
         raise WorldError(f"{source}: 'origin' must be finite, got {origin!r}")
-    negate = bool(int(_number(data, "negate", source, 0.0)))
+    negate_value = data.get("negate", 0)
+    if isinstance(negate_value, bool) or negate_value in (0, 1):
+        negate = bool(negate_value)
+    else:
+        raise WorldError(f"{source}: 'negate' must be 0 or 1, got {negate_value!r}")
     occ_t = _number(data, "occupied_thresh", source, 0.65)
     free_t = _number(data, "free_thresh", source, 0.196)
     if not 0.0 <= free_t <= occ_t <= 1.0:
         raise WorldError(
             f"{source}: need 0 <= free_thresh <= occupied_thresh <= 1, got {free_t}, {occ_t}"
         )
-    mode = str(data.get("mode", "trinary"))
-    if mode not in {"trinary", "scale", "raw"}:
+    mode = data.get("mode", "trinary")
+    if not isinstance(mode, str) or mode not in {"trinary", "scale", "raw"}:
         raise WorldError(f"{source}: 'mode' must be trinary, scale or raw, got {mode!r}")
 
     image = Path(data["image"])
     image = image if image.is_absolute() else path.parent / image
-    grey, alpha = _read_grey(image, f"{source}: map image")
+    grey, alpha = _read_grey(image, f"{source}: map image", (res, res))
     if mode == "raw":
         free = grey < free_t * 100.0
         known = grey <= 100.0
@@ -307,20 +366,44 @@ def read_bitmap(
     source = str(path)
     if (resolution is None) == (size is None):
         raise WorldError(f"{source}: give exactly one of resolution or size")
-    grey, alpha = _read_grey(path, "bitmap")
-    ny, nx = grey.shape
+    _check_thin(thin, source)
+    threshold = _number({"threshold": threshold}, "threshold", source)
+    try:
+        ox, oy = (float(v) for v in origin)
+    except (TypeError, ValueError, OverflowError):
+        raise WorldError(f"{source}: origin must be (x, y) in metres, got {origin!r}") from None
+    if not (math.isfinite(ox) and math.isfinite(oy)):
+        raise WorldError(f"{source}: origin must be finite, got {origin!r}")
     if size is not None:
         try:
             w, h = (float(v) for v in size)
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise WorldError(f"{source}: size must be (width, height) in metres") from None
         if not (w > 0 and h > 0 and math.isfinite(w) and math.isfinite(h)):
             raise WorldError(f"{source}: size must be positive, got {size}")
+        if max(w, h) > MAX_WORLD_SIDE:
+            raise WorldError(
+                f"{source}: size {w:g} x {h:g} m is over the limit of {MAX_WORLD_SIDE:g} m a side"
+            )
+        grey, alpha = _read_grey(path, "bitmap")
+        ny, nx = grey.shape
         rx, ry = w / nx, h / ny
+        if min(rx, ry) < MIN_MAP_RESOLUTION:
+            raise WorldError(
+                f"{source}: size {w:g} x {h:g} m over {nx} x {ny} pixels gives "
+                f"{min(rx, ry):g} m pixels, finer than the limit of {MIN_MAP_RESOLUTION} m"
+            )
     else:
-        if not (resolution > 0 and math.isfinite(resolution)):
-            raise WorldError(f"{source}: resolution must be positive, got {resolution}")
+        resolution = _number({"resolution": resolution}, "resolution", source)
+        if resolution < MIN_MAP_RESOLUTION:
+            raise WorldError(
+                f"{source}: resolution must be positive and at least "
+                f"{MIN_MAP_RESOLUTION} m per pixel "
+                f"(the limit), got {resolution}"
+            )
         rx = ry = float(resolution)
+        grey, alpha = _read_grey(path, "bitmap", (rx, ry))
+    origin = (ox, oy)
     dark = grey < threshold
     if alpha is not None:
         dark &= alpha > 0

@@ -16,7 +16,10 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from cogmap_env.presets import resolve_preset
+from cogmap_env.presets import real_field, resolve_preset
+
+#: Largest odometry noise coefficient (the "harsh" preset uses 0.01).
+MAX_ALPHA = 1.0
 
 
 @dataclass(frozen=True)
@@ -38,6 +41,18 @@ class OdometryModel:
     alpha4: float = 0.0
     scale_translation: float = 0.0
     scale_rotation: float = 0.0
+
+    def __post_init__(self) -> None:
+        """Check the fields (ValueError naming the bad one) and store them as floats.
+
+        Noise coefficients alpha1-4 are finite in [0, MAX_ALPHA]; scale bounds in [0, 1).
+        """
+        for name in ("alpha1", "alpha2", "alpha3", "alpha4"):
+            value = real_field("odometry", name, getattr(self, name), 0.0, MAX_ALPHA)
+            object.__setattr__(self, name, value)
+        for name in ("scale_translation", "scale_rotation"):
+            value = real_field("odometry", name, getattr(self, name), 0.0, 1.0, high_open=True)
+            object.__setattr__(self, name, value)
 
 
 #: "pioneer": the Pioneer manual's "dead reckoning holds for several meters and one or two

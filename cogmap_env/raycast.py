@@ -40,15 +40,14 @@ class SegmentGrid:
         nx, ny = (int(v) for v in np.ceil((hi - lo) / cell))
         c0 = np.floor((np.minimum(segs[:, :2], segs[:, 2:]) - lo) / cell).astype(np.int64)
         c1 = np.floor((np.maximum(segs[:, :2], segs[:, 2:]) - lo) / cell).astype(np.int64)
-        cells, items = [], []
-        for k in range(len(segs)):
-            xs = np.arange(c0[k, 0], c1[k, 0] + 1)
-            ys = np.arange(c0[k, 1], c1[k, 1] + 1)
-            cc = (ys[:, None] * nx + xs[None, :]).ravel()
-            cells.append(cc)
-            items.append(np.full(len(cc), k))
-        cells_arr = np.concatenate(cells)
-        items_arr = np.concatenate(items)
+        # every cell of each segment's bounding box, row by row (vectorised over segments)
+        wide = c1[:, 0] - c0[:, 0] + 1
+        count = wide * (c1[:, 1] - c0[:, 1] + 1)
+        items_arr = np.repeat(np.arange(len(segs), dtype=np.int64), count)
+        first = np.cumsum(count) - count
+        offset = np.arange(int(count.sum()), dtype=np.int64) - np.repeat(first, count)
+        w = wide[items_arr]
+        cells_arr = (c0[items_arr, 1] + offset // w) * nx + c0[items_arr, 0] + offset % w
         order = np.argsort(cells_arr, kind="stable")
         counts = np.bincount(cells_arr, minlength=nx * ny)
         start = np.zeros(nx * ny + 1, dtype=np.int64)

@@ -4,6 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
+from cogmap_env.presets import bool_field, real_field
+
+#: Largest |weight| of a reward term.
+MAX_WEIGHT = 1e6
+
 
 @dataclass(frozen=True)
 class RewardConfig:
@@ -21,6 +26,14 @@ class RewardConfig:
     collision: float = 0.5
     time: float = 0.01
     shared: bool = True
+
+    def __post_init__(self) -> None:
+        """Check the fields (ValueError naming the bad one): finite weights within
+        +/-MAX_WEIGHT, `shared` a bool."""
+        for name in ("coverage", "collision", "time"):
+            value = real_field("reward", name, getattr(self, name), -MAX_WEIGHT, MAX_WEIGHT)
+            object.__setattr__(self, name, value)
+        object.__setattr__(self, "shared", bool_field("reward", "shared", self.shared))
 
     def rewards(self, gains: list[float], new_collisions: list[int]) -> list[float]:
         """Per-robot rewards (N floats) from coverage gains (m^2) and new collision counts
@@ -41,7 +54,7 @@ def reward_config(spec: RewardConfig | dict | None) -> RewardConfig:
     if not isinstance(spec, dict):
         raise ValueError(f"reward must be a dict or RewardConfig, got {type(spec).__name__}")
     known = {f.name for f in fields(RewardConfig)}
-    unknown = set(spec) - known
+    unknown = {str(k) for k in spec} - known
     if unknown:
         raise ValueError(f"unknown reward field(s) {sorted(unknown)}; known: {sorted(known)}")
-    return RewardConfig(**spec)
+    return RewardConfig(**{str(k): v for k, v in spec.items()})

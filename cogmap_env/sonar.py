@@ -16,7 +16,7 @@ import numba
 import numpy as np
 
 from cogmap_env import robot
-from cogmap_env.presets import resolve_preset
+from cogmap_env.presets import int_field, real_field, resolve_preset
 from cogmap_env.raycast import SegmentGrid, cast_ray, cast_ray_robots, robot_corners
 
 
@@ -43,12 +43,35 @@ class SonarModel:
     max_range: float = robot.SONAR_MAX_RANGE
 
     def __post_init__(self) -> None:
-        if self.rays < 1:
-            raise ValueError(f"sonar rays must be >= 1, got {self.rays}")
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"sonar dropout must be in [0, 1), got {self.dropout}")
-        if not 0.0 < self.min_range < self.max_range:
-            raise ValueError("sonar ranges need 0 < min_range < max_range")
+        """Check every field's type and range (ValueError naming the field); store floats.
+
+        Limits: at most 64 rays a cone (a reading's cost grows with them), range noise
+        coefficients up to 10 (m, m/m), max_range up to 100 m (the env further needs
+        max_range <= robot.SONAR_MAX_RANGE, its observation bound).
+        """
+        k = "sonar"
+        MAX_RAYS, MAX_RANGE_NOISE, MAX_SONAR_RANGE = 64, 10.0, 100.0  # noqa: N806
+        values = {
+            "rays": int_field(k, "rays", self.rays, 1, MAX_RAYS),
+            "cone": real_field(k, "cone", self.cone, 0.0, math.pi, high_open=True),
+            "specular_angle": None
+            if self.specular_angle is None
+            else real_field(k, "specular_angle", self.specular_angle, 0.0, math.pi / 2, True),
+            "noise_base": real_field(k, "noise_base", self.noise_base, 0.0, MAX_RANGE_NOISE),
+            "noise_per_metre": real_field(
+                k, "noise_per_metre", self.noise_per_metre, 0.0, MAX_RANGE_NOISE
+            ),
+            "dropout": real_field(k, "dropout", self.dropout, 0.0, 1.0, high_open=True),
+            "min_range": real_field(k, "min_range", self.min_range, 0.0, math.inf, True),
+            "max_range": real_field(k, "max_range", self.max_range, 0.0, MAX_SONAR_RANGE, True),
+        }
+        if not values["min_range"] < values["max_range"]:
+            raise ValueError(
+                f"sonar fields 'min_range' and 'max_range' need min_range < max_range, got "
+                f"{self.min_range} and {self.max_range}"
+            )
+        for name, value in values.items():
+            object.__setattr__(self, name, value)
 
     @property
     def ray_offsets(self) -> np.ndarray:

@@ -8,7 +8,6 @@ generators and map loaders; all of them build this one class.
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from functools import cached_property
@@ -16,8 +15,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import yaml
 from scipy import ndimage
+
+from cogmap_env import safe_io
+from cogmap_env.robot import BODY_RADIUS
 
 #: Ground-truth raster labels.
 FREE = 0
@@ -30,6 +31,26 @@ MIN_THICKNESS = 0.05
 WALL_THICKNESS = 0.2
 #: Default clearance of sampled start poses from anything solid (m).
 START_CLEARANCE = 0.3
+#: Least distance (m) between a start pose (the robot's rotation centre) and anything solid:
+#: the robot's footprint radius plus 2 cm. Checked for world-file starts and reset options.
+POSE_CLEARANCE = BODY_RADIUS + 0.02
+#: Least distance (m) between two robots' start poses: two footprint radii plus 2 cm.
+POSE_SEPARATION = 2 * BODY_RADIUS + 0.02
+
+# Size limits, checked before anything is allocated (README: "Trusted files and size limits").
+#: Longest side of a world's bounds (m): a 200 x 200 m world has 4 million 0.1 m map cells.
+MAX_WORLD_SIDE = 200.0
+#: Largest |coordinate| of anything in a world (m).
+MAX_COORDINATE = 10_000.0
+#: Most rectangles, polygons, vertices per polygon and start poses in one world.
+MAX_RECTANGLES = 100_000
+MAX_POLYGONS = 1_000
+MAX_POLYGON_VERTICES = 1_000
+MAX_STARTS = 64
+#: Most cells of any ground-truth raster (`World.raster`).
+MAX_RASTER_CELLS = 25_000_000
+#: Longest world name (characters).
+MAX_NAME_LENGTH = 200
 
 
 class WorldError(ValueError):
@@ -61,20 +82,38 @@ class GroundTruth:
         )
 
 
-def _as_array(value: Any, shape_tail: tuple[int, ...], what: str, source: str) -> np.ndarray:
+def _as_array(
+    value: Any, shape_tail: tuple[int, ...], what: str, source: str, limit: int | None = None
+) -> np.ndarray:
+    """`value` as a float array (n, *shape_tail) of finite numbers within MAX_COORDINATE;
+    WorldError naming `what` otherwise (also when it has more than `limit` rows)."""
+    if value is None:
+        value = []
+    if isinstance(value, str | bytes | dict | set) or not hasattr(value, "__len__"):
+        raise WorldError(
+            f"{source}: '{what}' must be a list, got {type(value).__name__} {value!r:.60}"
+        )
+    if limit is not None and len(value) > limit:
+        raise WorldError(f"{source}: '{what}' has {len(value)} entries, over the limit of {limit}")
     try:
-        arr = np.asarray(value if value is not None else [], dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise WorldError(f"{source}: '{what}' must be numbers: {exc}") from None
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError, RecursionError):
+        raise WorldError(
+            f"{source}: '{what}' must be a list of "
+            f"{shape_tail[0] if shape_tail else ''}{'-number lists' if shape_tail else 'numbers'}"
+            f" of the same length, got {value!r:.80}"
+        ) from None
     if arr.size == 0:
         return np.zeros((0, *shape_tail))
     if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail:
-        raise WorldError(
-            f"{source}: '{what}' must be a list of {shape_tail[0]}-number lists, "
-            f"got shape {arr.shape}"
-        )
+        form = f"{shape_tail[0]}-number lists" if shape_tail else "numbers"
+        raise WorldError(f"{source}: '{what}' must be a list of {form}, got shape {arr.shape}")
     if not np.all(np.isfinite(arr)):
         raise WorldError(f"{source}: '{what}' holds NaN or infinite values")
+    if np.abs(arr).max() > MAX_COORDINATE:
+        raise WorldError(
+            f"{source}: '{what}' holds a coordinate beyond +/-{MAX_COORDINATE:g} m (the limit)"
+        )
     return arr
 
 
@@ -91,26 +130,38 @@ def _points_in_polygon(px: np.ndarray, py: np.ndarray, poly: np.ndarray) -> np.n
     return inside
 
 
-def _line_outline(edges: np.ndarray) -> list[tuple[float, float, float]]:
-    """Boundary intervals (a0, a1, c) on one line from edges (K, 3): a0, a1, side.
+def _axis_outline(lines: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Boundary intervals (L, 3) c, a0, a1 of edges on lines `lines` (K,), edges (K, 3):
+    a0, a1, side (+1: solid on the positive side of the line, -1: on the negative side).
 
-    side +1: solid on the positive side of the line, -1: on the negative side. A point is on
-    the boundary when exactly one side is solid.
+    A point is on the boundary when exactly one side is solid. All lines are swept at once:
+    every edge adds +1 at a0 and -1 at a1 to its side's cover count over the sorted
+    (line, a) break points, so the cost is O(K log K) however many edges share a line.
     """
-    cuts = np.unique(edges[:, :2])
-    mids = 0.5 * (cuts[:-1] + cuts[1:])
-    cover = (edges[:, 0:1] < mids) & (edges[:, 1:2] > mids)  # (K, M)
-    pos = (cover & (edges[:, 2:3] > 0)).any(0)
-    neg = (cover & (edges[:, 2:3] < 0)).any(0)
-    side = np.where(pos & ~neg, 1, np.where(neg & ~pos, -1, 0))
-    out = []
-    start = 0
-    for m in range(1, len(mids) + 1):
-        if m == len(mids) or side[m] != side[start]:
-            if side[start] != 0:
-                out.append((cuts[start], cuts[m], float(side[start])))
-            start = m
-    return out
+    if len(lines) == 0:
+        return np.zeros((0, 3))
+    c = np.concatenate([lines, lines])
+    a = np.concatenate([edges[:, 0], edges[:, 1]])
+    pts, inverse = np.unique(np.column_stack([c, a]), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    k = len(lines)
+    delta = np.concatenate([np.ones(k), -np.ones(k)])
+    positive = np.concatenate([edges[:, 2] > 0, edges[:, 2] > 0])
+    pos = np.cumsum(np.bincount(inverse[positive], delta[positive], minlength=len(pts)))
+    neg = np.cumsum(np.bincount(inverse[~positive], delta[~positive], minlength=len(pts)))
+    pos, neg = pos[:-1] > 0.5, neg[:-1] > 0.5  # interval m runs from pts[m] to pts[m + 1]
+    same_line = pts[:-1, 0] == pts[1:, 0]
+    side = np.where(same_line & pos & ~neg, 1, np.where(same_line & neg & ~pos, -1, 0))
+    if not side.any():
+        return np.zeros((0, 3))
+    # runs of equal non-zero side on one line (intervals on a line are contiguous)
+    prev = np.concatenate([[0], side[:-1]])
+    prev_same = np.concatenate([[False], same_line[:-1]])
+    starts = np.flatnonzero((side != 0) & ~((prev == side) & prev_same))
+    nxt = np.concatenate([side[1:], [0]])
+    next_same = np.concatenate([same_line[1:], [False]])
+    ends = np.flatnonzero((side != 0) & ~((nxt == side) & next_same))
+    return np.column_stack([pts[starts, 0], pts[starts, 1], pts[ends + 1, 1]])
 
 
 def _rectangle_outline(rects: np.ndarray, decimals: int = 4) -> np.ndarray:
@@ -118,33 +169,124 @@ def _rectangle_outline(rects: np.ndarray, decimals: int = 4) -> np.ndarray:
 
     Edges on the same line are swept together, so shared edges between touching rectangles
     vanish. Overlapping rectangles may leave inner edges, which are harmless for rays.
+    Coordinates are rounded to `decimals` first, so that nearly equal lines count as one.
     """
     r = np.round(rects, decimals)
-    segs: list[list[float]] = []
-    for axis in (1, 0):  # 1: horizontal lines y = const, 0: vertical lines x = const
-        lo, hi = (r[:, 0], r[:, 2]) if axis == 1 else (r[:, 1], r[:, 3])
-        c0, c1 = (r[:, 1], r[:, 3]) if axis == 1 else (r[:, 0], r[:, 2])
-        lines = np.concatenate([c0, c1])
-        edges = np.column_stack(
-            [
-                np.concatenate([lo, lo]),
-                np.concatenate([hi, hi]),
-                np.concatenate([np.ones(len(r)), -np.ones(len(r))]),
-            ]
-        )
-        order = np.argsort(lines, kind="stable")
-        lines, edges = lines[order], edges[order]
-        bounds = np.flatnonzero(np.diff(lines)) + 1
-        for idx in np.split(np.arange(len(lines)), bounds):
-            c = lines[idx[0]]
-            for a0, a1, _ in _line_outline(edges[idx]):
-                segs.append([a0, c, a1, c] if axis == 1 else [c, a0, c, a1])
-    return np.asarray(segs, dtype=np.float64).reshape(-1, 4)
+    n = len(r)
+    sides = np.concatenate([np.ones(n), -np.ones(n)])
+    # horizontal lines y = const: edges along x; vertical lines x = const: edges along y
+    h = _axis_outline(
+        np.concatenate([r[:, 1], r[:, 3]]),
+        np.column_stack([np.tile(r[:, 0], 2), np.tile(r[:, 2], 2), sides]),
+    )
+    v = _axis_outline(
+        np.concatenate([r[:, 0], r[:, 2]]),
+        np.column_stack([np.tile(r[:, 1], 2), np.tile(r[:, 3], 2), sides]),
+    )
+    return np.vstack(
+        [
+            np.column_stack([h[:, 1], h[:, 0], h[:, 2], h[:, 0]]),
+            np.column_stack([v[:, 0], v[:, 1], v[:, 0], v[:, 2]]),
+        ]
+    ).reshape(-1, 4)
 
 
 def _polygon_area(poly: np.ndarray) -> float:
     x, y = poly[:, 0], poly[:, 1]
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def check_bounds(bounds: Any, source: str) -> None:
+    """WorldError unless `bounds` (xmin, ymin, xmax, ymax) are finite, within
+    +/-MAX_COORDINATE and span 1 m to MAX_WORLD_SIDE each way."""
+    xmin, ymin, xmax, ymax = bounds
+    if not all(math.isfinite(v) and abs(v) <= MAX_COORDINATE for v in bounds):
+        raise WorldError(
+            f"{source}: 'bounds' must be finite numbers within +/-{MAX_COORDINATE:g} m, "
+            f"got {list(bounds)}"
+        )
+    if xmax - xmin < 1.0 or ymax - ymin < 1.0:
+        raise WorldError(f"{source}: 'bounds' must span at least 1 m each way, got {list(bounds)}")
+    if max(xmax - xmin, ymax - ymin) > MAX_WORLD_SIDE:
+        raise WorldError(
+            f"{source}: 'bounds' span {xmax - xmin:g} x {ymax - ymin:g} m, over the limit of "
+            f"{MAX_WORLD_SIDE:g} m a side"
+        )
+
+
+def read_world_data(path: str | Path) -> Any:
+    """The parsed content of a world file (YAML, or JSON for a .json suffix): a regular
+    file of at most `safe_io.MAX_WORLD_FILE_BYTES`, UTF-8, nested at most
+    `safe_io.MAX_NESTING` deep. Raises WorldError naming the file otherwise."""
+    path = Path(path)
+    data = safe_io.read_limited(path, safe_io.MAX_WORLD_FILE_BYTES, WorldError, "world file")
+    text = safe_io.decode_text(data, WorldError, f"world file {path}")
+    return safe_io.parse_document(
+        text, path.suffix.lower() == ".json", WorldError, f"world file {path}"
+    )
+
+
+def _orientation_signs(p: np.ndarray, q: np.ndarray, r: np.ndarray, tol: float) -> np.ndarray:
+    """Sign (-1, 0, 1) of the cross product (q - p) x (r - p), zero within `tol`."""
+    cross = (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+        r[..., 0] - p[..., 0]
+    )
+    return np.where(np.abs(cross) <= tol, 0, np.sign(cross))
+
+
+def _self_intersecting(poly: np.ndarray) -> bool:
+    """Whether a closed polygon (M, 2) (no repeated consecutive vertices) is not simple:
+    two non-adjacent edges touch, or two adjacent edges fold back onto each other."""
+    n = len(poly)
+    a, b = poly, np.roll(poly, -1, axis=0)
+    scale = float(np.ptp(poly, axis=0).max())
+    tol = 1e-12 * scale * scale
+    d = b - a
+    nxt = np.roll(d, -1, axis=0)
+    cross = d[:, 0] * nxt[:, 1] - d[:, 1] * nxt[:, 0]
+    dot = (d * nxt).sum(1)
+    if np.any((np.abs(cross) <= tol) & (dot < 0)):
+        return True
+    if n <= 3:
+        return False
+    ai, bi, aj, bj = a[:, None], b[:, None], a[None, :], b[None, :]
+    o1 = _orientation_signs(ai, bi, aj, tol)
+    o2 = _orientation_signs(ai, bi, bj, tol)
+    o3 = _orientation_signs(aj, bj, ai, tol)
+    o4 = _orientation_signs(aj, bj, bi, tol)
+    crossing = (o1 * o2 <= 0) & (o3 * o4 <= 0)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    boxes = np.all(
+        (np.maximum(lo[:, None], lo[None, :]) <= np.minimum(hi[:, None], hi[None, :]) + tol), -1
+    )
+    hit = np.where((o1 == 0) & (o2 == 0), boxes, crossing & boxes)
+    i, j = np.triu_indices(n, 2)
+    keep = ~((i == 0) & (j == n - 1))
+    return bool(hit[i[keep], j[keep]].any())
+
+
+def _clean_polygon(
+    value: Any, what: str, source: str, bounds: tuple[float, float, float, float]
+) -> np.ndarray:
+    """A validated polygon (M, 2), counter-clockwise, without repeated vertices."""
+    arr = _as_array(value, (2,), what, source, MAX_POLYGON_VERTICES)
+    if len(arr):
+        arr = arr[np.any(arr != np.roll(arr, 1, axis=0), axis=1)]  # repeated vertices
+    if len(arr) < 3:
+        raise WorldError(f"{source}: {what} needs at least 3 distinct vertices")
+    area = _polygon_area(arr)
+    perimeter = float(np.sum(np.hypot(*(np.roll(arr, -1, 0) - arr).T)))
+    if abs(area) <= 1e-12 or 2.0 * abs(area) / perimeter < MIN_THICKNESS / 2 - 1e-9:
+        raise WorldError(f"{source}: {what} is thinner than {MIN_THICKNESS} m (or has no area)")
+    if _self_intersecting(arr):
+        raise WorldError(f"{source}: {what} is self-intersecting: a polygon must be simple")
+    if area < 0:  # clockwise: Pymunk and the outline want counter-clockwise
+        arr = arr[::-1].copy()
+    xmin, ymin, xmax, ymax = bounds
+    lo, hi = arr.min(0), arr.max(0)
+    if hi[0] <= xmin or lo[0] >= xmax or hi[1] <= ymin or lo[1] >= ymax:
+        raise WorldError(f"{source}: {what} lies entirely outside bounds {list(bounds)}")
+    return arr
 
 
 @dataclass(frozen=True, eq=False)
@@ -167,78 +309,109 @@ class World:
     starts: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
     source: str = "<dict>"
 
+    def __post_init__(self) -> None:
+        check_bounds(self.bounds, self.source)
+        for what, count, limit in (
+            ("rectangles", len(self.rectangles), MAX_RECTANGLES),
+            ("polygons", len(self.polygons), MAX_POLYGONS),
+            ("starts", len(self.starts), MAX_STARTS),
+        ):
+            if count > limit:
+                raise WorldError(
+                    f"{self.source}: '{what}' has {count} entries, over the limit of {limit}"
+                )
+
     # ----------------------------------------------------------------- construction
     @classmethod
     def from_dict(cls, data: Any, source: str = "<dict>") -> World:
-        """Build and validate a world from a mapping (the YAML world-file schema)."""
+        """Build and validate a world from a mapping (the YAML world-file schema).
+
+        Rectangles and polygons must overlap the bounds; polygons must be simple (any
+        winding: they are stored counter-clockwise); start poses keep `POSE_CLEARANCE`
+        from solids and `POSE_SEPARATION` from each other. Sizes beyond the module's
+        limits (MAX_WORLD_SIDE, MAX_RECTANGLES...) are refused before allocating.
+        """
         if not isinstance(data, dict):
             raise WorldError(f"{source}: a world must be a mapping, got {type(data).__name__}")
         unknown = set(data) - {"name", "bounds", "rectangles", "polygons", "starts"}
         if unknown:
-            raise WorldError(f"{source}: unknown field(s) {sorted(unknown)}")
+            raise WorldError(f"{source}: unknown field(s) {sorted(map(str, unknown))}")
         if "bounds" not in data:
             raise WorldError(f"{source}: missing field 'bounds' [xmin, ymin, xmax, ymax]")
-        bounds = _as_array(data["bounds"], (), "bounds", source).reshape(-1)
+        bounds = _as_array(data["bounds"], (), "bounds", source, limit=4)
         if bounds.shape != (4,):
             raise WorldError(f"{source}: 'bounds' must be [xmin, ymin, xmax, ymax]")
         xmin, ymin, xmax, ymax = (float(v) for v in bounds)
-        if xmax - xmin < 1.0 or ymax - ymin < 1.0:
-            raise WorldError(f"{source}: 'bounds' must span at least 1 m each way, got {bounds}")
-        rects = _as_array(data.get("rectangles"), (4,), "rectangles", source)
-        rects = (
-            np.column_stack(
-                [
-                    np.minimum(rects[:, 0], rects[:, 2]),
-                    np.minimum(rects[:, 1], rects[:, 3]),
-                    np.maximum(rects[:, 0], rects[:, 2]),
-                    np.maximum(rects[:, 1], rects[:, 3]),
-                ]
-            )
-            if len(rects)
-            else rects
+        check_bounds((xmin, ymin, xmax, ymax), source)
+        rects = _as_array(data.get("rectangles"), (4,), "rectangles", source, MAX_RECTANGLES)
+        rects = np.column_stack(
+            [
+                np.minimum(rects[:, 0], rects[:, 2]),
+                np.minimum(rects[:, 1], rects[:, 3]),
+                np.maximum(rects[:, 0], rects[:, 2]),
+                np.maximum(rects[:, 1], rects[:, 3]),
+            ]
         )
-        for i, (x0, y0, x1, y1) in enumerate(rects):
-            if min(x1 - x0, y1 - y0) < MIN_THICKNESS - 1e-9:
-                raise WorldError(
-                    f"{source}: rectangles[{i}] is thinner than {MIN_THICKNESS} m: "
-                    f"{[x0, y0, x1, y1]}"
-                )
-        polys = []
-        for i, poly in enumerate(data.get("polygons") or []):
-            arr = _as_array(poly, (2,), f"polygons[{i}]", source)
-            if len(arr) < 3:
-                raise WorldError(f"{source}: polygons[{i}] needs at least 3 vertices")
-            area = abs(_polygon_area(arr))
-            perimeter = float(np.sum(np.hypot(*(np.roll(arr, -1, 0) - arr).T)))
-            if 2.0 * area / perimeter < MIN_THICKNESS / 2 - 1e-9:
-                raise WorldError(f"{source}: polygons[{i}] is thinner than {MIN_THICKNESS} m")
-            polys.append(arr)
-        starts = _as_array(data.get("starts"), (3,), "starts", source)
+        thin = np.flatnonzero(
+            np.minimum(rects[:, 2] - rects[:, 0], rects[:, 3] - rects[:, 1]) < MIN_THICKNESS - 1e-9
+        )
+        if len(thin):
+            i = int(thin[0])
+            raise WorldError(
+                f"{source}: rectangles[{i}] is thinner than {MIN_THICKNESS} m: {rects[i].tolist()}"
+            )
+        outside = np.flatnonzero(
+            (rects[:, 2] <= xmin)
+            | (rects[:, 0] >= xmax)
+            | (rects[:, 3] <= ymin)
+            | (rects[:, 1] >= ymax)
+        )
+        if len(outside):
+            i = int(outside[0])
+            raise WorldError(
+                f"{source}: rectangles[{i}] {rects[i].tolist()} lies entirely outside "
+                f"bounds {[xmin, ymin, xmax, ymax]}"
+            )
+        raw_polys = data.get("polygons")
+        if raw_polys is not None and (
+            isinstance(raw_polys, str | bytes | dict) or not hasattr(raw_polys, "__len__")
+        ):
+            raise WorldError(f"{source}: 'polygons' must be a list of vertex lists")
+        if raw_polys is not None and len(raw_polys) > MAX_POLYGONS:
+            raise WorldError(
+                f"{source}: 'polygons' has {len(raw_polys)} entries, over the limit of "
+                f"{MAX_POLYGONS}"
+            )
+        polys = [
+            _clean_polygon(poly, f"polygons[{i}]", source, (xmin, ymin, xmax, ymax))
+            for i, poly in enumerate(raw_polys or [])
+        ]
+        starts = _as_array(data.get("starts"), (3,), "starts", source, MAX_STARTS)
+        name = data.get("name", Path(source).stem if source != "<dict>" else "world")
+        if not isinstance(name, str | int | float) or isinstance(name, bool):
+            raise WorldError(f"{source}: 'name' must be a string, got {type(name).__name__}")
+        name = str(name)
+        if len(name) > MAX_NAME_LENGTH:
+            raise WorldError(f"{source}: 'name' is longer than {MAX_NAME_LENGTH} characters")
         world = cls(
-            name=str(data.get("name", Path(source).stem if source != "<dict>" else "world")),
+            name=name,
             bounds=(xmin, ymin, xmax, ymax),
             rectangles=rects,
             polygons=tuple(polys),
             starts=starts,
             source=source,
         )
-        for i, pose in enumerate(starts):
-            world.check_pose(pose, clearance=0.0, what=f"starts[{i}]")
+        world.check_starts(starts, "starts")
         return world
 
     @classmethod
     def from_file(cls, path: str | Path) -> World:
-        """Load a world from a YAML or JSON world file (schema of `from_dict`)."""
-        path = Path(path)
-        try:
-            text = path.read_text()
-        except OSError as exc:
-            raise WorldError(f"{path}: cannot read world file: {exc.strerror}") from None
-        try:
-            data = json.loads(text) if path.suffix == ".json" else yaml.safe_load(text)
-        except (yaml.YAMLError, json.JSONDecodeError) as exc:
-            raise WorldError(f"{path}: not valid YAML/JSON: {exc}") from None
-        return cls.from_dict(data, source=str(path))
+        """Load a world from a YAML or JSON world file (schema of `from_dict`).
+
+        Only regular files up to `safe_io.MAX_WORLD_FILE_BYTES` are read (a FIFO or device
+        is refused before reading); YAML is parsed with the safe (C when present) loader.
+        """
+        return cls.from_dict(read_world_data(path), source=str(path))
 
     @classmethod
     def generate(cls, family: str, seed: int | None = None, **params: Any) -> World:
@@ -317,9 +490,13 @@ class World:
         touching rectangles are dropped: maps made of thousands of merged rectangles keep
         only their real boundary), plus every polygon edge.
         """
+        decimals = 4
         rects = np.vstack([self.wall_rectangles, self.rectangles])
-        segs = _rectangle_outline(rects)
-        xmin, ymin, xmax, ymax = self.bounds
+        segs = _rectangle_outline(rects, decimals)
+        # The outline is rounded to `decimals`: compare with the bounds rounded the same way
+        # (bounds off that grid rounded outward would drop the enclosing walls), then put
+        # the walls' inner faces back exactly on the bounds.
+        xmin, ymin, xmax, ymax = (float(v) for v in np.round(self.bounds, decimals))
         eps = 1e-6
         inside = (
             (np.minimum(segs[:, 0], segs[:, 2]) >= xmin - eps)
@@ -327,7 +504,14 @@ class World:
             & (np.minimum(segs[:, 1], segs[:, 3]) >= ymin - eps)
             & (np.maximum(segs[:, 1], segs[:, 3]) <= ymax + eps)
         )
-        parts = [segs[inside]]
+        segs = segs[inside]
+        for axis, (rounded, exact) in enumerate(
+            zip((xmin, ymin, xmax, ymax), self.bounds, strict=True)
+        ):
+            cols = segs[:, [axis % 2, axis % 2 + 2]]
+            cols[np.abs(cols - rounded) <= eps] = exact
+            segs[:, [axis % 2, axis % 2 + 2]] = cols
+        parts = [segs]
         for poly in self.polygons:
             parts.append(np.column_stack([poly, np.roll(poly, -1, axis=0)]))
         return np.ascontiguousarray(np.vstack(parts), dtype=np.float64)
@@ -356,6 +540,29 @@ class World:
         t = np.clip(((x - s[:, 0]) * d[:, 0] + (y - s[:, 1]) * d[:, 1]) / (d**2).sum(1), 0, 1)
         dist = float(np.min(np.hypot(s[:, 0] + t * d[:, 0] - x, s[:, 1] + t * d[:, 1] - y)))
         return -dist if bool(self.solid_at(x, y)) else dist
+
+    def check_starts(self, poses: Any, what: str = "starts") -> np.ndarray:
+        """Validate start poses (S, 3) of S robots: each keeps `POSE_CLEARANCE` (m) from
+        anything solid (the robot's footprint fits) and `POSE_SEPARATION` (m) from the
+        others. The one check for world-file starts and ``reset(options={"start_poses"})``.
+        Returns the poses as a float array; raises WorldError naming `what[i]` otherwise."""
+        arr = _as_array(poses, (3,), what, self.source, MAX_STARTS)
+        out = (
+            np.stack(
+                [self.check_pose(p, POSE_CLEARANCE, f"{what}[{i}]") for i, p in enumerate(arr)]
+            )
+            if len(arr)
+            else np.zeros((0, 3))
+        )
+        for i in range(len(out)):
+            for j in range(i):
+                gap = math.hypot(out[i, 0] - out[j, 0], out[i, 1] - out[j, 1])
+                if gap < POSE_SEPARATION:
+                    raise WorldError(
+                        f"{self.name}: {what}[{i}] and {what}[{j}] overlap ({gap:.3f} m apart, "
+                        f"needs {POSE_SEPARATION:.3f} m)"
+                    )
+        return out
 
     def check_pose(self, pose: Any, clearance: float, what: str = "pose") -> np.ndarray:
         """Validate a pose (x, y, theta): finite, inside the bounds and clear of solids.
@@ -389,6 +596,19 @@ class World:
         A cell is solid when its centre is; free cells not 4-connected to any start pose (or,
         with no starts, outside the largest free region) are UNREACHABLE.
         """
+        try:
+            res = float(resolution)
+        except (TypeError, ValueError):
+            raise WorldError(f"{self.name}: raster resolution must be a number") from None
+        if not (math.isfinite(res) and res > 0):
+            raise WorldError(f"{self.name}: raster resolution must be positive, got {resolution}")
+        w, h = self.size
+        cells = math.ceil(w / res) * math.ceil(h / res)
+        if cells > MAX_RASTER_CELLS:
+            raise WorldError(
+                f"{self.name}: a {res:g} m raster of {w:g} x {h:g} m has {cells} cells, over "
+                f"the limit of {MAX_RASTER_CELLS}"
+            )
         cache = self.__dict__.setdefault("_rasters", {})
         if resolution not in cache:
             cache[resolution] = self._make_raster(resolution)
@@ -439,8 +659,6 @@ class World:
         Each pose keeps `clearance` (m) plus the robot radius from anything solid and
         `separation` (m) from the other sampled poses; headings uniform in [-pi, pi).
         """
-        from cogmap_env.robot import BODY_RADIUS
-
         truth = self.raster(0.1)
         free = truth.labels == FREE
         dist = ndimage.distance_transform_edt(free) * truth.resolution - truth.resolution / 2

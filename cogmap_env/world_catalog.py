@@ -73,17 +73,19 @@ def load_world(spec: str | Path | World, seed: int | None = None) -> World:
 
 
 def _load_file(path: Path) -> World:
-    """A world file, or a ROS map_server YAML (it has an 'image' key)."""
-    import yaml
+    """A world file, or a ROS map_server YAML (it has an 'image' key); the file is read
+    once, through `cogmap_env.world.read_world_data` (regular files, size limit)."""
+    from cogmap_env.world import read_world_data
 
-    if path.suffix.lower() in {".yaml", ".yml"} and path.exists():
-        try:
-            head = yaml.safe_load(path.read_text())
-        except (OSError, yaml.YAMLError) as exc:
-            raise WorldError(f"{path}: cannot read: {exc}") from None
-        if isinstance(head, dict) and "image" in head and "map_server" in _FAMILIES:
-            return _FAMILIES["map_server"](str(path), None)
-    return World.from_file(path)
+    data = read_world_data(path)
+    if (
+        path.suffix.lower() in {".yaml", ".yml"}
+        and isinstance(data, dict)
+        and "image" in data
+        and "map_server" in _FAMILIES
+    ):
+        return _FAMILIES["map_server"](str(path), None)
+    return World.from_dict(data, source=str(path))
 
 
 def _paper_single(seed: int | None = None) -> World:
