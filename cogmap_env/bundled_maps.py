@@ -67,8 +67,34 @@ def _map_server(path: str, seed: int | None) -> World:
     return read_map_server(path)
 
 
+def _bitmap(spec: str, seed: int | None) -> World:
+    """ "bitmap:PATH?resolution=M" (or ``size=W,H`` in metres): `World.from_bitmap`."""
+    path, _, query = spec.partition("?")
+    options: dict[str, float | tuple[float, ...]] = {}
+    for item in filter(None, query.split("&")):
+        key, _, value = item.partition("=")
+        try:
+            if key == "resolution":
+                options["resolution"] = float(value)
+            elif key == "size":
+                options["size"] = tuple(float(v) for v in value.split(","))
+            else:
+                raise ValueError
+        except ValueError:
+            raise WorldError(
+                f"bad option {item!r} in 'bitmap:{spec}': use resolution=M (metres per "
+                "pixel) or size=W,H (metres)"
+            ) from None
+    if not options:
+        raise WorldError(f"'bitmap:{spec}' needs ?resolution=M (metres per pixel) or ?size=W,H")
+    if not Path(path).is_file():
+        raise WorldError(f"bitmap world {path!r}: no such file")
+    return World.from_bitmap(path, **options)  # type: ignore[arg-type]
+
+
 for _name, (_path, _description) in BUNDLED.items():
     register_world(_name, lambda seed, n=_name: load_bundled(n), _description)
 register_family("generated", _generated)
 register_family("map_server", _map_server)
+register_family("bitmap", _bitmap)
 GENERATED_NAMES = [f"generated:{kind}" for kind in FAMILIES]

@@ -11,12 +11,15 @@ from __future__ import annotations
 import csv
 import multiprocessing
 import statistics
+import sys
 from collections import defaultdict
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from cogmap_env.agents import policy_label
 
 #: Steps at which coverage is reported.
 COVERAGE_STEPS = (500, 1000, 3000)
@@ -71,6 +74,15 @@ def _bundled_names() -> list[str]:
     return sorted(BUNDLED)
 
 
+#: Suite names and what they hold (`cogmap eval --suite`).
+SUITES = {
+    "default": "built-in worlds, 10 generated per family, the bundled maps; 1, 2, 4 robots",
+    "builtin": "the two built-in worlds with 1 and 2 robots",
+    "generated": "10 held-out generated worlds per family with 2 robots",
+    "quick": "paper_single with 1 robot and paper_two_robots with 2 (smoke test)",
+}
+
+
 def suite(name: str) -> list[Scenario]:
     """The scenarios of a named suite.
 
@@ -94,9 +106,41 @@ def suite(name: str) -> list[Scenario]:
         worlds += [(f"generated:{f}", s) for f in ("rooms", "obstacles", "maze") for s in range(10)]
         worlds += [(w, None) for w in _bundled_names()]
         return [Scenario(w, n, s) for w, s in worlds for n in (1, 2, 4)]
-    raise ValueError(
-        f"unknown suite {name!r}; choose from ['default', 'builtin', 'generated', 'quick']"
-    )
+    raise ValueError(f"unknown suite {name!r}; choose from {sorted(SUITES)}")
+
+
+def world_scenarios(worlds: list[str], robots: list[int]) -> list[Scenario]:
+    """Scenarios of explicit world specs (names, "generated:rooms#3", files) x robot counts.
+
+    A "#k" suffix on a family spec is its world seed. Every world is loaded once here, so a
+    bad name or file fails before any episode runs (``WorldError``).
+    """
+    from cogmap_env.world_catalog import load_world
+
+    scenarios = []
+    for spec in worlds:
+        world, _, seed_text = spec.partition("#")
+        try:
+            seed = int(seed_text) if seed_text else None
+        except ValueError:
+            raise ValueError(f"bad world seed in {spec!r}: use NAME#INTEGER") from None
+        load_world(world, seed=seed if seed is not None else 0)
+        scenarios += [Scenario(world, n, seed) for n in robots]
+    return scenarios
+
+
+def check_policies(policies: list[str]) -> None:
+    """Build every policy once (a PPO policy is loaded), so that an unknown name, a bad
+    option or a missing file fails before the first episode, naming the policy."""
+    from cogmap_env.agents import make_policy
+
+    if not policies:
+        raise ValueError("no policy given")
+    for spec in policies:
+        try:
+            make_policy(spec)
+        except FileNotFoundError as exc:
+            raise FileNotFoundError(f"policy {spec!r}: {exc}") from None
 
 
 @dataclass(frozen=True)
@@ -146,8 +190,8 @@ def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
         "seed": job.seed,
         "steps": result.steps,
     }
-    for s in COVERAGE_STEPS:
-        row[f"coverage_at_{s}"] = series[min(s, len(series)) - 1] if series else 0.0
+    for s in COVERAGE_STEPS:  # empty past the episode's end: never a stale value
+        row[f"coverage_at_{s}"] = series[s - 1] if s <= len(series) else None
     for key in ("coverage", "explored", "steps_to_50", "steps_to_90", "accuracy"):
         row[key] = m.get(key)
     row["acceptance_index"] = m.get("acceptance_index")
@@ -215,6 +259,112 @@ def _save_labels_png(labels: np.ndarray, path: Path) -> None:
     Image.fromarray(img[::-1]).save(path)
 
 
+@dataclass
+class EvalReport:
+    """What `run_evaluation` did: the CSV rows (job order) and the files it wrote."""
+
+    rows: list[dict[str, Any]]
+    files: list[Path]
+
+
+def plan(
+    policies: list[str],
+    suite_name: str = "default",
+    episodes: int = 5,
+    max_cycles: int = 3000,
+    sonar: str = "pioneer",
+    odometry: str = "pioneer",
+    merge: str = "known_poses",
+    scenarios: list[Scenario] | None = None,
+) -> list[Job]:
+    """The jobs of an evaluation, in order (policy, scenario, episode); `scenarios` replace
+    the suite's. Raises ``ValueError`` for a bad suite or count."""
+    if episodes < 1 or max_cycles < 1:
+        raise ValueError(f"episodes and steps must be >= 1, got {episodes} and {max_cycles}")
+    chosen = scenarios if scenarios is not None else suite(suite_name)
+    return [
+        Job(p, sc, e, max_cycles, sonar, odometry, merge)
+        for p in policies
+        for sc in chosen
+        for e in range(episodes)
+    ]
+
+
+def run_evaluation(
+    policies: list[str],
+    suite_name: str = "default",
+    episodes: int = 5,
+    max_cycles: int = 3000,
+    workers: int | None = None,
+    out_dir: str | Path = "eval_out",
+    sonar: str = "pioneer",
+    odometry: str = "pioneer",
+    merge: str = "known_poses",
+    progress: bool = True,
+    scenarios: list[Scenario] | None = None,
+) -> EvalReport:
+    """Run every policy on every scenario; write CSV, table and plots (see `evaluate`).
+
+    Every policy and the suite are checked before the first episode. ``results.csv`` gets
+    each row as its episode finishes, so an interrupted run (Ctrl-C) keeps what it did; its
+    ``results.md`` then tables those rows. At the end the CSV is rewritten in job order.
+    """
+    jobs = plan(policies, suite_name, episodes, max_cycles, sonar, odometry, merge, scenarios)
+    check_policies(policies)
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    workers = workers or multiprocessing.cpu_count()
+    done: dict[int, tuple[dict[str, Any], list[float], Any]] = {}
+    from tqdm import tqdm
+
+    csv_path = out / "results.csv"
+    bar = tqdm(total=len(jobs), desc="eval", unit="episode", disable=not progress)
+    try:
+        with open(csv_path, "w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=COLUMNS)
+            writer.writeheader()
+            f.flush()
+
+            def finish(index: int, result: tuple[dict[str, Any], list[float], Any]) -> None:
+                done[index] = result
+                writer.writerow(result[0])
+                f.flush()
+                bar.update()
+
+            if workers > 1 and len(jobs) > 1:
+                ctx = multiprocessing.get_context("spawn")
+                with ctx.Pool(min(workers, len(jobs))) as pool:
+                    for index, result in pool.imap_unordered(_run_indexed, enumerate(jobs)):
+                        finish(index, result)
+            else:
+                for index, job in enumerate(jobs):
+                    finish(index, run_job(job))
+    finally:
+        bar.close()
+        rows = [done[i][0] for i in sorted(done)]
+        (out / "results.md").write_text(markdown_table(rows))
+    _write_csv(csv_path, rows)
+    files = [csv_path, out / "results.md"]
+    series: dict[str, list[list[float]]] = defaultdict(list)
+    first_map: dict[str, np.ndarray] = {}
+    for i in sorted(done):
+        series[jobs[i].policy].append(list(done[i][1]))
+        first_map.setdefault(jobs[i].policy, done[i][2])
+    try:
+        _plot(series, out / "coverage.png")
+        files.append(out / "coverage.png")
+    except ImportError:
+        print(
+            "matplotlib not installed (pip install cogmap-env[render]): no coverage.png",
+            file=sys.stderr,
+        )
+    for policy, labels in first_map.items():
+        path = out / f"merged_map_{policy_label(policy)}.png"
+        _save_labels_png(labels, path)
+        files.append(path)
+    return EvalReport(rows, files)
+
+
 def evaluate(
     policies: list[str],
     suite_name: str = "default",
@@ -226,56 +376,28 @@ def evaluate(
     odometry: str = "pioneer",
     merge: str = "known_poses",
     progress: bool = True,
+    scenarios: list[Scenario] | None = None,
 ) -> list[dict[str, Any]]:
     """Run every policy on every scenario of the suite; write CSV, table and plots.
 
     Returns the CSV rows. `workers` processes run episodes in parallel (default: CPUs).
+    Policies and suite are checked first (``ValueError``, ``FileNotFoundError``); rows are
+    written as episodes finish (`run_evaluation`). ``coverage_at_S`` is empty (None) for an
+    episode shorter than S steps.
     """
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    jobs = [
-        Job(p, sc, e, max_cycles, sonar, odometry, merge)
-        for p in policies
-        for sc in suite(suite_name)
-        for e in range(episodes)
-    ]
-    workers = workers or multiprocessing.cpu_count()
-    rows: list[dict[str, Any]] = []
-    series: dict[str, list[list[float]]] = defaultdict(list)
-    first_map: dict[str, np.ndarray] = {}
-    from tqdm import tqdm
+    return run_evaluation(
+        policies, suite_name, episodes, max_cycles, workers, out_dir, sonar, odometry, merge,
+        progress, scenarios,
+    ).rows  # fmt: skip
 
-    bar = tqdm(total=len(jobs), desc="eval", disable=not progress)
-    if workers > 1 and len(jobs) > 1:
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(workers) as pool:
-            results = pool.imap(run_job, jobs)
-            for job, res in zip(jobs, results, strict=True):
-                _collect(job, res, rows, series, first_map)
-                bar.update()
-    else:
-        for job in jobs:
-            _collect(job, run_job(job), rows, series, first_map)
-            bar.update()
-    bar.close()
-    with open(out / "results.csv", "w", newline="") as f:
+
+def _run_indexed(item: tuple[int, Job]) -> tuple[int, tuple[dict[str, Any], list[float], Any]]:
+    index, job = item
+    return index, run_job(job)
+
+
+def _write_csv(path: Path, rows: list[dict[str, Any]]) -> None:
+    with open(path, "w", newline="") as f:
         writer = csv.DictWriter(f, fieldnames=COLUMNS)
         writer.writeheader()
         writer.writerows(rows)
-    (out / "results.md").write_text(markdown_table(rows))
-    try:
-        _plot(series, out / "coverage.png")
-    except ImportError:
-        print("matplotlib not installed (pip install cogmap-env[render]): no coverage plot")
-    for policy, labels in first_map.items():
-        _save_labels_png(
-            labels, out / f"merged_map_{policy.replace(':', '_').replace('/', '_')}.png"
-        )
-    return rows
-
-
-def _collect(job: Job, res, rows, series, first_map) -> None:  # noqa: ANN001
-    row, cov, labels = res
-    rows.append(row)
-    series[job.policy].append(list(cov))
-    first_map.setdefault(job.policy, labels)

@@ -138,6 +138,11 @@ class Renderer:
             self._window.show(frame)
         return frame
 
+    @property
+    def closed(self) -> bool:
+        """Whether the human window was closed by its user (its close button)."""
+        return self._window is not None and self._window.closed
+
     def close(self) -> None:
         """Close the human-mode window, if one is open."""
         if self._window is not None:
@@ -218,10 +223,21 @@ class Renderer:
         return img
 
 
-class HumanWindow:
-    """A pygame window showing frames ("human" render mode); pygame is imported lazily."""
+#: Frames per second of the human window (the env's ``metadata["render_fps"]``).
+HUMAN_FPS = 10
 
-    def __init__(self, size: tuple[int, int], title: str = "cogmap_env") -> None:
+
+class HumanWindow:
+    """A pygame window showing frames ("human" render mode); pygame is imported lazily.
+
+    `show` waits so that frames come at most `fps` per second (real time for 100 ms steps)
+    and handles the window's events: after its close button, `closed` is True, the window
+    is gone and further frames are dropped.
+    """
+
+    def __init__(
+        self, size: tuple[int, int], title: str = "cogmap_env", fps: float = HUMAN_FPS
+    ) -> None:
         try:
             import pygame
         except ImportError as exc:
@@ -232,13 +248,23 @@ class HumanWindow:
         pygame.display.init()
         pygame.display.set_caption(title)
         self._screen = pygame.display.set_mode(size)
+        self._clock = pygame.time.Clock()
+        self.fps = float(fps)
+        self.closed = False
 
     def show(self, frame: np.ndarray) -> None:
-        """Display one uint8 (H, W, 3) frame and process window events."""
+        """Display one uint8 (H, W, 3) frame, process window events, keep to `fps`."""
+        if self.closed:
+            return
         pg = self._pygame
+        if any(event.type == pg.QUIT for event in pg.event.get()):
+            self.close()
+            self.closed = True
+            return
         pg.surfarray.blit_array(self._screen, np.ascontiguousarray(frame.swapaxes(0, 1)))
         pg.display.flip()
-        pg.event.pump()
+        if self.fps > 0:
+            self._clock.tick(self.fps)
 
     def close(self) -> None:
         """Close the window."""

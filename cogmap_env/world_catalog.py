@@ -21,6 +21,11 @@ class CatalogEntry:
 
 
 _CATALOG: dict[str, CatalogEntry] = {}
+#: Image files a world spec may name: they load as "bitmap:PATH?resolution=M" (metres per
+#: pixel), or with `World.from_bitmap`; a bare path cannot say how large a pixel is.
+IMAGE_SUFFIXES = {".png", ".pgm", ".bmp", ".jpg", ".jpeg", ".gif", ".tif", ".tiff", ".ppm"}
+#: Families whose "kind" is a file path, not a generator: never resampled.
+_FILE_FAMILIES = ("map_server", "bitmap")
 #: Prefix families such as "generated:rooms": `factory(name_after_prefix, seed)`.
 _FAMILIES: dict[str, Callable[[str, int | None], World]] = {}
 
@@ -37,9 +42,8 @@ def register_family(prefix: str, factory: Callable[[str, int | None], World]) ->
 
 def is_family(spec: str) -> bool:
     """Whether `spec` names a world family member such as "generated:rooms"."""
-    return (
-        ":" in spec and spec.split(":", 1)[0] in _FAMILIES and spec.split(":", 1)[0] != "map_server"
-    )
+    prefix = spec.split(":", 1)[0]
+    return ":" in spec and prefix in _FAMILIES and prefix not in _FILE_FAMILIES
 
 
 def world_names() -> list[str]:
@@ -63,6 +67,12 @@ def load_world(spec: str | Path | World, seed: int | None = None) -> World:
         return _FAMILIES[prefix](kind, seed)
     if isinstance(spec, str | Path):
         path = Path(spec)
+        if path.suffix.lower() in IMAGE_SUFFIXES:
+            raise WorldError(
+                f"{path} is an image: load it with world='bitmap:{path}?resolution=0.05' "
+                "(metres per pixel; dark pixels solid) or "
+                f"World.from_bitmap({str(path)!r}, resolution=0.05), or give its map_server YAML"
+            )
         if path.suffix.lower() in {".yaml", ".yml", ".json"} or path.exists():
             return _load_file(path)
         raise WorldError(
@@ -141,10 +151,16 @@ def describe_worlds(names: list[str] | None = None) -> list[dict]:
     for name in names if names is not None else world_names() + GENERATED_NAMES:
         world = load_world(name, seed=0)
         width, height = world.size
+        if name in _CATALOG:
+            description = _CATALOG[name].description
+        elif is_family(name):
+            description = "generated family (seed 0 shown; world_seed picks another)"
+        else:
+            description = f"world file (name {world.name!r})" if world.name else "world file"
         rows.append(
             {
                 "name": name,
-                "description": _CATALOG[name].description if name in _CATALOG else "generated",
+                "description": description,
                 "width": round(width, 2),
                 "height": round(height, 2),
                 "free_area": round(world.raster(0.1).free_area, 1),
@@ -160,6 +176,7 @@ def worlds_command(argv: list[str] | None = None) -> int:
     """`cogmap worlds [NAME ...] [--json]`: print a table (or JSON) of the worlds."""
     import argparse
     import json
+    import sys
 
     parser = argparse.ArgumentParser(prog="cogmap worlds", description=worlds_command.__doc__)
     parser.add_argument("names", nargs="*", help="worlds to describe (default: all)")
@@ -168,7 +185,7 @@ def worlds_command(argv: list[str] | None = None) -> int:
     try:
         rows = describe_worlds(args.names or None)
     except WorldError as exc:
-        print(f"error: {exc}")
+        print(f"cogmap worlds: error: {exc}", file=sys.stderr)
         return 2
     if args.json:
         print(json.dumps(rows, indent=2))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium
 import numpy as np
@@ -133,3 +134,170 @@ def test_every_policys_options_are_reachable():
 def test_bad_policy_options_are_named(spec, message):
     with pytest.raises(ValueError, match=message.replace("?", r"\?")):
         make_policy(spec)
+
+
+# ------------------------------------------------------------------ cogmap eval and the CLI
+def _cli(*argv: str) -> int:
+    from cogmap_env.cli import main
+
+    try:
+        main(list(argv))
+    except SystemExit as exc:
+        return int(exc.code or 0)
+    return 0
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["eval", "--policy", "random,ppo:missing.zip"], "policy 'ppo:missing.zip'"),
+        (["eval", "--policy", "random,fronteir"], "unknown policy 'fronteir'"),
+        (["eval", "--policy", "frontier?coordinate=yes"], "must be 0 or 1"),
+        (["eval", "--suite", "everything"], "invalid choice: 'everything'"),
+        (["eval", "--episodes", "0"], "must be >= 1"),
+        (["eval", "--world", "nowhere"], "unknown world 'nowhere'"),
+        (["eval", "--robots", "2"], "--robots goes with --world"),
+        (["demo", "--world", "plan.png"], "bitmap:plan.png?resolution="),
+        (["demo", "--policy", "paper?bogus=1"], "unknown option 'bogus'"),
+        (["render", "--robots", "x"], "'x' is not a whole number"),
+        (["worlds", "nowhere"], "unknown world 'nowhere'"),
+    ],
+)
+def test_bad_cli_input_is_one_line_and_status_2(tmp_path, capsys, argv, message):
+    status = _cli(*argv, *(["--out", str(tmp_path / "out")] if argv[0] == "eval" else []))
+    err = capsys.readouterr().err.strip()
+    assert status == 2
+    assert len(err.splitlines()) == 1 and message in err, err
+    assert not (tmp_path / "out" / "results.csv").exists()  # nothing ran
+
+
+def test_eval_prints_its_plan_and_leaves_columns_past_the_episode_empty(tmp_path, capsys):
+    out = tmp_path / "eval"
+    argv = ["eval", "--policy", "random,frontier?coordinate=1", "--world", "paper_single"]
+    argv += ["--robots", "1,2", "--episodes", "1", "--steps", "30", "--workers", "1"]
+    assert _cli(*argv, "--out", str(out)) == 0
+    captured = capsys.readouterr()
+    assert "2 policies x 2 scenarios" in captured.err and "= 4 episodes of 30 steps" in captured.err
+    import csv
+
+    with open(out / "results.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert len(rows) == 4
+    assert all(r["coverage_at_500"] == "" and r["coverage_at_3000"] == "" for r in rows)
+    table = (out / "results.md").read_text()
+    assert "| random | 1 | 1 | - | - | - |" in table
+    names = sorted(p.name for p in out.iterdir())
+    assert "merged_map_frontier_coordinate_1.png" in names and not any("?" in n for n in names)
+    wrote = captured.out.strip().splitlines()[-1]
+    assert wrote.startswith("wrote ") and all(Path(p).exists() for p in wrote[6:].split(", "))
+
+
+def test_eval_without_matplotlib_does_not_claim_a_plot(tmp_path):
+    code = (
+        "import sys\nsys.modules['matplotlib'] = None\n"
+        "from cogmap_env.cli import main\n"
+        f"main(['eval', '--policy', 'random', '--suite', 'quick', '--episodes', '1', "
+        f"'--steps', '5', '--workers', '1', '--out', {str(tmp_path)!r}])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert out.returncode == 0, out.stderr
+    assert "coverage.png" not in out.stdout and not (tmp_path / "coverage.png").exists()
+    assert "no coverage.png" in out.stderr
+
+
+def test_interrupted_eval_keeps_finished_episodes(tmp_path):
+    import signal
+    import time
+
+    out = tmp_path / "eval"
+    argv = ["eval", "--policy", "random", "--suite", "quick", "--episodes", "200"]
+    argv += ["--steps", "50", "--workers", "1", "--out", str(out)]
+    code = f"from cogmap_env.cli import main\nmain({argv!r})\n"
+    proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True)
+    csv_path = out / "results.csv"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        if csv_path.exists() and len(csv_path.read_text().splitlines()) >= 4:
+            break
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    lines = csv_path.read_text().splitlines()
+    assert lines[0].startswith("policy,world") and 4 <= len(lines) < 401
+    assert "| random |" in (out / "results.md").read_text()
+    assert "interrupted" in err
+
+
+def test_cli_help_lists_suites_policies_and_defaults(capsys):
+    from cogmap_env.cli import build_parser
+
+    assert _cli("eval", "--help") == 0
+    text = " ".join(capsys.readouterr().out.split())
+    for word in ("generated", "quick", "frontier[?coordinate=1", "ppo:PATH", "default: 3000"):
+        assert word in text, word
+    demo = " ".join(
+        build_parser()._subparsers._group_actions[0].choices["demo"].format_help().split()
+    )
+    assert "default: paper_two_robots" in demo and "episode length" in demo
+
+
+# ------------------------------------------------------------------ worlds
+def test_image_worlds_and_user_world_labels(tmp_path):
+    from PIL import Image
+
+    from cogmap_env.world import WorldError
+    from cogmap_env.world_catalog import describe_worlds
+
+    img = np.full((40, 60), 255, dtype=np.uint8)
+    img[15:25, 25:35] = 0
+    Image.fromarray(img).save(tmp_path / "plan.png")
+    with pytest.raises(WorldError, match="World.from_bitmap"):
+        cogmap_env.parallel_env(world=str(tmp_path / "plan.png"))
+    env = cogmap_env.parallel_env(world=f"bitmap:{tmp_path / 'plan.png'}?resolution=0.1")
+    assert env.world.size == pytest.approx((6.0, 4.0))
+    with pytest.raises(WorldError, match="resolution=M"):
+        cogmap_env.load_world(f"bitmap:{tmp_path / 'plan.png'}")
+    (tmp_path / "box.yaml").write_text("name: box\nbounds: [0, 0, 10, 8]\n")
+    rows = describe_worlds([str(tmp_path / "box.yaml"), "generated:maze"])
+    assert rows[0]["description"] == "world file (name 'box')"
+    assert rows[1]["description"].startswith("generated family")
+
+
+# ------------------------------------------------------------------ human window
+def test_human_window_keeps_to_its_frame_rate_and_obeys_close(monkeypatch):
+    import time
+
+    monkeypatch.setenv("SDL_VIDEODRIVER", "dummy")
+    pygame = pytest.importorskip("pygame")
+    from cogmap_env.rendering import HumanWindow
+
+    window = HumanWindow((64, 48), fps=20)
+    frame = np.zeros((48, 64, 3), dtype=np.uint8)
+    start = time.perf_counter()
+    for _ in range(6):
+        window.show(frame)
+    assert time.perf_counter() - start >= 5 / 20 - 0.02  # 5 intervals of 50 ms at least
+    pygame.event.post(pygame.event.Event(pygame.QUIT))
+    window.show(frame)
+    assert window.closed
+    window.show(frame)  # dropped, no error
+
+
+# ------------------------------------------------------------------ compile notice
+def test_compile_notice_only_when_a_kernel_compiles(tmp_path):
+    from cogmap_env.compiling import NOTICE
+
+    code = (
+        "import numpy as np, cogmap_env\n"
+        "from cogmap_env.env import _add_distance\n"
+        "_add_distance(np.zeros(1), np.zeros((1, 3)), np.ones((1, 3)))\n"
+    )
+    env = {**__import__("os").environ, "NUMBA_CACHE_DIR": str(tmp_path)}
+    runs = [
+        subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=env)
+        for _ in range(2)
+    ]
+    assert all(r.returncode == 0 for r in runs), runs[0].stderr
+    assert runs[0].stderr.count(NOTICE) == 1  # cold cache: one line
+    assert NOTICE not in runs[1].stderr  # warm cache: silent

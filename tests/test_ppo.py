@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-import importlib.util
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -18,6 +18,7 @@ from stable_baselines3 import PPO  # noqa: E402
 from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
 
 import cogmap_env  # noqa: E402
+from cogmap_env import training as train_ppo  # noqa: E402
 from cogmap_env.agents import make_policy  # noqa: E402
 from cogmap_env.agents.ppo import PPOPolicy, load_policy_spec  # noqa: E402
 from cogmap_env.agents.shield import Shield  # noqa: E402
@@ -27,19 +28,9 @@ from cogmap_env.sb3_vec_env import (  # noqa: E402
     WorldFamilyEnv,
     make_sb3_vec_env,
 )
-from cogmap_env.training import SCRIPT  # noqa: E402
 
 WORLD = "paper_two_robots"
-
-
-def _script():
-    spec = importlib.util.spec_from_file_location("train_ppo_under_test", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-train_ppo = _script()
+ROOT = Path(__file__).resolve().parents[1]
 
 
 def _tiny_args(out: Path, *extra: str) -> list[str]:
@@ -342,6 +333,58 @@ def test_cli_entry_point_trains(tmp_path):
 
     assert main(_tiny_args(tmp_path, "--total-timesteps", "64")) == 0
     assert (tmp_path / "policy.zip").is_file()
+
+
+def test_training_stops_at_exactly_the_decisions_asked_for(tmp_path, capsys):
+    from cogmap_env.cli import main as cli_main
+
+    # 1 copy x 2 robots, rollouts of 32 x 2 = 64 decisions: 100 is not a whole rollout
+    with pytest.raises(SystemExit) as done:
+        cli_main(["train", *_tiny_args(tmp_path, "--total-timesteps", "100")])
+    assert done.value.code == 0
+    speed = json.loads((tmp_path / "config.json").read_text())["speed"]
+    assert speed["decisions"] == 100 and speed["robot_steps"] == 100
+    assert "saved" in capsys.readouterr().out
+    repeat = tmp_path / "r"
+    train_ppo.main(_tiny_args(repeat, "--total-timesteps", "101", "--action-repeat", "2"))
+    speed = json.loads((repeat / "config.json").read_text())["speed"]
+    assert speed["decisions"] == 102 and speed["robot_steps"] == 204  # whole vector steps
+    out = capsys.readouterr().out.splitlines()[-1]
+    assert "102 decisions = 204 robot steps (action repeat 2)" in out
+
+
+def test_progress_bar_ends_at_the_total(tmp_path, capsys):
+    args = [a for a in _tiny_args(tmp_path, "--total-timesteps", "100") if a != "--no-progress"]
+    train_ppo.main(args)
+    err = capsys.readouterr().err
+    assert "100/100" in err and "101/100" not in err
+
+
+def test_bad_training_input_is_one_line_and_status_2(tmp_path, capsys):
+    for extra in (
+        ("--worlds", "nowhere"),
+        ("--env-kwarg", "sonar"),
+        ("--env-kwarg", "sonar=bogus"),
+        ("--total-timesteps", "0"),
+        ("--net-arch", "a,b"),
+    ):
+        try:
+            status = train_ppo.main(_tiny_args(tmp_path, *extra))
+        except SystemExit as exc:
+            status = exc.code
+        err = capsys.readouterr().err.strip()
+        assert status == 2 and len(err.splitlines()) == 1 and "error" in err, (extra, err)
+    assert not (tmp_path / "policy.zip").exists()
+
+
+def test_baselines_script_is_a_thin_wrapper_over_the_package():
+    script = ROOT / "baselines" / "train_ppo.py"
+    out = subprocess.run(
+        [sys.executable, str(script), "--help"], capture_output=True, text=True, check=True
+    )
+    assert "decisions" in out.stdout and "--total-timesteps" in out.stdout
+    source = (ROOT / "cogmap_env" / "training.py").read_text()
+    assert "baselines/" not in source and "parents[1]" not in source  # works from a wheel
 
 
 def test_bad_specs_and_paths(tmp_path):
