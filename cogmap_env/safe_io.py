@@ -47,12 +47,13 @@ def read_limited(path: str | Path, limit: int, error: type[ValueError], what: st
         raise error(f"cannot read {what} {path}: not found") from None
     except OSError as exc:
         raise error(f"{what} {path}: cannot read: {exc.strerror or exc}") from None
-    with os.fdopen(fd, "rb") as f:
-        info = os.fstat(fd)
+    info = os.fstat(fd)
+    if not stat.S_ISREG(info.st_mode) or info.st_size > limit:
+        os.close(fd)
         if not stat.S_ISREG(info.st_mode):
             raise error(f"{what} {path} is not a regular file (FIFO, device or directory)")
-        if info.st_size > limit:
-            raise error(f"{what} {path} is {info.st_size} bytes, over the limit of {limit} bytes")
+        raise error(f"{what} {path} is {info.st_size} bytes, over the limit of {limit} bytes")
+    with os.fdopen(fd, "rb") as f:
         try:
             data = f.read(limit + 1)
         except OSError as exc:

@@ -1,11 +1,14 @@
-"""A trained PPO explorer (stable-baselines3 .zip) used as a team policy.
+"""A trained PPO explorer used as a team policy; loading a policy file never unpickles.
 
-``PPOPolicy.load("runs/ppo/policy.zip")`` or ``load_policy_spec("ppo:runs/ppo/policy.zip")``
+``PPOPolicy.load("runs/ppo/policy.json")`` or ``make_policy("ppo:runs/ppo/policy.json")``
 gives a policy with the shared `Policy` API: every robot is driven by the same network from
-its own observation (parameter sharing, as in ``baselines/train_ppo.py``). A policy trained
-behind the collision shield (``train_ppo.py --shield``) records it in the saved model
-(attribute `SHIELD_ATTRIBUTE`) and is evaluated behind the same shield. stable-baselines3
-and torch are imported only when a policy is loaded (the ``train`` extra).
+its own observation (parameter sharing, as in ``baselines/train_ppo.py``). Policy files are
+the safe format of `cogmap_env.agents.ppo_format` (weights .npz + settings .json), or an SB3
+``model.save`` .zip read without unpickling (its ``policy.pth`` as plain tensors and plain
+JSON values of its ``data``; SB3's ``PPO.load`` is never called): a policy file runs no
+code. A policy trained behind the collision shield (``train_ppo.py --shield``) records it
+(attribute `SHIELD_ATTRIBUTE`, setting ``shield``) and is evaluated behind the same shield.
+stable-baselines3 and torch are imported only when a policy is loaded (the ``train`` extra).
 """
 
 from __future__ import annotations
@@ -25,38 +28,50 @@ REPEAT_ATTRIBUTE = "cogmap_action_repeat"
 _INSTALL_HINT = "PPO policies need stable-baselines3 and torch: pip install cogmap-env[train]"
 
 
-def _import_ppo() -> Any:
-    try:
-        from stable_baselines3 import PPO
-    except ImportError as exc:
-        raise ImportError(_INSTALL_HINT) from exc
-    return PPO
-
-
 class PPOPolicy:
-    """A team policy from a stable-baselines3 PPO model shared by every robot.
+    """A team policy from a stable-baselines3 actor-critic network shared by every robot.
 
     Args:
-        model: a ``stable_baselines3.PPO`` whose observation space is the env's ``Box(21,)``
+        model: a ``stable_baselines3.PPO`` (its ``.policy`` is used) or an SB3
+            ``ActorCriticPolicy`` whose observation space is the env's ``Box(21,)``
             (``obs_mode="vector"``) or its Dict of vector and map crop (``obs_mode="dict"``,
             recorded in `obs_mode`), and action space ``Box(-1, 1, (2,))``.
         deterministic: act with the mean action (True) or sample from the policy.
         shield: pass actions through the collision shield (`cogmap_env.agents.shield`);
             None: as the model was trained (its `SHIELD_ATTRIBUTE`, default off).
+        action_repeat: env steps each network action is held for; None: the model's
+            `REPEAT_ATTRIBUTE` (default 1).
     """
 
-    def __init__(self, model: Any, deterministic: bool = True, shield: bool | None = None) -> None:
-        self.model = model
+    def __init__(
+        self,
+        model: Any,
+        deterministic: bool = True,
+        shield: bool | None = None,
+        action_repeat: int | None = None,
+    ) -> None:
+        #: The SB3 actor-critic network that acts (``model.policy`` for a PPO model).
+        self.network = getattr(model, "policy", model)
         self.deterministic = deterministic
         if shield is None:
             shield = bool(getattr(model, SHIELD_ATTRIBUTE, False))
         self.shield = Shield() if shield else None
         #: The env observation mode the model was trained on (run_episode's env must match).
-        self.obs_mode = "dict" if hasattr(model.observation_space, "spaces") else "vector"
+        self.obs_mode = "dict" if hasattr(self.network.observation_space, "spaces") else "vector"
         #: Env steps each network action is held for (as trained, `REPEAT_ATTRIBUTE`).
-        self.action_repeat = int(getattr(model, REPEAT_ATTRIBUTE, 1))
+        if action_repeat is None:
+            action_repeat = int(getattr(model, REPEAT_ATTRIBUTE, 1))
+        self.action_repeat = int(action_repeat)
         self._held: dict[str, np.ndarray] = {}
         self._steps = 0
+
+    @property
+    def model(self) -> Any:
+        """For code written against the former PPO-model attribute: ``.model.policy`` is
+        `network` (no PPO model is ever loaded from a file)."""
+        from types import SimpleNamespace
+
+        return SimpleNamespace(policy=self.network)
 
     @classmethod
     def load(
@@ -66,14 +81,24 @@ class PPOPolicy:
         device: str = "cpu",
         shield: bool | None = None,
     ) -> PPOPolicy:
-        """The policy saved at `path` (a .zip written by SB3 ``model.save``)."""
-        path = Path(path)
-        if not path.is_file() and path.with_suffix(".zip").is_file():
-            path = path.with_suffix(".zip")
-        if not path.is_file():
-            raise FileNotFoundError(f"no PPO policy at {str(path)!r}")
-        model = _import_ppo().load(path, device=device)
-        return cls(model, deterministic=deterministic, shield=shield)
+        """The policy saved at `path`: a safe-format ``.json`` (+ ``.npz``, or their common
+        stem) or an SB3 ``.zip``, both read without unpickling
+        (`cogmap_env.agents.ppo_format.load_any`). `device` must be "cpu".
+
+        Raises `ppo_format.PolicyNotFoundError` (a FileNotFoundError) when nothing is at
+        `path` and `ppo_format.PolicyFileError` (a ValueError) for a file it refuses.
+        """
+        from cogmap_env.agents.ppo_format import PolicyFileError, load_any
+
+        if device != "cpu":
+            raise PolicyFileError(f"PPO policies load on device 'cpu', got {device!r}")
+        network, settings = load_any(path)
+        return cls(
+            network,
+            deterministic=deterministic,
+            shield=settings["shield"] if shield is None else shield,
+            action_repeat=settings["action_repeat"],
+        )
 
     def reset(self, seed: int | None = None) -> None:
         """Start an episode; `seed` seeds torch's sampling when the policy is stochastic."""
@@ -113,7 +138,7 @@ class PPOPolicy:
             batch = {k: np.stack([observations[a][k] for a in agents]) for k in first}
         else:
             batch = np.stack([np.asarray(observations[a], dtype=np.float32) for a in agents])
-        actions, _ = self.model.predict(batch, deterministic=self.deterministic)
+        actions, _ = self.network.predict(batch, deterministic=self.deterministic)
         actions = np.clip(np.asarray(actions, dtype=np.float32), -1.0, 1.0)
         return {a: actions[i] for i, a in enumerate(agents)}
 
@@ -123,18 +148,21 @@ class PPOPolicy:
 
 
 def load_policy_spec(spec: str, deterministic: bool = True) -> PPOPolicy:
-    """The policy of an agent spec ``"ppo:path/to/policy.zip"``, with optional settings
-    after ``?``: ``sample=1`` (sample actions instead of the mean), ``shield=0|1`` (override
-    the shield the model was trained with), e.g. ``"ppo:runs/ppo/policy.zip?sample=1"``."""
-    if not spec.startswith(SPEC_PREFIX) or not spec[len(SPEC_PREFIX) :]:
-        raise ValueError(f"a PPO agent spec is 'ppo:PATH.zip[?sample=1&shield=1]', got {spec!r}")
+    """The policy of an agent spec ``"ppo:path/to/policy.json"`` (or an SB3 ``.zip``, read
+    without unpickling), with optional settings after ``?``: ``sample=1`` (sample actions
+    instead of the mean), ``shield=0|1`` (override the shield the model was trained with),
+    e.g. ``"ppo:runs/ppo/policy.json?sample=1"``."""
+    if not isinstance(spec, str) or not spec.startswith(SPEC_PREFIX) or not spec[4:]:
+        raise ValueError(
+            f"a PPO agent spec is 'ppo:PATH[.json|.zip][?sample=1&shield=1]', got {spec!r:.80}"
+        )
     path, _, query = spec[len(SPEC_PREFIX) :].partition("?")
     settings = {"sample": not deterministic, "shield": None}
     for item in filter(None, query.split("&")):
         key, _, value = item.partition("=")
         if key not in settings or value not in ("0", "1"):
             raise ValueError(
-                f"bad PPO spec setting {item!r} in {spec!r}: use sample=0|1 or shield=0|1"
+                f"bad PPO spec setting {item!r:.60} in {spec!r:.80}: use sample=0|1 or shield=0|1"
             )
         settings[key] = value == "1"
     return PPOPolicy.load(path, deterministic=not settings["sample"], shield=settings["shield"])
