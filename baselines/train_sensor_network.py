@@ -1,4 +1,5 @@
-"""Train the paper's neural sonar model (DESIGN.md 5.1) on data the env generates (one file).
+"""Train the paper's neural sonar model (Silva et al. 2005, section 2.1; docs/DESIGN.md section
+5, item 1) on data the env generates (one file).
 
 A random-walking robot records, every few steps, the (s1, s2, theta, d) inputs and the true
 occupancy of its 14 x 14 local-grid cells in many worlds (`cogmap_env.mapping.sensor_data`).

@@ -4,8 +4,8 @@ Compares N = 1, 2, 8 robots on `paper_two_robots` and on a 40 x 40 m world with 
 segments, with and without the metric mapper (the known-pose merged map, coverage and
 explored area that every env step updates), and, if installed (`pip install vmas`), VMAS's
 `navigation` scenario (2 agents, lidar) on the CPU with 1 and 64 batched envs. Prints the
-ratios to the targets (issue 2: >= 8,000 env steps/s for N = 2 without the mapper; issue 4:
->= 6,000 with it) and to VMAS. "Without the mapper" is a measurement device only: the
+ratios to the targets (>= 8,000 env steps/s for N = 2 without the mapper, the physics and
+sensors alone; >= 6,000 with it) and to VMAS. "Without the mapper" is a measurement device only: the
 benchmark replaces `env.mapper.update` by a stub returning zero gains.
 
 Best of `--repeats` runs per configuration; pin to one core on a shared machine
@@ -116,11 +116,11 @@ def main() -> None:
     base, bare = rates["paper_two_robots", 2], rates["paper_two_robots", 2, "bare"]
     print(
         f"\nN=2 without mapper: {bare:,.0f} env steps/s = {bare / TARGET_NO_MAPPER:.2f}x "
-        f"the {TARGET_NO_MAPPER:,.0f} target (issue 2)"
+        f"the {TARGET_NO_MAPPER:,.0f} target (physics and sensors)"
     )
     print(
         f"N=2 with mapper:    {base:,.0f} env steps/s = {base / TARGET_MAPPER:.2f}x "
-        f"the {TARGET_MAPPER:,.0f} target (issue 4)"
+        f"the {TARGET_MAPPER:,.0f} target (with the metric pipeline)"
     )
     print(f"mapper cost (N=2): {1e6 / base - 1e6 / bare:.1f} us/step")
     print(f"wall-count ratio (big40 / paper, N=2): {rates['big40 (400 segs)', 2] / base:.2f}")

@@ -49,7 +49,7 @@ def positive_int(text: str) -> int:
 def _episode_setup(command: str, args: argparse.Namespace, render_mode: str) -> tuple[Any, Any]:
     """(policy, env) of a demo or render command; bad input exits with status 2."""
     import cogmap_env
-    from cogmap_env.agents import make_policy, obs_mode_of
+    from cogmap_env.agents import make_policy, needs_start_poses, obs_mode_of
 
     try:
         policy = make_policy(args.policy)
@@ -59,6 +59,7 @@ def _episode_setup(command: str, args: argparse.Namespace, render_mode: str) -> 
             max_cycles=args.steps,
             render_mode=render_mode,
             obs_mode=obs_mode_of(policy),
+            share_start_poses=needs_start_poses(policy),
         )
     except INPUT_ERRORS as exc:
         fail(command, exc)

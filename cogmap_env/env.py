@@ -122,17 +122,53 @@ class CogMapEnv(ParallelEnv, EzPickle):
     to [-1, 1]; NaN/inf or a wrong shape raise ``ValueError``. The robot follows the command
     within the Pioneer's acceleration limits.
 
+    Infos (per robot, every step): coverage, coverage_area (m^2), explored, step,
+    collisions, wall_collisions, distance (m), team_collisions, team_distance, and
+    ``start_pose`` with ``share_start_poses``. The last step of an episode adds
+    ``"cogmap_episode"`` (`cogmap_env.info_keys.EPISODE_INFO`), the `episode_metrics` dict
+    (accuracy, steps_to_50/90, map_coverage, overlap, ...); it is not called "episode", the
+    key of Gymnasium's and SB3's episode-statistics wrappers.
+
     Args:
-        world: a world name (see ``cogmap_env.world_catalog.world_names()``), a world or map
-            file path, or a ``World``.
-        n_robots: number of robots.
-        max_cycles: steps before truncation (100 ms each).
-        sonar: sonar preset ("ideal", "pioneer", "harsh"), overrides dict or ``SonarModel``.
-        odometry: odometry preset ("none", "pioneer", "harsh"), overrides or model.
-        render_mode: None, "rgb_array" or "human".
-        world_seed: seed for generated worlds.
-        random_starts: sample start poses from the reset seed even if the world has starts.
-        substeps: physics substeps per step.
+        world: a world name (see ``cogmap_env.world_catalog.world_names()`` or
+            ``cogmap worlds``), a family member such as ``"generated:rooms"``, a YAML/JSON
+            world file or map_server YAML path, ``"bitmap:plan.png?resolution=0.05"``, or a
+            ``World``.
+        n_robots: number of robots (agents ``robot_0 .. robot_{N-1}``).
+        max_cycles: steps before truncation (100 ms each; 3000 = 5 min of robot time).
+        sonar: sonar preset ("ideal", "pioneer", "harsh"), a dict of `SonarModel` fields
+            overriding "pioneer", or a ``SonarModel``.
+        odometry: odometry preset ("none", "pioneer", "harsh"), a dict of `OdometryModel`
+            fields overriding "pioneer", or an ``OdometryModel``.
+        render_mode: None, "rgb_array" (``render()`` returns uint8 (H, W, 3)) or "human"
+            (a pygame window at ``metadata["render_fps"]``; the ``render`` extra).
+        world_seed: generator seed of a family world such as "generated:rooms" (None:
+            seed 0).
+        resample_world: draw a new world of the family (`world` must be one, e.g.
+            "generated:maze") at every reset, its generator seed taken from the reset seed.
+        random_starts: sample start poses from the reset seed even if the world has starts
+            (worlds without enough starts are always sampled).
+        substeps: Pymunk substeps per 100 ms step (default 4; fewer is faster, coarser).
+        obs_mode: "vector" (``Box(float32, (21,))``, above) or "dict": ``{"vector": (21,),
+            "map": uint8 (1, map_size, map_size)}``, an egocentric heading-up crop of the
+            robot's own occupancy grid (0 occupied, 127 unknown, 255 free).
+        map_size: side of the "dict" map crop in cells of 0.1 m.
+        reward: a dict of `cogmap_env.rewards.RewardConfig` fields or a config:
+            ``coverage`` (per m^2 of newly known free space, 1.0), ``collision`` (penalty per
+            contact begun, 0.5), ``time`` (cost per step, 0.01), ``shared`` (team reward to
+            every robot, True; False: each robot its own gain and collisions).
+        coverage_goal: terminate the episode when merged coverage reaches this share
+            (0, 1]; None: run to `max_cycles`.
+        merge: how the merged map is scored: "known_poses" (robots' grids placed at their
+            true start poses; the default) or "topological" (the paper's map merging on the
+            robots' maps, reported as ``merge_*`` metrics), or an object with
+            ``evaluate(robot_maps, true_start_poses, truth) -> dict``.
+        merge_every: with a merger, also merge every this many steps (0: at the end only).
+        sensor_model: inverse sensor model of the metric maps (default: the cone model),
+            e.g. ``cogmap_env.mapping.sensor_network.network_sensor_model()``.
+        share_start_poses: put each robot's start pose in robot 0's start frame into its
+            infos (``start_pose``: x, y, theta), for agents that coordinate; off by default,
+            since it is knowledge a real team would need to measure.
     """
 
     metadata = {

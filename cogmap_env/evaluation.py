@@ -164,7 +164,7 @@ class Job:
 def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
     """Run one episode; return its CSV row, coverage series and merged map labels."""
     import cogmap_env
-    from cogmap_env.agents import make_policy, obs_mode_of, run_episode
+    from cogmap_env.agents import make_policy, needs_start_poses, obs_mode_of, run_episode
 
     sc = job.scenario
     policy = make_policy(job.policy)
@@ -178,6 +178,7 @@ def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
         random_starts=True,
         merge=job.merge,
         obs_mode=obs_mode_of(policy),
+        share_start_poses=needs_start_poses(policy),
     )
     result = run_episode(env, policy, seed=job.seed)
     m = result.metrics

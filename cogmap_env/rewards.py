@@ -8,6 +8,9 @@ from cogmap_env.presets import bool_field, real_field
 
 #: Largest |weight| of a reward term.
 MAX_WEIGHT = 1e6
+#: Rewards are rounded to this many decimals: coverage gains are differences of areas, and
+#: a step that gains nothing would otherwise show float noise such as 1.7e-18 for 0.
+REWARD_DECIMALS = 12
 
 
 @dataclass(frozen=True)
@@ -40,9 +43,12 @@ class RewardConfig:
         (sequences of N numbers; Python lists are fastest)."""
         if self.shared:
             team = self.coverage * sum(gains) - self.collision * sum(new_collisions) - self.time
-            return [team] * len(gains)
+            return [round(team, REWARD_DECIMALS) + 0.0] * len(gains)
         c, k, t = self.coverage, self.collision, self.time
-        return [c * g - k * n - t for g, n in zip(gains, new_collisions, strict=True)]
+        return [
+            round(c * g - k * n - t, REWARD_DECIMALS) + 0.0
+            for g, n in zip(gains, new_collisions, strict=True)
+        ]
 
 
 def reward_config(spec: RewardConfig | dict | None) -> RewardConfig:

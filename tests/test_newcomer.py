@@ -301,3 +301,42 @@ def test_compile_notice_only_when_a_kernel_compiles(tmp_path):
     assert all(r.returncode == 0 for r in runs), runs[0].stderr
     assert runs[0].stderr.count(NOTICE) == 1  # cold cache: one line
     assert NOTICE not in runs[1].stderr  # warm cache: silent
+
+
+# ------------------------------------------------------------------ small things
+def test_rewards_carry_no_float_noise():
+    from cogmap_env.rewards import RewardConfig
+
+    assert RewardConfig(time=0.0).rewards([1.7e-18, 0.0], [0, 0]) == [0.0, 0.0]
+    own = RewardConfig(time=0.0, shared=False).rewards([0.1 + 0.2 - 0.3, 0.01], [0, 0])
+    assert own == [0.0, 0.01] and str(own[0]) == "0.0"
+    assert RewardConfig().rewards([0.02, 0.01], [1, 0]) == [-0.48, -0.48]
+
+
+def test_docs_the_code_cites_ship_with_the_repository():
+    root = Path(__file__).resolve().parents[1]
+    design = (root / "docs" / "DESIGN.md").read_text()
+    assert "## 2. Robot: Pioneer 2DX" in design and "## 5. The paper's stack" in design
+    readme = (root / "README.md").read_text()
+    assert "../shared" not in readme and "docs/DESIGN.md" in readme
+    assert "issue 2" not in (root / "benchmarks" / "throughput.py").read_text()
+
+
+def test_env_docstring_documents_every_argument():
+    import inspect
+
+    doc = inspect.getdoc(cogmap_env.CogMapEnv)
+    for name in inspect.signature(cogmap_env.CogMapEnv.__init__).parameters:
+        if name != "self":
+            assert f"\n    {name}:" in "\n" + doc.split("Args:", 1)[1], name
+
+
+def test_coordinated_policies_get_the_start_poses_they_read():
+    from cogmap_env.agents import needs_start_poses
+    from cogmap_env.evaluation import Job, Scenario, run_job
+
+    assert needs_start_poses(make_policy("frontier?coordinate=1"))
+    assert needs_start_poses(make_policy("paper?share_maps=start_poses"))
+    assert not any(needs_start_poses(make_policy(n)) for n in ("frontier", "paper", "random"))
+    row, _, _ = run_job(Job("frontier?coordinate=1", Scenario("paper_two_robots", 2), 0, 20))
+    assert row["steps"] == 20 and row["policy"] == "frontier?coordinate=1"

@@ -19,6 +19,7 @@ from cogmap_env.agents.base import (
     EpisodeResult,
     Policy,
     aec_action,
+    needs_start_poses,
     obs_mode_of,
     run_episode,
 )
@@ -204,6 +205,7 @@ __all__ = [
     "WallFollower",
     "aec_action",
     "make_policy",
+    "needs_start_poses",
     "obs_mode_of",
     "parse_policy_spec",
     "policy_label",

@@ -41,6 +41,19 @@ def obs_mode_of(policy: Any) -> str:
     return getattr(policy, "obs_mode", "vector")
 
 
+def needs_start_poses(policy: Any) -> bool:
+    """Whether a policy reads the start poses the env shares (``share_start_poses=True``):
+    its ``needs_start_poses`` attribute if it has one, else True for a coordinated team
+    (``coordinate`` true, e.g. ``frontier?coordinate=1``) or a paper agent with
+    ``share_maps="start_poses"``. The harness and the CLI build the env accordingly."""
+    flag = getattr(policy, "needs_start_poses", None)
+    if flag is not None:
+        return bool(flag)
+    if getattr(policy, "coordinate", False) is True:
+        return True
+    return getattr(getattr(policy, "config", None), "share_maps", None) == "start_poses"
+
+
 class Controller(Protocol):
     """One robot's decision maker inside a `ControllerTeam`."""
 
