@@ -240,9 +240,9 @@ def _number(data: dict, key: str, source: str, default: float | None = None) -> 
             raise WorldError(f"{source}: missing field '{key}'")
         return default
     try:
-        if isinstance(data[key], str):
+        if isinstance(data[key], bool):
             raise TypeError
-        value = float(data[key])
+        value = float(data[key])  # a string too: YAML 1.1 reads 1e-9 as one
     except (TypeError, ValueError, OverflowError):
         raise WorldError(f"{source}: '{key}' must be a number, got {data[key]!r}") from None
     if not math.isfinite(value):

@@ -274,12 +274,12 @@ def _clean_polygon(
         arr = arr[np.any(arr != np.roll(arr, 1, axis=0), axis=1)]  # repeated vertices
     if len(arr) < 3:
         raise WorldError(f"{source}: {what} needs at least 3 distinct vertices")
+    if _self_intersecting(arr):
+        raise WorldError(f"{source}: {what} is self-intersecting: a polygon must be simple")
     area = _polygon_area(arr)
     perimeter = float(np.sum(np.hypot(*(np.roll(arr, -1, 0) - arr).T)))
     if abs(area) <= 1e-12 or 2.0 * abs(area) / perimeter < MIN_THICKNESS / 2 - 1e-9:
         raise WorldError(f"{source}: {what} is thinner than {MIN_THICKNESS} m (or has no area)")
-    if _self_intersecting(arr):
-        raise WorldError(f"{source}: {what} is self-intersecting: a polygon must be simple")
     if area < 0:  # clockwise: Pymunk and the outline want counter-clockwise
         arr = arr[::-1].copy()
     xmin, ymin, xmax, ymax = bounds
