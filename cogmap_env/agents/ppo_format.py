@@ -465,6 +465,8 @@ def convert_zip(zip_path: str | Path, out: str | Path | None = None) -> Path:
 def load_any(path: str | Path) -> tuple[Any, dict[str, Any]]:
     """(network, settings) of a policy at `path`: a safe-format .json/.npz/stem, or an SB3
     .zip read without unpickling (a stem finds ``stem.json`` first, then ``stem.zip``)."""
+    if not str(path) or not Path(path).name:
+        raise PolicyFileError(f"a PPO policy needs a file path, got {str(path)!r}")
     path = Path(path)
     if path.suffix == ".zip":
         if not path.exists():
