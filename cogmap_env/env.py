@@ -226,7 +226,9 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self.sonar = SonarRing(self.world.segments, self.sonar_model)
         self.odometry = Odometry(self.n_robots, self.odometry_model)
         self.truth = self.world.raster(MAP_RESOLUTION)
-        self.mapper = MetricMapper(self.n_robots, self.truth, sensor_model=self.sensor_model)
+        self.mapper = MetricMapper(
+            self.n_robots, self.truth, sensor_model=self.sensor_model, sonar=self.sonar_model
+        )
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
@@ -281,7 +283,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self._merge_report: dict[str, Any] = {}
         self._poses = poses
         self._ranges = self.sonar.read(poses, self._rng)
-        self.mapper.update(self.odometry.estimate, self._ranges, poses)
+        self.mapper.update(self.odometry.estimate, self._ranges, poses, self.sonar.sight)
         return self._observations(), self._infos()
 
     def _start_poses(self, requested: Any) -> np.ndarray:
@@ -330,7 +332,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
                 trail.append((p[0], p[1]))
         self._ranges = self.sonar.read(poses, self._rng)
         mapper = self.mapper
-        gains = mapper.update(self.odometry.estimate, self._ranges, poses)
+        gains = mapper.update(self.odometry.estimate, self._ranges, poses, self.sonar.sight)
         self.num_cycles += 1
         coverage = mapper.coverage
         self._coverage_series.append(coverage)
@@ -422,7 +424,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         walls = physics.wall_collisions.tolist()
         collisions = [w + r for w, r in zip(walls, physics.robot_collisions.tolist(), strict=True)]
         distance = self.distance.tolist()
-        coverage, area, explored = m.coverage, m.coverage_area, m.explored
+        coverage, area, explored, false_free = m.coverage, m.coverage_area, m.explored, m.false_free
         team_collisions, team_distance = sum(collisions), float(self.distance.sum())
         step, index, share = self.num_cycles, self._index, self.share_start_poses
         infos = {}
@@ -432,6 +434,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
                 "coverage": coverage,
                 "coverage_area": area,
                 "explored": explored,
+                "false_free": false_free,
                 "team_collisions": team_collisions,
                 "team_distance": team_distance,
                 "step": step,
@@ -453,21 +456,28 @@ class CogMapEnv(ParallelEnv, EzPickle):
     def episode_metrics(self) -> dict[str, Any]:
         """The metrics of the episode so far (the ``episode`` info of its last step).
 
-        Keys: coverage (cells counted from their first correct free label: never
-        decreases), map_coverage (what the final merged map labels free: lower where echo
-        arcs of the cone model later took labels back), coverage_area (m^2), explored,
-        accuracy, acceptance_index,
-        steps_to_50, steps_to_90 (None if not reached), overlap, collisions, distance (m),
-        steps, and the topological merge report (``merge_*``) when a merger runs.
+        Keys: coverage (net correctly known share of the reachable free cells, see
+        `cogmap_env.metric_mapper`), coverage_area (m^2), obstacle_recall (share of the
+        obstacle faces next to seen free cells that the map marks occupied within one cell),
+        false_free (SOLID cells labelled free / SOLID cells labelled), wrong_free_area (m^2
+        of walls, obstacles and unreachable space labelled free), map_coverage (share of
+        reachable free cells labelled free, seen or not and nothing subtracted: what
+        coverage was before 0.2), explored, accuracy, acceptance_index, steps_to_50,
+        steps_to_90 (None if not reached), overlap, collisions, wall_collisions, distance
+        (m), steps, and the topological merge report (``merge_*``) when a merger runs.
         """
         m = self.mapper
+        labels = m.merged_map().labels()
         summary = metrics.episode_summary(
-            self._coverage_series, m.merged_map().labels(), self.truth, explored=m.explored
+            self._coverage_series, labels, self.truth, explored=m.explored
         )
         summary["map_coverage"] = summary["coverage"]  # labels of the final merged map
         summary["coverage"] = m.coverage
         summary["coverage_area"] = m.coverage_area
         summary["known_pose_coverage"] = m.coverage
+        summary["obstacle_recall"] = m.obstacle_recall()
+        summary["false_free"] = m.false_free
+        summary["wrong_free_area"] = m.wrong_free_area
         summary["overlap"] = m.overlap()
         summary["collisions"] = int(self.physics.collisions.sum())
         summary["wall_collisions"] = int(self.physics.wall_collisions.sum())

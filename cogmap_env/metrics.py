@@ -142,3 +142,73 @@ def episode_summary(
     for level in levels:
         out[f"steps_to_{round(level * 100)}"] = steps_to(coverage_series, level)
     return out
+
+
+def obstacle_faces(truth: GroundTruth | np.ndarray) -> np.ndarray:
+    """bool [iy, ix]: SOLID cells 8-adjacent to a reachable FREE cell (the obstacle faces)."""
+    t = _truth_labels(truth)
+    free = ndimage.binary_dilation(t == FREE, structure=np.ones((3, 3), bool))
+    return (t == SOLID) & free
+
+
+def obstacle_recall(
+    labels_in_world: np.ndarray,
+    truth: GroundTruth | np.ndarray,
+    seen: np.ndarray | None = None,
+    tolerance: int = 1,
+) -> float:
+    """Obstacle-face recall (0..1): share of obstacle faces (`obstacle_faces`) with an
+    occupied label within `tolerance` cells (Chebyshev).
+
+    With `seen` (bool or bit mask [iy, ix], the cells some robot's sonar had in line of
+    sight), only faces 8-adjacent to a seen FREE cell count: the faces the robots could
+    have sensed. Returns 1.0 when no face counts.
+    """
+    t = _truth_labels(truth)
+    _check_aligned(labels_in_world, t)
+    faces = obstacle_faces(t)
+    if seen is not None:
+        seen_free = (np.asarray(seen) != 0) & (t == FREE)
+        faces &= ndimage.binary_dilation(seen_free, structure=np.ones((3, 3), bool))
+    n = int(np.count_nonzero(faces))
+    if n == 0:
+        return 1.0
+    occ = ndimage.binary_dilation(
+        labels_in_world == 1, structure=np.ones((3, 3), bool), iterations=tolerance
+    )
+    return float(np.count_nonzero(faces & occ)) / n
+
+
+def false_free_share(labels_in_world: np.ndarray, truth: GroundTruth | np.ndarray) -> float:
+    """SOLID cells labelled free / SOLID cells labelled at all (0..1; 0.0 when none is)."""
+    t = _truth_labels(truth)
+    _check_aligned(labels_in_world, t)
+    solid = t == SOLID
+    free = int(np.count_nonzero(solid & (labels_in_world == 0)))
+    occ = int(np.count_nonzero(solid & (labels_in_world == 1)))
+    return free / (free + occ) if free + occ else 0.0
+
+
+def net_coverage(
+    labels_in_world: np.ndarray, truth: GroundTruth | np.ndarray, seen: np.ndarray | None = None
+) -> float:
+    """The headline coverage (0..1): seen reachable-free cells labelled free, less SOLID and
+    unreachable cells labelled free, over the reachable-free cells; floored at 0.
+
+    `seen` (bool or bit mask [iy, ix]) marks the cells some robot's sonar had in line of
+    sight; a free label elsewhere earns nothing (None: every cell counts as seen). A map
+    that labels everything free, or clears space through walls, scores below the correct
+    map of the same explored area.
+    """
+    t = _truth_labels(truth)
+    _check_aligned(labels_in_world, t)
+    free_label = labels_in_world == 0
+    reachable = t == FREE
+    n = int(np.count_nonzero(reachable))
+    if n == 0:
+        return 0.0
+    good = reachable & free_label
+    if seen is not None:
+        good &= np.asarray(seen) != 0
+    wrong = free_label & ~reachable
+    return max(int(np.count_nonzero(good)) - int(np.count_nonzero(wrong)), 0) / n

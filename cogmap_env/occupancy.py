@@ -888,6 +888,9 @@ def replay_readings(
             grid.logodds, ox, oy, grid.resolution, poses, ranges, model.sonar_poses, model.params
         )
         return
+    if hasattr(model, "replay"):  # a model with a compiled replay of its own (BeamModel)
+        model.replay(grid.logodds, grid.origin, grid.resolution, poses, ranges)
+        return
     for pose, rr in zip(poses, ranges, strict=True):
         model.update(grid.logodds, grid.origin, grid.resolution, pose, rr)
 

@@ -92,8 +92,11 @@ def _scan(
     ny,
     cell_start,
     cell_items,
+    sight,
 ):
-    """Nearest echo distance (N, S) per transducer; inf when no ray echoes."""
+    """Nearest echo distance (N, S) per transducer; inf when no ray echoes. `sight` (N, S)
+    gets the nearest surface any of the cone's rays meets, echo or not (inf: none within
+    max_range): how far the transducer has a line of sight, for the metrics."""
     n = poses.shape[0]
     s_count = sonar_poses.shape[0]
     out = np.full((n, s_count), np.inf)
@@ -106,6 +109,7 @@ def _scan(
             oy = poses[r, 1] + s * sonar_poses[k, 0] + c * sonar_poses[k, 1]
             axis = poses[r, 2] + sonar_poses[k, 2]
             best = np.inf
+            nearest = np.inf
             for a in offsets:
                 dx = math.cos(axis + a)
                 dy = math.sin(axis + a)
@@ -119,12 +123,14 @@ def _scan(
                         ci = ci2
                 if t < best and ci >= cos_specular:
                     best = t
+                nearest = min(nearest, t)
             out[r, k] = best
+            sight[r, k] = nearest
     return out
 
 
 @numba.njit(cache=True)
-def _read(poses, statics, params, nx, ny, noise, drop):
+def _read(poses, statics, params, nx, ny, noise, drop, sight):
     """Sonar readings (N, S) with the error model: `_scan`, then noise (`noise` (N, S)
     standard normal draws, or empty), dropout (`drop` (N, S) uniform draws, or empty),
     "no echo" at exactly max range, and clamping; `statics`/`params` as `SonarRing` packs
@@ -147,6 +153,7 @@ def _read(poses, statics, params, nx, ny, noise, drop):
         ny,
         cell_start,
         cell_items,
+        sight,
     )
     noisy = noise.shape[0] > 0
     dropping = drop.shape[0] > 0
@@ -220,13 +227,19 @@ class SonarRing:
             g.shape[1],
             g.cell_start,
             g.cell_items,
+            np.empty((len(poses), robot.N_SONARS)),
         )
 
     def read(self, poses: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """Sonar readings (N, 16) in metres, ARIA order, with the model's errors."""
+        """Sonar readings (N, 16) in metres, ARIA order, with the model's errors.
+
+        Also sets `sight` (N, 16): the noise-free distance (m) to the nearest surface each
+        cone's rays meet, echo or not (inf: none within max range); ground truth for the
+        metrics (what a transducer had in line of sight), never an observation."""
         poses = np.ascontiguousarray(poses, dtype=np.float64)
         shape = (poses.shape[0], robot.N_SONARS)
         noise = rng.standard_normal(shape) if self._noisy else _NO_DRAWS
         drop = rng.random(shape) if self.model.dropout else _NO_DRAWS
         nx, ny = self.grid.shape
-        return _read(poses, self._statics, self._params, nx, ny, noise, drop)
+        self.sight = np.empty(shape)
+        return _read(poses, self._statics, self._params, nx, ny, noise, drop, self.sight)

@@ -1,0 +1,552 @@
+"""The metric maps' inverse sonar model: echo arcs, and free rays that stop at known walls.
+
+The classic sonar cone model (Moravec & Elfes) clears the whole cone up to each reading. With
+the Pioneer sonar that clears space through walls: a reading is the nearest *echo* in the
+cone, and a wall met at more than 22.5 deg incidence returns none, so the echo of a wall
+behind it (or of a corner beside it) clears a cone through the oblique wall; the env's maps
+labelled 96 % of the wall cells they touched free. `BeamModel` keeps Elfes' echo arc and
+treats free space and conflicting evidence as the later sonar-mapping work does:
+
+* **no-echo readings clear nothing** (Konolige's MURIEL, Thrun's forward model: a max-range
+  reading is mostly a specular miss and says little about the cells it passes);
+* **free space is traced along the beam axis** (or rays every ~0.7 cell across a central
+  `clear_cone`), not across the whole cone: the echo's bearing in the cone is unknown, and
+  the cone's edges are what crosses oblique walls beside the echo;
+* **occlusion:** a ray stops at the first cell the map holds as occupied. Conflicting
+  evidence is resolved for the obstacle, which a specular miss explains, rather than for the
+  floor behind it. A cell that echoed more than once (`confirmed`) is never worn down; one
+  arc's worth is (`erode`), so an arc drawn across open floor by a far reading fades;
+* a ray clears only the cells it leaves before ``r - band``, never the cell of the echo;
+* **echo arcs** add `l_occ` on the cells within ``band`` of the reading across the
+  `echo_cone` (the echo can come from anywhere in it), explaining away as MURIEL does: when
+  some arc cell is not held free (log-odds >= `arc_floor`), the echo came from those and the
+  arc leaves the held floor alone; when the map holds the whole arc free, the map is wrong
+  somewhere on it and every arc cell is raised (a wall that rays wrongly cleared comes back).
+
+Per robot and step, one compiled call applies all sonars: first every sonar's free rays
+(occluded by the map as it stood), then every echo arc, so one reading's arc never blocks
+another reading of the same scan that saw farther. With a truth raster the same call keeps
+the metric pipeline's label counts (`track_label`; see `cogmap_env.metric_mapper`).
+Measured by `benchmarks/map_quality.py` (see the README's Metrics section).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+from cogmap_env.occupancy import (
+    FREE_LOGODDS,
+    MAX_RANGE_EPS,
+    OCCUPIED_LOGODDS,
+    _edges,
+    _row_spans,
+    _sector_rows,
+    _sensor_pose,
+    _wedge_lines,
+)
+from cogmap_env.robot import SONAR_CONE, SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR_POSES
+
+#: Layout of the BeamModel parameter vector read by the kernels.
+(
+    _L_FREE,
+    _L_OCC,
+    _BAND,
+    _CLEAR_HALF,
+    _ECHO_HALF,
+    _FREE_CLAMP,
+    _OCC_CLAMP,
+    _MIN_RANGE,
+    _MAX_RANGE,
+    _ERODE,
+    _ARC_FLOOR,
+    _RAY_SPACING,
+    _CONFIRMED,
+    _ARC_REFERENCE,
+) = range(14)
+
+#: Truth-raster labels (cogmap_env.world FREE, SOLID), numeric so the kernels need no import.
+_TRUTH_FREE = 0
+_TRUTH_SOLID = 1
+#: Label counts kept by the tracking kernels (indices into the counts array):
+#: seen reachable-free cells labelled free, SOLID cells labelled free, other non-free
+#: (unreachable) cells labelled free, SOLID cells labelled occupied.
+SEEN_FREE, SOLID_FREE, OTHER_FREE, SOLID_OCCUPIED = range(4)
+N_COUNTS = 4
+
+
+@numba.njit(cache=True, inline="always")
+def track_label(truth, seen, counts, j, i, before, after):
+    """Update the label counts for cell [j, i] whose log-odds went from before to after."""
+    fb = before < FREE_LOGODDS
+    fa = after < FREE_LOGODDS
+    ob = before > OCCUPIED_LOGODDS
+    oa = after > OCCUPIED_LOGODDS
+    if fb == fa and ob == oa:
+        return
+    t = truth[j, i]
+    df = np.int64(fa) - np.int64(fb)
+    if t == _TRUTH_FREE:
+        if seen[j, i] != 0:
+            counts[SEEN_FREE] += df
+    elif t == _TRUTH_SOLID:
+        counts[SOLID_FREE] += df
+        counts[SOLID_OCCUPIED] += np.int64(oa) - np.int64(ob)
+    else:
+        counts[OTHER_FREE] += df
+
+
+@numba.njit(cache=True, inline="always")
+def _free_ray(L, ox, oy, res, sx, sy, dx, dy, length, p, stamp, sid, sx0, sy0, tr):
+    """Free increments along one ray from (sx, sy) in unit direction (dx, dy) on the cells it
+    leaves before `length` (m), each cell once per stamp id `sid`; stops at the first
+    occupied cell (which gets only `erode` times the increment)."""
+    truth, seen, counts, track = tr
+    ny, nx = L.shape
+    fx, fy = (sx - ox) / res, (sy - oy) / res
+    ix, iy = int(math.floor(fx)), int(math.floor(fy))
+    step_x = 1 if dx > 0.0 else -1
+    step_y = 1 if dy > 0.0 else -1
+    inf = math.inf
+    tdx = res / abs(dx) if dx != 0.0 else inf
+    tdy = res / abs(dy) if dy != 0.0 else inf
+    tx = ((ix + (1 if dx > 0.0 else 0)) - fx) * res / dx if dx != 0.0 else inf
+    ty = ((iy + (1 if dy > 0.0 else 0)) - fy) * res / dy if dy != 0.0 else inf
+    l_free, lowest = p[_L_FREE], -p[_FREE_CLAMP]
+    sny, snx = stamp.shape
+    while True:
+        t_exit = min(tx, ty)
+        if t_exit > length:
+            return
+        if not (0 <= ix < nx and 0 <= iy < ny):
+            return
+        before = L[iy, ix]
+        occluded = before > OCCUPIED_LOGODDS
+        ky, kx = iy - sy0, ix - sx0
+        fresh = True
+        if 0 <= ky < sny and 0 <= kx < snx:
+            fresh = stamp[ky, kx] != sid
+            stamp[ky, kx] = sid
+        if fresh and before <= p[_CONFIRMED]:
+            inc = l_free * p[_ERODE] if occluded else l_free
+            after = max(before + inc, lowest)
+            if after < before:
+                L[iy, ix] = after
+                if track:
+                    track_label(truth, seen, counts, iy, ix, before, after)
+        if occluded:
+            return
+        if tx < ty:
+            tx += tdx
+            ix += step_x
+        else:
+            ty += tdy
+            iy += step_y
+
+
+@numba.njit(cache=True, inline="always")
+def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, tr):
+    """Occupied increments on the echo arc: cells within band of r across the echo cone."""
+    truth, seen, counts, track = tr
+    ny, nx = L.shape
+    band = p[_BAND]
+    # a single-ray sonar still marks the cell its echo came from
+    half = max(p[_ECHO_HALF], 0.6 * res / max(r, res))
+    edges = _edges(sth, half)
+    lines = _wedge_lines(edges)
+    outer = r + band
+    inner = max(r - band, 0.0)
+    iy0, iy1 = _sector_rows(sy, edges, outer, oy, res, ny)
+    inv_res = 1.0 / res
+    _row_spans(sx, sy, lines, outer * outer, iy0, iy1, oy, res, ox, inv_res, nx, lo_out, hi_out)
+    _row_spans(sx, sy, lines, inner * inner, iy0, iy1, oy, res, ox, inv_res, nx, lo_in, hi_in)
+    # the echo came from one of the arc's cells: a far (wide) arc says less about each
+    l_occ, clamp = p[_L_OCC] * min(1.0, p[_ARC_REFERENCE] / r), p[_OCC_CLAMP]
+    # explaining away: when some arc cell is not known free, the echo came from those, and
+    # the arc leaves known floor alone; when the map holds the whole arc free, it is wrong
+    # somewhere on it, and every arc cell is raised
+    floor = -math.inf
+    if p[_ARC_FLOOR] > -math.inf:
+        for j in range(iy1 - iy0):
+            iy = iy0 + j
+            a, b = lo_out[j], hi_out[j]
+            fa, fb = lo_in[j], hi_in[j]
+            if fb <= fa:
+                fa, fb = b, b
+            for ix in range(a, b):
+                if not (fa <= ix < fb) and L[iy, ix] >= p[_ARC_FLOOR]:
+                    floor = p[_ARC_FLOOR]
+    for j in range(iy1 - iy0):
+        iy = iy0 + j
+        a, b = lo_out[j], hi_out[j]
+        fa, fb = lo_in[j], hi_in[j]
+        if fb <= fa:
+            fa, fb = b, b
+        for ix in range(a, b):
+            if fa <= ix < fb:
+                continue
+            before = L[iy, ix]
+            if before < floor:
+                continue
+            after = min(before + l_occ, clamp)
+            L[iy, ix] = after
+            if track:
+                track_label(truth, seen, counts, iy, ix, before, after)
+
+
+@numba.njit(cache=True)
+def beam_update(
+    L, ox, oy, res, pose, ranges, sonar_poses, p, stamp, stamp_ids, truth, seen, counts
+):
+    """Apply one robot's readings `ranges` (S,) taken at `pose` (x, y, theta in L's frame) to
+    log-odds L [iy, ix] with origin (ox, oy) and cell size res (see the module docstring).
+
+    `stamp` (int32 window) and `stamp_ids` (int64 (1,), the last id used) mark the cells a
+    sonar's rays already cleared; the window is centred on the robot's cell. With `truth`
+    of L's shape (else empty), label changes update `counts` (`track_label`), `seen` being
+    the cells some robot had in line of sight.
+    """
+    ny, nx = L.shape
+    track = truth.shape[0] == ny and truth.shape[1] == nx
+    tr = (truth, seen, counts, track)
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    sny, snx = stamp.shape
+    sx0 = int(math.floor((pose[0] - ox) / res)) - snx // 2
+    sy0 = int(math.floor((pose[1] - oy) / res)) - sny // 2
+    clear_half, spacing = p[_CLEAR_HALF], p[_RAY_SPACING] * res
+    band, max_range, min_range = p[_BAND], p[_MAX_RANGE], p[_MIN_RANGE]
+    for k in range(sonar_poses.shape[0]):
+        r = ranges[k]
+        if math.isnan(r) or r >= max_range - MAX_RANGE_EPS:
+            continue
+        r = max(r, min_range)
+        length = r - band
+        if length <= 0.0:
+            continue
+        sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
+        stamp_ids[0] += 1
+        sid = np.int32(stamp_ids[0] & 0x7FFFFFFF)
+        n_rays = 1 if clear_half <= 0.0 else int(math.ceil(2.0 * clear_half * length / spacing)) + 1
+        for m in range(n_rays):
+            a = sth if n_rays == 1 else sth - clear_half + 2.0 * clear_half * m / (n_rays - 1)
+            _free_ray(
+                L,
+                ox,
+                oy,
+                res,
+                sx,
+                sy,
+                math.cos(a),
+                math.sin(a),
+                length,
+                p,
+                stamp,
+                sid,
+                sx0,
+                sy0,
+                tr,
+            )
+    rows = int(2.0 * (max_range + band) / res) + 4
+    lo_in, hi_in = np.empty(rows, np.int64), np.empty(rows, np.int64)
+    lo_out, hi_out = np.empty(rows, np.int64), np.empty(rows, np.int64)
+    for k in range(sonar_poses.shape[0]):
+        r = ranges[k]
+        if math.isnan(r) or r >= max_range - MAX_RANGE_EPS:
+            continue
+        r = max(r, min_range)
+        sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
+        _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, tr)
+
+
+@numba.njit(cache=True)
+def beam_replay(L, ox, oy, res, poses, ranges, sonar_poses, p, stamp):
+    """Apply a history of readings (T, S) taken at poses (T, 3) to one grid."""
+    ids = np.zeros(1, np.int64)
+    no_truth = np.zeros((0, 0), np.uint8)
+    no_seen = np.zeros((0, 0), np.uint32)
+    counts = np.zeros(N_COUNTS, np.int64)
+    for t in range(poses.shape[0]):
+        beam_update(
+            L,
+            ox,
+            oy,
+            res,
+            poses[t],
+            ranges[t],
+            sonar_poses,
+            p,
+            stamp,
+            ids,
+            no_truth,
+            no_seen,
+            counts,
+        )
+
+
+_NO_TRUTH = np.zeros((0, 0), dtype=np.uint8)
+_NO_SEEN = np.zeros((0, 0), dtype=np.uint32)
+
+
+class BeamModel:
+    """Inverse sonar model of the metric maps (see the module docstring); a
+    ``cogmap_env.occupancy.SensorModel``.
+
+    Args:
+        clear_cone: full angle (rad) of the beam's central part that echoes clear; 0 traces
+            the beam axis only (a single-ray sonar).
+        echo_cone: full angle (rad) of the arc that echoes mark occupied.
+        l_free: log-odds added to each cleared cell (< 0).
+        l_occ: log-odds added to each echo-arc cell (> 0).
+        band: half-width (m) of the echo band; rays clear up to r - band.
+        free_clamp, occ_clamp: log-odds stay within [-free_clamp, occ_clamp]; a small
+            free_clamp lets later echoes restore a wall that rays wrongly cleared.
+        erode: share of the free increment an occluding (occupied) cell takes.
+        arc_floor: echo arcs leave cells below this log-odds alone (explaining away).
+        ray_spacing: distance (cells) between neighbouring rays at the end of a beam.
+        confirmed: log-odds above which an occluding cell is not worn down at all (an
+            obstacle that echoed several times).
+        arc_reference: range (m) up to which an echo arc adds the full `l_occ`; a farther
+            (wider) arc adds l_occ * arc_reference / r to each of its cells.
+        max_range, min_range: the sonar's range limits (m); readings >= max_range - 1 mm are
+            no echo.
+        sonar_poses: (S, 3) sonar poses in the robot frame (x, y, heading).
+    """
+
+    def __init__(
+        self,
+        clear_cone: float = 0.0,
+        echo_cone: float = SONAR_CONE,
+        l_free: float = -0.4,
+        l_occ: float = 0.9,
+        band: float = 0.075,
+        free_clamp: float = 2.0,
+        occ_clamp: float = 5.0,
+        erode: float = 1.0,
+        arc_floor: float = -1.5,
+        ray_spacing: float = 0.7,
+        confirmed: float = 1.0,
+        arc_reference: float = SONAR_MAX_RANGE,
+        max_range: float = SONAR_MAX_RANGE,
+        min_range: float = SONAR_MIN_RANGE,
+        sonar_poses: np.ndarray = SONAR_POSES,
+    ) -> None:
+        if not l_free < 0.0 < l_occ:
+            raise ValueError(f"need l_free < 0 < l_occ, got {l_free}, {l_occ}")
+        if not 0.0 <= erode <= 1.0:
+            raise ValueError(f"erode must be in [0, 1], got {erode}")
+        self.clear_cone, self.echo_cone = float(clear_cone), float(echo_cone)
+        self.band, self.max_range = float(band), float(max_range)
+        self.params = np.array(
+            [
+                l_free,
+                l_occ,
+                band,
+                clear_cone / 2.0,
+                echo_cone / 2.0,
+                free_clamp,
+                occ_clamp,
+                min_range,
+                max_range,
+                erode,
+                arc_floor,
+                ray_spacing,
+                confirmed,
+                arc_reference,
+            ]
+        )
+        self.sonar_poses = np.ascontiguousarray(sonar_poses, dtype=np.float64)
+        self._mount = float(np.max(np.hypot(self.sonar_poses[:, 0], self.sonar_poses[:, 1])))
+        self._ids = np.zeros(1, np.int64)
+        self._stamp = self.new_stamp(0.1)
+
+    @classmethod
+    def for_sonar(cls, sonar: object, **overrides: float) -> BeamModel:
+        """The model matched to a `cogmap_env.sonar.SonarModel`: its echo cone (a
+        single-ray sonar marks the cell on its axis only) and range limits."""
+        kwargs = {
+            "echo_cone": 0.0 if sonar.rays == 1 else float(sonar.cone),
+            "max_range": float(sonar.max_range),
+            "min_range": float(sonar.min_range),
+        }
+        kwargs.update(overrides)
+        return cls(**kwargs)
+
+    def new_stamp(self, res: float) -> np.ndarray:
+        """A ray-stamp window (int32) covering the model's reach around a robot at `res`."""
+        w = 2 * int(math.ceil((self.max_range + self._mount) / res)) + 5
+        return np.zeros((w, w), np.int32)
+
+    def reach(self, ranges: np.ndarray) -> float:
+        """Farthest distance (m) from the robot centre that `ranges` can touch."""
+        return min(float(np.max(ranges)), self.max_range) + self.band + self._mount
+
+    def update(
+        self,
+        L: np.ndarray,
+        origin: tuple[float, float],
+        res: float,
+        pose: np.ndarray,
+        ranges: np.ndarray,
+        truth: np.ndarray = _NO_TRUTH,
+        seen: np.ndarray = _NO_SEEN,
+        counts: np.ndarray | None = None,
+    ) -> int:
+        """Apply the readings to L (see `beam_update`); returns the change in seen
+        reachable-free cells labelled free minus non-free cells labelled free (0 without
+        `truth`)."""
+        if self._stamp.shape != self.new_stamp(res).shape:
+            self._stamp = self.new_stamp(res)
+        c = np.zeros(N_COUNTS, np.int64) if counts is None else counts
+        before = c[SEEN_FREE] - c[SOLID_FREE] - c[OTHER_FREE]
+        beam_update(
+            L,
+            origin[0],
+            origin[1],
+            res,
+            np.asarray(pose, np.float64),
+            np.asarray(ranges, np.float64),
+            self.sonar_poses,
+            self.params,
+            self._stamp,
+            self._ids,
+            truth,
+            seen if seen.shape == truth.shape else np.zeros(truth.shape, np.uint32),
+            c,
+        )
+        return int(c[SEEN_FREE] - c[SOLID_FREE] - c[OTHER_FREE] - before)
+
+    def replay(
+        self,
+        L: np.ndarray,
+        origin: tuple[float, float],
+        res: float,
+        poses: np.ndarray,
+        ranges: np.ndarray,
+    ) -> None:
+        """Apply a history of readings (T, S) taken at poses (T, 3) in one compiled call."""
+        beam_replay(
+            L,
+            origin[0],
+            origin[1],
+            res,
+            np.ascontiguousarray(poses, np.float64),
+            np.ascontiguousarray(ranges, np.float64),
+            self.sonar_poses,
+            self.params,
+            self.new_stamp(res),
+        )
+
+
+@numba.njit(cache=True)
+def mark_seen(
+    explored, truth, L, ox, oy, res, pose, sight, sonar_poses, half, max_range, bit, counts
+):
+    """OR `bit` into `explored` (uint32, L's shape) over the cells the sonars had in line of
+    sight from the true `pose`: each cone (half-angle `half`) up to its nearest surface
+    `sight` (S,) (m, inf or >= max_range: max_range) less 0.1 m. Returns how many reachable
+    free cells were seen first; seen-first cells already labelled free raise
+    counts[SEEN_FREE]."""
+    ny, nx = explored.shape
+    inv_res = 1.0 / res
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    rows = int(2.0 * max_range / res) + 4
+    lo, hi = np.empty(rows, np.int64), np.empty(rows, np.int64)
+    first = 0
+    for k in range(sonar_poses.shape[0]):
+        d = min(sight[k], max_range) - 0.1
+        if not d > 0.0:
+            continue
+        sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
+        edges = _edges(sth, half)
+        lines = _wedge_lines(edges)
+        iy0, iy1 = _sector_rows(sy, edges, d, oy, res, ny)
+        _row_spans(sx, sy, lines, d * d, iy0, iy1, oy, res, ox, inv_res, nx, lo, hi)
+        for j in range(iy1 - iy0):
+            iy = iy0 + j
+            for ix in range(lo[j], hi[j]):
+                e = explored[iy, ix]
+                if e == 0 and truth[iy, ix] == _TRUTH_FREE:
+                    first += 1
+                    if L[iy, ix] < FREE_LOGODDS:
+                        counts[SEEN_FREE] += 1
+                explored[iy, ix] = e | bit
+    return first
+
+
+@numba.njit(cache=True)
+def step_beams(
+    L,
+    ox,
+    oy,
+    res,
+    starts,
+    odom,
+    true_poses,
+    ranges,
+    sight,
+    sonar_poses,
+    p,
+    see_half,
+    stamp,
+    stamp_ids,
+    truth,
+    explored,
+    counts,
+    est_out,
+    gains_out,
+    hist_pose,
+    hist_ranges,
+    t,
+):
+    """One metric-mapper step for all robots: mark what each robot's sonars had in line of
+    sight (true pose), then apply its readings at its estimated pose (true start pose o
+    odometry) to the world-frame merged map. Returns the reachable free cells seen first;
+    `gains_out` (N,) gets each robot's change in the net correctly-free count."""
+    first = 0
+    max_range = p[_MAX_RANGE]
+    for i in range(starts.shape[0]):
+        st = starts[i]
+        c, sn = math.cos(st[2]), math.sin(st[2])
+        o = odom[i]
+        est_out[i, 0] = st[0] + c * o[0] - sn * o[1]
+        est_out[i, 1] = st[1] + sn * o[0] + c * o[1]
+        a = st[2] + o[2]
+        est_out[i, 2] = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+        hist_pose[i, t] = o
+        hist_ranges[i, t] = ranges[i]
+        net0 = counts[SEEN_FREE] - counts[SOLID_FREE] - counts[OTHER_FREE]
+        bit = np.uint32(1 << min(i, 31))
+        first += mark_seen(
+            explored,
+            truth,
+            L,
+            ox,
+            oy,
+            res,
+            true_poses[i],
+            sight[i],
+            sonar_poses,
+            see_half,
+            max_range,
+            bit,
+            counts,
+        )
+        beam_update(
+            L,
+            ox,
+            oy,
+            res,
+            est_out[i],
+            ranges[i],
+            sonar_poses,
+            p,
+            stamp,
+            stamp_ids,
+            truth,
+            explored,
+            counts,
+        )
+        gains_out[i] = counts[SEEN_FREE] - counts[SOLID_FREE] - counts[OTHER_FREE] - net0
+    return first

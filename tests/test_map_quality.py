@@ -1,0 +1,140 @@
+"""The metric map is the world: no free space seen through walls, obstacle faces marked, and a
+headline coverage that a wrong map cannot win."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import cogmap_env
+from cogmap_env import metrics
+from cogmap_env.agents import make_policy
+from cogmap_env.world import FREE, SOLID, UNREACHABLE, World
+
+#: Two closed 4 x 4 m rooms sharing a 0.2 m wall at x = 4; the robot starts in the left one.
+TWO_ROOMS = World.from_dict(
+    {
+        "name": "two_closed_rooms",
+        "bounds": [0, 0, 8.2, 4],
+        "rectangles": [[4.0, 0.0, 4.2, 4.0], [1.5, 1.6, 2.1, 2.4]],
+        "starts": [[1.0, 1.0, 0.6]],
+    }
+)
+
+
+def _room_b(env) -> np.ndarray:  # noqa: ANN001 - the raw env
+    """bool [iy, ix]: the cells of the right room (x > 4.2 m)."""
+    truth = env.truth
+    x = truth.origin[0] + (np.arange(truth.labels.shape[1]) + 0.5) * truth.resolution
+    return np.broadcast_to(x > 4.2, truth.labels.shape)
+
+
+@pytest.mark.parametrize("sonar", ["ideal", "pioneer", "harsh"])
+def test_no_free_space_is_seen_through_a_wall(sonar: str) -> None:
+    env = cogmap_env.parallel_env(world=TWO_ROOMS, n_robots=1, max_cycles=1500, sonar=sonar)
+    raw = env.unwrapped
+    policy = make_policy("random")
+    observations, infos = env.reset(seed=3)
+    policy.reset(3)
+    room_b = _room_b(raw)
+    assert np.all(raw.truth.labels[room_b] != FREE)  # closed: unreachable from the start
+    steps = 0
+    while env.agents:
+        observations, _, _, _, infos = env.step(policy.act(observations, infos))
+        steps += 1
+        if steps % 25 == 0 or not env.agents:
+            labels = raw.merged_map().labels()
+            assert np.count_nonzero(labels[room_b] == 0) == 0, f"step {steps}"
+    episode = infos["robot_0"]["cogmap_episode"]
+    assert episode["wrong_free_area"] < 0.5  # m^2: a few wall cells at most
+    left = raw.truth.labels == FREE
+    assert episode["coverage"] > 0.25 and episode["explored"] > 0.4
+    assert np.count_nonzero(raw.merged_map().labels()[left] == 0) > 0.3 * left.sum()
+
+
+def _box_truth() -> np.ndarray:
+    """A 20 x 12 raster: a walled room (SOLID rim), a SOLID pillar, unreachable space
+    behind an inner wall."""
+    t = np.full((12, 20), FREE, np.uint8)
+    t[0, :] = t[-1, :] = t[:, 0] = t[:, -1] = SOLID
+    t[4:7, 5:8] = SOLID
+    t[:, 13] = SOLID
+    t[1:-1, 14:-1] = UNREACHABLE
+    return t
+
+
+def test_a_wrong_map_scores_below_the_correct_map_of_the_same_area() -> None:
+    truth = _box_truth()
+    correct = np.full(truth.shape, -1, np.int8)
+    correct[truth == FREE] = 0
+    correct[truth == SOLID] = 1
+    correct[truth == UNREACHABLE] = -1
+    all_free = np.zeros(truth.shape, np.int8)
+    through_walls = correct.copy()
+    through_walls[:, 13:] = 0  # the inner wall and the space behind it cleared
+    no_obstacles = correct.copy()
+    no_obstacles[4:7, 5:8] = 0  # the pillar cleared
+    score = {
+        name: metrics.net_coverage(m, truth)
+        for name, m in [
+            ("correct", correct),
+            ("all_free", all_free),
+            ("through_walls", through_walls),
+            ("no_obstacles", no_obstacles),
+        ]
+    }
+    assert score["correct"] == 1.0
+    assert score["all_free"] < score["correct"]
+    assert score["through_walls"] < score["correct"]
+    assert score["no_obstacles"] < score["correct"]
+    # the plain free-label share cannot tell them apart: every one labels all free cells
+    assert {metrics.coverage(m, truth) for m in (correct, all_free, through_walls)} == {1.0}
+    # free labels on cells nobody saw earn nothing
+    seen = np.zeros(truth.shape, bool)
+    seen[:, :7] = True
+    assert metrics.net_coverage(correct, truth, seen) < 0.5
+    assert metrics.false_free_share(correct, truth) == 0.0
+    assert metrics.false_free_share(all_free, truth) == 1.0
+    assert metrics.obstacle_recall(correct, truth) == 1.0
+    assert metrics.obstacle_recall(all_free, truth) == 0.0
+
+
+@pytest.mark.parametrize("sonar", ["ideal", "pioneer"])
+def test_tracked_counts_match_the_map(sonar: str) -> None:
+    """The per-step coverage and false-free share that the mapper keeps inside its kernel
+    equal the pure functions of its final map."""
+    env = cogmap_env.parallel_env(
+        world="paper_two_robots", n_robots=2, max_cycles=600, sonar=sonar, random_starts=True
+    )
+    policy = make_policy("random")
+    observations, infos = env.reset(seed=1)
+    policy.reset(1)
+    rewards_sum = 0.0
+    while env.agents:
+        observations, rewards, _, _, infos = env.step(policy.act(observations, infos))
+        rewards_sum += rewards["robot_0"]
+    raw = env.unwrapped
+    m = raw.mapper
+    labels = m.merged_map().labels()
+    assert m.coverage == pytest.approx(metrics.net_coverage(labels, raw.truth, m.explored_bits))
+    assert m.false_free == pytest.approx(metrics.false_free_share(labels, raw.truth))
+    episode = infos["robot_0"]["cogmap_episode"]
+    assert episode["coverage"] == m.coverage > 0.1
+    assert 0.0 <= episode["obstacle_recall"] <= 1.0
+    # the shared reward is the net coverage gain less the time cost and collisions
+    expected = m.coverage_area - 0.01 * 600 - 0.5 * episode["collisions"]
+    assert rewards_sum == pytest.approx(expected, abs=1e-6)
+
+
+def test_ideal_sonar_maps_obstacle_faces() -> None:
+    """A wall follower around paper_single with the ideal sonar: the faces it passed are
+    marked, and no wall is labelled free."""
+    env = cogmap_env.parallel_env(world="paper_single", n_robots=1, max_cycles=2000, sonar="ideal")
+    policy = make_policy("wall")
+    observations, infos = env.reset(seed=0)
+    policy.reset(0)
+    while env.agents:
+        observations, _, _, _, infos = env.step(policy.act(observations, infos))
+    episode = infos["robot_0"]["cogmap_episode"]
+    assert episode["obstacle_recall"] >= 0.9
+    assert episode["false_free"] <= 0.01
