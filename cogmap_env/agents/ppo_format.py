@@ -166,6 +166,7 @@ def check_settings(settings: Any, src: str) -> dict[str, Any]:
 # ---------------------------------------------------------------------- building
 def _import_sb3() -> Any:
     try:
+        import stable_baselines3  # noqa: F401 - first, so a missing package is reported
         import torch
         from stable_baselines3.common import policies
     except ImportError as exc:
