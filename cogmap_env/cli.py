@@ -68,6 +68,7 @@ def _episode_setup(command: str, args: argparse.Namespace, render_mode: str) -> 
 
 def _demo(args: argparse.Namespace) -> None:
     from cogmap_env.agents import run_episode
+    from cogmap_env.map_figure import save_map_figure
     from cogmap_env.recording import save_gif, save_map_png
 
     policy, env = _episode_setup("demo", args, "rgb_array")
@@ -84,10 +85,15 @@ def _demo(args: argparse.Namespace) -> None:
     print(f"{args.policy} on {args.world}, {args.robots} robots, {result.steps} steps:")
     for key, value in metrics.items():
         print(f"  {key:>22}: {value:.4g}" if isinstance(value, float) else f"  {key:>22}: {value}")
-    save_map_png(env.unwrapped.merged_map(), out / "merged_map.png")
-    save_gif(result.frames, out / "episode.gif", fps=10)
+    title = f"{args.policy} on {args.world}, {args.robots} robots, {result.steps} steps"
+    written = [
+        save_map_figure(env, out / "merged_map.png", result.metrics, title=title),
+        save_map_png(env.unwrapped.merged_map(), out / "merged_map_raw.png"),
+        save_gif(result.frames, out / "episode.gif", fps=10),
+        out / "metrics.json",
+    ]
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str))
-    print(f"wrote {out / 'merged_map.png'}, {out / 'episode.gif'}, {out / 'metrics.json'}")
+    print("wrote " + ", ".join(str(p) for p in written))
 
 
 def _eval(args: argparse.Namespace) -> None:
@@ -205,8 +211,10 @@ def build_parser() -> Parser:
 
     demo = sub.add_parser(
         "demo",
-        help="one episode (paper agent, 2 robots): metrics, merged map PNG, GIF",
-        description="Run one episode and write merged_map.png, episode.gif, metrics.json.",
+        help="one episode (paper agent, 2 robots): metrics, merged map figure, GIF",
+        description="Run one episode and write merged_map.png (the map over the true walls, "
+        "with paths, legend, scale bar and metrics), merged_map_raw.png (one pixel per cell: "
+        "0 occupied, 127 unknown, 255 free, north up), episode.gif, metrics.json.",
         formatter_class=formatter,
     )
     episode_args(demo, "paper", 2, 3000)

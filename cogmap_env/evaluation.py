@@ -3,7 +3,9 @@
 A suite is a list of scenarios (world, robot count); each is run for a number of episodes
 whose seeds fix the start poses, so every policy sees exactly the same episodes. Results go
 to a CSV (one row per episode), a Markdown table (means by policy and robot count) and
-plots (coverage over time per policy, merged maps).
+plots (coverage over time per policy; per policy, its first episode's merged-map figure
+``merged_map_POLICY.png`` (`map_figure`) and the raw map ``merged_map_POLICY_raw.png``, one
+pixel per cell: 0 occupied, 128 unknown, 255 free, north up).
 """
 
 from __future__ import annotations
@@ -162,7 +164,8 @@ class Job:
 
 
 def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
-    """Run one episode; return its CSV row, coverage series and merged map labels."""
+    """Run one episode; return its CSV row, coverage series and the `map_figure.MapFigureParts`
+    of its final merged map (labels, truth, walls, paths, poses) with its metrics."""
     import cogmap_env
     from cogmap_env.agents import make_policy, needs_start_poses, obs_mode_of, run_episode
 
@@ -200,9 +203,17 @@ def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
     row["collisions"] = m.get("collisions")
     row["distance"] = m.get("distance")
     row["agent_ms_per_step"] = 1000.0 * result.agent_seconds / max(result.steps, 1)
-    labels = env.unwrapped.merged_map().labels()
+    from cogmap_env.map_figure import MapFigureParts
+
+    parts = MapFigureParts.from_env(env)
+    figure = {
+        "parts": parts,
+        "metrics": {k: m.get(k) for k in ("coverage", "obstacle_recall", "false_free")},
+        "title": f"{job.policy} on {sc.label}, {sc.n_robots} robots, episode {job.episode}, "
+        f"{result.steps} steps",
+    }
     env.close()
-    return row, series, labels
+    return row, series, figure
 
 
 def _mean(values: list[Any]) -> str:
@@ -347,7 +358,7 @@ def run_evaluation(
     _write_csv(csv_path, rows)
     files = [csv_path, out / "results.md"]
     series: dict[str, list[list[float]]] = defaultdict(list)
-    first_map: dict[str, np.ndarray] = {}
+    first_map: dict[str, dict[str, Any]] = {}
     for i in sorted(done):
         series[jobs[i].policy].append(list(done[i][1]))
         first_map.setdefault(jobs[i].policy, done[i][2])
@@ -359,10 +370,14 @@ def run_evaluation(
             "matplotlib not installed (pip install cogmap-env[render]): no coverage.png",
             file=sys.stderr,
         )
-    for policy, labels in first_map.items():
-        path = out / f"merged_map_{policy_label(policy)}.png"
-        _save_labels_png(labels, path)
-        files.append(path)
+    from cogmap_env.map_figure import save_map_figure
+
+    for policy, fig in first_map.items():
+        name = f"merged_map_{policy_label(policy)}"
+        path = out / f"{name}.png"
+        files.append(save_map_figure(fig["parts"], path, fig["metrics"], title=fig["title"]))
+        _save_labels_png(fig["parts"].labels, out / f"{name}_raw.png")
+        files.append(out / f"{name}_raw.png")
     return EvalReport(rows, files)
 
 

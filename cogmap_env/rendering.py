@@ -3,8 +3,11 @@
 `Renderer.frame` returns uint8 (H, W, 3) images drawn with numpy and Pillow (no pygame);
 the static world is drawn once. Left panel: floor, walls and obstacles, each robot's sonar
 cones out to their readings, trails and footprints with heading. Right panel: the merged map
-(unknown grey, free white, occupied black) with each robot's estimated pose. `HumanWindow`
-shows frames in a pygame window (the optional `render` extra).
+(unknown grey, free white, occupied black) over the true walls (thin blue outlines), the
+trails and each robot's estimated pose. Frames at least `BANDS_MIN_HEIGHT` px high get a
+title over each panel and a status band at the bottom, which `stamp_status` fills (e.g.
+"step 120 / 3000   coverage 0.42": `run_episode` stamps its recorded frames).
+`HumanWindow` shows frames in a pygame window (the optional `render` extra).
 """
 
 from __future__ import annotations
@@ -15,21 +18,13 @@ from collections.abc import Sequence
 import numpy as np
 from PIL import Image, ImageDraw
 
+from cogmap_env.map_figure import FIG_WALL_LINE, PATH_COLOURS, font, text_size
 from cogmap_env.occupancy import FREE_LOGODDS, OCCUPIED_LOGODDS, OccupancyGrid
 from cogmap_env.robot import FOOTPRINT, SONAR_CONE, SONAR_MAX_RANGE, SONAR_POSES
 from cogmap_env.world import World
 
-#: Robot colours (RGB), cycled.
-ROBOT_COLOURS = [
-    (220, 50, 47),
-    (38, 139, 210),
-    (133, 153, 0),
-    (211, 54, 130),
-    (181, 137, 0),
-    (42, 161, 152),
-    (108, 113, 196),
-    (203, 75, 22),
-]
+#: Robot colours (RGB), cycled (the map figure's path colours).
+ROBOT_COLOURS = PATH_COLOURS
 BACKGROUND = (60, 60, 60)
 FLOOR = (250, 250, 250)
 SOLID_COLOUR = (40, 40, 40)
@@ -37,6 +32,13 @@ UNKNOWN_COLOUR = (150, 150, 150)
 MAP_FREE = (255, 255, 255)
 MAP_OCCUPIED = (0, 0, 0)
 _MARGIN = 10
+#: Frames at least this high get panel titles and a status band.
+BANDS_MIN_HEIGHT = 200
+#: Height (px) of the title band over the panels and of the status band under them.
+BAND = 18
+#: Panel titles (world panel, map panel).
+PANEL_TITLES = ("world: true poses, sonar, trails", "merged map: estimated poses, true walls")
+TITLE_COLOUR = (235, 235, 235)
 _ARC_POINTS = 6
 
 
@@ -61,16 +63,20 @@ class Renderer:
         self.size = (int(size[0]), int(size[1]))
         w, h = self.size
         self.panel = (w // 2, h)
+        self.band = BAND if h >= BANDS_MIN_HEIGHT else 0
         xmin, ymin, xmax, ymax = world.bounds
         t = float(world.wall_rectangles[:, 2].max() - xmax)  # enclosing wall thickness
         self._view = (xmin - t, ymin - t, xmax + t, ymax + t)
         vw, vh = self._view[2] - self._view[0], self._view[3] - self._view[1]
-        self.scale = min((self.panel[0] - 2 * _MARGIN) / vw, (self.panel[1] - 2 * _MARGIN) / vh)
+        inner_h = self.panel[1] - 2 * self.band
+        self.scale = min((self.panel[0] - 2 * _MARGIN) / vw, (inner_h - 2 * _MARGIN) / vh)
         self._offset = (
             (self.panel[0] - vw * self.scale) / 2,
-            (self.panel[1] - vh * self.scale) / 2,
+            self.band + (inner_h - vh * self.scale) / 2,
         )
         self._background, self._walls, self._outside = self._draw_static()
+        self._titles = self._draw_titles() if self.band else None
+        self._wall_lines = [self._polygon(seg.reshape(2, 2)) for seg in world.segments]
         self._lut = np.array([UNKNOWN_COLOUR, MAP_FREE, MAP_OCCUPIED], dtype=np.uint8)
         cone = np.linspace(-SONAR_CONE / 2, SONAR_CONE / 2, _ARC_POINTS)
         self._cone_angles = SONAR_POSES[:, 2:3] + cone[None, :]  # (16, P) robot frame
@@ -109,6 +115,16 @@ class Renderer:
         img.paste(SOLID_COLOUR, mask=mask)
         return img, mask, outside
 
+    def _draw_titles(self) -> Image.Image:
+        """The title band over both panels (drawn once)."""
+        band = Image.new("RGB", (self.size[0], self.band), BACKGROUND)
+        draw, fnt = ImageDraw.Draw(band), font(12)
+        for k, title in enumerate(PANEL_TITLES):
+            w, h = text_size(draw, title, fnt)
+            x = k * self.panel[0] + max(2, (self.panel[0] - w) // 2)
+            draw.text((x, (self.band - h) // 2), title, fill=TITLE_COLOUR, font=fnt)
+        return band
+
     # ------------------------------------------------------------------ frames
     def frame(
         self,
@@ -130,7 +146,9 @@ class Renderer:
         poses = np.asarray(true_poses, dtype=np.float64).reshape(-1, 3)
         out = Image.new("RGB", self.size, BACKGROUND)
         out.paste(self._world_panel(poses, ranges, trails), (0, 0))
-        out.paste(self._map_panel(merged_map, est_world_poses), (self.panel[0], 0))
+        out.paste(self._map_panel(merged_map, est_world_poses, trails), (self.panel[0], 0))
+        if self._titles is not None:
+            out.paste(self._titles, (0, 0))
         frame = np.asarray(out)
         if self.mode == "human":
             if self._window is None:
@@ -203,7 +221,12 @@ class Renderer:
         nose = pose[:2] + 0.3 * np.array([c, s])
         draw.line(self._polygon(np.array([pose[:2], nose])), fill=(0, 0, 0), width=2)
 
-    def _map_panel(self, grid: OccupancyGrid | None, est: np.ndarray | None) -> Image.Image:
+    def _map_panel(
+        self,
+        grid: OccupancyGrid | None,
+        est: np.ndarray | None,
+        trails: Sequence[np.ndarray] | None = None,
+    ) -> Image.Image:
         img = Image.new("RGB", self.panel, BACKGROUND)
         if grid is not None:
             lo = grid.logodds
@@ -216,11 +239,44 @@ class Renderer:
                 Image.fromarray(rgb).resize((w, h), Image.Resampling.NEAREST),
                 (round(px0), round(py0)),
             )
+        draw = ImageDraw.Draw(img)
+        for line in self._wall_lines:  # the true walls under the robots, over the cells
+            draw.line(line, fill=FIG_WALL_LINE, width=1)
+        if trails is not None:
+            for i, trail in enumerate(trails):
+                if trail is not None and len(trail) > 1:
+                    colour = _pale(ROBOT_COLOURS[i % len(ROBOT_COLOURS)], 0.35)
+                    draw.line(self._polygon(np.asarray(trail)[:, :2]), fill=colour, width=1)
         if est is not None:
-            draw = ImageDraw.Draw(img)
             for i, pose in enumerate(np.asarray(est, dtype=np.float64).reshape(-1, 3)):
                 self._draw_robot(draw, pose, ROBOT_COLOURS[i % len(ROBOT_COLOURS)], filled=False)
         return img
+
+
+def stamp_status(frame: np.ndarray, text: str) -> np.ndarray:
+    """A copy of a `Renderer` frame with `text` in its bottom status band (frames lower
+    than `BANDS_MIN_HEIGHT` have none: returned unchanged)."""
+    frame = np.asarray(frame)
+    if frame.ndim != 3 or frame.shape[0] < BANDS_MIN_HEIGHT:
+        return frame
+    img = Image.fromarray(frame.astype(np.uint8, copy=True))
+    draw = ImageDraw.Draw(img)
+    h = img.size[1]
+    draw.rectangle([0, h - BAND, img.size[0], h], fill=BACKGROUND)
+    fnt = font(12)
+    th = text_size(draw, text, fnt)[1]
+    draw.text((_MARGIN, h - BAND + (BAND - th) // 2), text, fill=TITLE_COLOUR, font=fnt)
+    return np.asarray(img)
+
+
+def status_text(step: int, max_steps: int | None, info: dict | None) -> str:
+    """ "step 120 / 3000   coverage 0.42   false-free 0.01" (what `info` holds)."""
+    text = f"step {step}" + (f" / {max_steps}" if max_steps else "")
+    for key, name in (("coverage", "coverage"), ("false_free", "false-free")):
+        value = (info or {}).get(key)
+        if isinstance(value, int | float) and not isinstance(value, bool):
+            text += f"   {name} {value:.2f}"
+    return text
 
 
 #: Frames per second of the human window (the env's ``metadata["render_fps"]``).

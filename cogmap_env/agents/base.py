@@ -119,6 +119,17 @@ class EpisodeResult:
     agent_seconds: float = 0.0
 
 
+def _recorded_frame(env: Any, step: int, info: dict) -> Any:
+    """`env.render()`, with the step / coverage counter where the frame is our renderer's."""
+    from cogmap_env.rendering import Renderer, stamp_status, status_text
+
+    frame = env.render()
+    base = getattr(env, "unwrapped", env)
+    if isinstance(getattr(base, "_renderer", None), Renderer) and frame is not None:
+        frame = stamp_status(frame, status_text(step, getattr(base, "max_cycles", None), info))
+    return frame
+
+
 def run_episode(
     env: Any,
     policy: Policy,
@@ -140,7 +151,8 @@ def run_episode(
         options: reset options (e.g. ``{"start_poses": ...}``).
         max_steps: stop earlier than the env's truncation.
         record: render a frame (env must have ``render_mode="rgb_array"``) every
-            `record_every` steps.
+            `record_every` steps; the env's renderer frames get a step / coverage counter
+            in their status band (`rendering.stamp_status`).
         series_keys: info keys (team values) recorded every step.
     """
     import time
@@ -150,7 +162,7 @@ def run_episode(
     result = EpisodeResult(metrics={}, steps=0, total_reward=0.0)
     result.series = {k: [] for k in series_keys}
     if record:
-        result.frames.append(env.render())
+        result.frames.append(_recorded_frame(env, 0, next(iter((infos or {}).values()), {})))
     last_info: dict = {}
     while env.agents and (max_steps is None or result.steps < max_steps):
         t0 = time.perf_counter()
@@ -165,7 +177,7 @@ def run_episode(
                 if key in last_info:
                     result.series[key].append(float(last_info[key]))
         if record and result.steps % record_every == 0:
-            result.frames.append(env.render())
+            result.frames.append(_recorded_frame(env, result.steps, last_info))
     result.metrics = dict(last_info.get(EPISODE_INFO, last_info))
     result.maps = policy.maps()
     return result
