@@ -70,6 +70,7 @@ from cogmap_env.robot import SONAR_CONE, SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR
 #: Truth-raster labels (cogmap_env.world FREE, SOLID), numeric so the kernels need no import.
 _TRUTH_FREE = 0
 _TRUTH_SOLID = 1
+_TRUTH_MIXED = 3  # SOLID cells that hold free space too (cogmap_env.metric_mapper.MIXED)
 #: Label counts kept by the tracking kernels (indices into the counts array):
 #: seen reachable-free cells labelled free, SOLID cells labelled free, other non-free
 #: (unreachable) cells labelled free, SOLID cells labelled occupied.
@@ -93,6 +94,8 @@ def track_label(truth, seen, counts, j, i, before, after):
             counts[SEEN_FREE] += df
     elif t == _TRUTH_SOLID:
         counts[SOLID_FREE] += df
+        counts[SOLID_OCCUPIED] += np.int64(oa) - np.int64(ob)
+    elif t == _TRUTH_MIXED:
         counts[SOLID_OCCUPIED] += np.int64(oa) - np.int64(ob)
     else:
         counts[OTHER_FREE] += df

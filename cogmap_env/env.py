@@ -311,7 +311,11 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self.odometry = Odometry(self.n_robots, self.odometry_model)
         self.truth = self.world.raster(MAP_RESOLUTION)
         self.mapper = MetricMapper(
-            self.n_robots, self.truth, sensor_model=self.sensor_model, sonar=self.sonar_model
+            self.n_robots,
+            self.truth,
+            sensor_model=self.sensor_model,
+            sonar=self.sonar_model,
+            mixed=self.world.mixed_cells(MAP_RESOLUTION),
         )
         if self._renderer is not None:
             self._renderer.close()
@@ -581,12 +585,14 @@ class CogMapEnv(ParallelEnv, EzPickle):
         plain grids (better with single-ray sonar, where the first can be ambiguous).
         Neither accepted a wrong merge in `benchmarks/merging.py`.
         """
+        from cogmap_env.occupancy import ConeModel
         from cogmap_env.robot_map_model import mapper_robot_maps
 
         report = self.merger.evaluate(mapper_robot_maps(self.mapper), self.start_poses, self.truth)
         if report.get("merge_accepted", 1.0) < 1.0:
             first_map = getattr(self.merger, "last_map", None)
-            plain = self.merger.evaluate(self.mapper.robot_maps(), self.start_poses, self.truth)
+            cone_maps = mapper_robot_maps(self.mapper, ConeModel())
+            plain = self.merger.evaluate(cone_maps, self.start_poses, self.truth)
             if plain.get("merge_accepted", 0.0) > report["merge_accepted"]:
                 report = plain
             elif first_map is not None:

@@ -50,6 +50,9 @@ from cogmap_env.occupancy import (
 from cogmap_env.robot import N_SONARS
 from cogmap_env.world import FREE, SOLID, GroundTruth
 
+#: Tracking label of SOLID cells that hold free space too (`beam_model` knows it by number).
+MIXED = 3
+
 #: Initial half-size (m) of a robot's odometry-frame grid; it grows as needed.
 ROBOT_GRID_HALF_SIZE = 8.0
 #: Half-angle (rad) of the line-of-sight cone of a single-ray sonar (its beam's cells).
@@ -67,6 +70,9 @@ class MetricMapper:
         resolution: cell size (m); must equal the truth raster's.
         sonar: the robots' `cogmap_env.sonar.SonarModel` (default the Pioneer preset): the
             default inverse model and the line-of-sight cones are matched to it.
+        mixed: bool [iy, ix] of the truth's shape: SOLID cells that also hold free space
+            (`World.mixed_cells`); a free label there is neither right nor wrong (a ray
+            along a wall crosses them), an occupied label is right.
     """
 
     def __init__(
@@ -76,6 +82,7 @@ class MetricMapper:
         sensor_model: SensorModel | None = None,
         resolution: float = 0.1,
         sonar: object | None = None,
+        mixed: np.ndarray | None = None,
     ) -> None:
         if abs(resolution - truth.resolution) > 1e-9:
             raise ValueError(
@@ -95,8 +102,11 @@ class MetricMapper:
         self._sight_half = SINGLE_RAY_SIGHT if sonar.rays == 1 else float(sonar.cone) / 2.0
         self._max_range = float(sonar.max_range)
         self._truth = np.ascontiguousarray(truth.labels, dtype=np.uint8)
+        if mixed is not None:
+            self._truth[mixed & (self._truth == SOLID)] = MIXED
         self._n_free = int(np.count_nonzero(self._truth == FREE))
-        self._near_solid = metrics.near_solid(self._truth)
+        self._near_solid = metrics.near_solid(truth)
+        self.mixed = self._truth == MIXED
         if isinstance(self.model, BeamModel):
             self._stamp = self.model.new_stamp(self.resolution)
         self.reset(np.zeros((n_robots, 3)))
@@ -249,8 +259,8 @@ class MetricMapper:
         out = np.zeros(N_COUNTS, dtype=np.int64)
         out[SEEN_FREE] = np.count_nonzero(free & (t == FREE) & (self._explored[window] != 0))
         out[SOLID_FREE] = np.count_nonzero(free & (t == SOLID))
-        out[OTHER_FREE] = np.count_nonzero(free & (t != FREE) & (t != SOLID))
-        out[SOLID_OCCUPIED] = np.count_nonzero(occ & (t == SOLID))
+        out[OTHER_FREE] = np.count_nonzero(free & (t != FREE) & (t != SOLID) & (t != MIXED))
+        out[SOLID_OCCUPIED] = np.count_nonzero(occ & ((t == SOLID) | (t == MIXED)))
         return out
 
     def _net(self) -> int:
@@ -317,15 +327,15 @@ class MetricMapper:
 
     def obstacle_recall(self) -> float:
         """`metrics.obstacle_recall` of the merged map over the faces of seen free cells."""
-        return metrics.obstacle_recall(self._merged.labels(), self._truth, seen=self._explored)
+        return metrics.obstacle_recall(self._merged.labels(), self.truth, seen=self._explored)
 
     def accuracy(self) -> float:
         """`metrics.accuracy` of the merged map against the truth."""
-        return metrics.accuracy(self._merged.labels(), self._truth, near=self._near_solid)
+        return metrics.accuracy(self._merged.labels(), self.truth, near=self._near_solid)
 
     def acceptance_index(self) -> float:
         """`metrics.acceptance_index` of the merged map against the truth."""
-        return metrics.acceptance_index(self._merged.labels(), self._truth)
+        return metrics.acceptance_index(self._merged.labels(), self.truth)
 
     def overlap(self) -> float:
         """`metrics.overlap_ratio` of the robots' sensed regions."""

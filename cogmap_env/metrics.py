@@ -179,24 +179,35 @@ def obstacle_recall(
     return float(np.count_nonzero(faces & occ)) / n
 
 
-def false_free_share(labels_in_world: np.ndarray, truth: GroundTruth | np.ndarray) -> float:
-    """SOLID cells labelled free / SOLID cells labelled at all (0..1; 0.0 when none is)."""
+def false_free_share(
+    labels_in_world: np.ndarray, truth: GroundTruth | np.ndarray, mixed: np.ndarray | None = None
+) -> float:
+    """SOLID cells labelled free / SOLID cells labelled at all (0..1; 0.0 when none is).
+
+    `mixed` (bool [iy, ix], `World.mixed_cells`) marks SOLID cells that hold free space too:
+    their free labels are not counted as wrong (a ray along a wall crosses them).
+    """
     t = _truth_labels(truth)
     _check_aligned(labels_in_world, t)
     solid = t == SOLID
-    free = int(np.count_nonzero(solid & (labels_in_world == 0)))
+    wrong = solid if mixed is None else solid & ~np.asarray(mixed, bool)
+    free = int(np.count_nonzero(wrong & (labels_in_world == 0)))
     occ = int(np.count_nonzero(solid & (labels_in_world == 1)))
     return free / (free + occ) if free + occ else 0.0
 
 
 def net_coverage(
-    labels_in_world: np.ndarray, truth: GroundTruth | np.ndarray, seen: np.ndarray | None = None
+    labels_in_world: np.ndarray,
+    truth: GroundTruth | np.ndarray,
+    seen: np.ndarray | None = None,
+    mixed: np.ndarray | None = None,
 ) -> float:
     """The headline coverage (0..1): seen reachable-free cells labelled free, less SOLID and
     unreachable cells labelled free, over the reachable-free cells; floored at 0.
 
     `seen` (bool or bit mask [iy, ix]) marks the cells some robot's sonar had in line of
-    sight; a free label elsewhere earns nothing (None: every cell counts as seen). A map
+    sight; a free label elsewhere earns nothing (None: every cell counts as seen); a free
+    label on a `mixed` cell (see `false_free_share`) neither earns nor costs. A map
     that labels everything free, or clears space through walls, scores below the correct
     map of the same explored area.
     """
@@ -211,4 +222,6 @@ def net_coverage(
     if seen is not None:
         good &= np.asarray(seen) != 0
     wrong = free_label & ~reachable
+    if mixed is not None:
+        wrong &= ~np.asarray(mixed, bool)
     return max(int(np.count_nonzero(good)) - int(np.count_nonzero(wrong)), 0) / n

@@ -647,6 +647,22 @@ class World:
             labels[reach] = FREE
         return GroundTruth(labels=labels, origin=(xmin, ymin), resolution=res)
 
+    def mixed_cells(self, resolution: float = 0.1, samples: int = 4) -> np.ndarray:
+        """bool [iy, ix] aligned with `raster(resolution)`: SOLID cells (solid centre) that
+        also hold free space, found on a raster `samples` times finer (cached)."""
+        cache = self.__dict__.setdefault("_mixed", {})
+        key = (resolution, samples)
+        if key not in cache:
+            coarse = self.raster(resolution).labels
+            ny, nx = coarse.shape
+            fine = self._make_raster(resolution / samples).labels != SOLID
+            padded = np.zeros((ny * samples, nx * samples), bool)
+            h, w = min(fine.shape[0], ny * samples), min(fine.shape[1], nx * samples)
+            padded[:h, :w] = fine[:h, :w]
+            holds_free = padded.reshape(ny, samples, nx, samples).any(axis=(1, 3))
+            cache[key] = (coarse == SOLID) & holds_free
+        return cache[key]
+
     def sample_poses(
         self,
         n: int,

@@ -127,9 +127,11 @@ def test_tracked_counts_match_the_map(sonar: str) -> None:
 
 
 def test_ideal_sonar_maps_obstacle_faces() -> None:
-    """A wall follower around paper_single with the ideal sonar: the faces it passed are
-    marked, and no wall is labelled free."""
-    env = cogmap_env.parallel_env(world="paper_single", n_robots=1, max_cycles=2000, sonar="ideal")
+    """A wall follower around paper_single with the ideal sonar and exact odometry (odometry
+    drift alone shifts a face by a cell): the faces it passed are marked, no wall is free."""
+    env = cogmap_env.parallel_env(
+        world="paper_single", n_robots=1, max_cycles=2000, sonar="ideal", odometry="none"
+    )
     policy = make_policy("wall")
     observations, infos = env.reset(seed=0)
     policy.reset(0)

@@ -21,7 +21,7 @@ from cogmap_env.merging import (
     true_relative_transform,
 )
 from cogmap_env.merging.geometry import transform_error
-from cogmap_env.occupancy import OccupancyGrid
+from cogmap_env.occupancy import ConeModel, OccupancyGrid
 from cogmap_env.robot_map_model import mapper_robot_maps
 
 
@@ -91,8 +91,13 @@ def test_episode_reports_topological_merge(paper_episode) -> None:
 
 def test_two_robot_grids_merge_directly(paper_episode, tmp_path) -> None:
     env, _ = paper_episode
-    a, b = env.robot_maps()
+    a, b = mapper_robot_maps(env.mapper, ConeModel())  # the plain cone model's grids
     assert as_merge_input(a).source == "grid"
+    beam = merge(*env.robot_maps())  # single-ray BeamModel grids: refused or right
+    truth = true_relative_transform(env.start_poses[0], env.start_poses[1])
+    if beam.accepted:
+        dist, ang = transform_error(beam.transform, truth, b.occupied_points().mean(axis=0))
+        assert dist < 0.5 and np.rad2deg(ang) < 5.0
     res = merge(a, b)
     assert res.accepted, res.reason
     truth = true_relative_transform(env.start_poses[0], env.start_poses[1])

@@ -154,7 +154,9 @@ def test_function_model_plugs_in() -> None:
 
     labels = mapper.merged_map().labels()
     assert mapper.coverage > 0.05
-    assert mapper.coverage >= metrics.coverage(labels, truth) - 1e-12
+    assert mapper.coverage == pytest.approx(
+        metrics.net_coverage(labels, truth, mapper.explored_bits, mapper.mixed)
+    )
     assert gain == pytest.approx(mapper.coverage_area)
     own = mapper.robot_maps()[0]
     assert np.count_nonzero(own.labels() == 0) > 100

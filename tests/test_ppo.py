@@ -87,7 +87,10 @@ def test_termination_is_not_flagged_as_truncation():
     try:
         env.seed(0)
         env.reset()
-        _, _, dones, infos = env.step(_zeros(env))
+        for _ in range(10):  # parked robots label their beams free after a few scans
+            _, _, dones, infos = env.step(_zeros(env))
+            if dones.any():
+                break
         assert dones.all()
         assert [i["TimeLimit.truncated"] for i in infos] == [False, False]
     finally:

@@ -29,7 +29,8 @@ def mapped_state() -> tuple[np.ndarray, np.ndarray, MetricMapper]:
     ranges = np.minimum(ranges, 5.0)
     mapper = MetricMapper(2, WORLD.raster(0.1))
     mapper.reset(poses)
-    mapper.update(np.zeros((2, 3)), ranges, poses)
+    for _ in range(3):  # one scan labels nothing free; three label the beams
+        mapper.update(np.zeros((2, 3)), ranges, poses)
     return poses, ranges, mapper
 
 
