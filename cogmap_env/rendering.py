@@ -76,7 +76,10 @@ class Renderer:
         )
         self._background, self._walls, self._outside = self._draw_static()
         self._titles = self._draw_titles() if self.band else None
-        self._wall_lines = [self._polygon(seg.reshape(2, 2)) for seg in world.segments]
+        self._wall_lines = Image.new("L", self.panel, 0)  # the true walls' outlines, once
+        line_draw = ImageDraw.Draw(self._wall_lines)
+        for seg in world.segments:
+            line_draw.line(self._polygon(seg.reshape(2, 2)), fill=255, width=1)
         self._lut = np.array([UNKNOWN_COLOUR, MAP_FREE, MAP_OCCUPIED], dtype=np.uint8)
         cone = np.linspace(-SONAR_CONE / 2, SONAR_CONE / 2, _ARC_POINTS)
         self._cone_angles = SONAR_POSES[:, 2:3] + cone[None, :]  # (16, P) robot frame
@@ -239,9 +242,8 @@ class Renderer:
                 Image.fromarray(rgb).resize((w, h), Image.Resampling.NEAREST),
                 (round(px0), round(py0)),
             )
+        img.paste(FIG_WALL_LINE, mask=self._wall_lines)  # true walls: over the cells
         draw = ImageDraw.Draw(img)
-        for line in self._wall_lines:  # the true walls under the robots, over the cells
-            draw.line(line, fill=FIG_WALL_LINE, width=1)
         if trails is not None:
             for i, trail in enumerate(trails):
                 if trail is not None and len(trail) > 1:
