@@ -6,7 +6,8 @@ world's fixed or sampled start poses; at its end, against the ground truth:
 
 - obstacle-face recall: share of SOLID cells next to reachable free space that some robot's
   sonar had in line of sight (faces of seen free cells) with an occupied label within 1 cell;
-- false-free share: SOLID cells labelled free / SOLID cells labelled at all;
+- false-free share: SOLID cells labelled free / SOLID cells labelled at all (SOLID cells
+  that also hold free space, `World.mixed_cells`, count only when labelled occupied);
 - coverage (the env's headline metric) and the raw share of reachable free cells labelled
   free (which a map cleared through walls inflates).
 
@@ -71,7 +72,7 @@ def episode(job: tuple[str, int | None, str, str, int, int]) -> dict:
         "sonar": sonar,
         "policy": policy,
         "recall": metrics.obstacle_recall(labels, truth, seen=raw.mapper.explored_bits),
-        "false_free": metrics.false_free_share(labels, truth),
+        "false_free": metrics.false_free_share(labels, truth, raw.mapper.mixed),
         "coverage": float(result.metrics["coverage"]),
         "free_labelled": metrics.coverage(labels, truth),
         "seconds": time.perf_counter() - t0,

@@ -101,7 +101,7 @@ class MetricMapper:
         )
         self._sight_half = SINGLE_RAY_SIGHT if sonar.rays == 1 else float(sonar.cone) / 2.0
         self._max_range = float(sonar.max_range)
-        self._truth = np.ascontiguousarray(truth.labels, dtype=np.uint8)
+        self._truth = np.array(truth.labels, dtype=np.uint8)  # a copy: MIXED is written in
         if mixed is not None:
             self._truth[mixed & (self._truth == SOLID)] = MIXED
         self._n_free = int(np.count_nonzero(self._truth == FREE))

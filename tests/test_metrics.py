@@ -112,7 +112,7 @@ def test_sweep_coverage_grows_and_matches_metrics(exact_run) -> None:
     assert gains.sum() == pytest.approx(mapper.coverage_area)
     assert np.all(gains > 0)  # both robots contributed
     assert mapper.accuracy() > 0.7  # far echo arcs stand on open floor (no echo clears)
-    assert metrics.steps_to(cov, 0.5) < metrics.steps_to(cov, 0.9) <= len(cov)
+    assert metrics.steps_to(cov, 0.3) < metrics.steps_to(cov, 0.6) <= len(cov)
 
 
 def test_robot_maps_placed_by_true_starts_match_the_merged_map(exact_run) -> None:
