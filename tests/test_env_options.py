@@ -98,10 +98,10 @@ def test_individual_rewards_sum_to_team_gain():
 def test_coverage_goal_terminates():
     env = cogmap_env.parallel_env(world="paper_single", n_robots=1, coverage_goal=0.02)
     env.reset(seed=0)
-    for steps in range(1, 11):  # a parked robot's repeated scans label its beams free
+    steps = 0
+    while env.agents and steps < 10:  # a parked robot's repeated scans label its beams free
         _, _, term, trunc, infos = env.step({"robot_0": np.zeros(2)})
-        if env.agents == []:
-            break
+        steps += 1
     assert steps > 1  # one scan alone labels nothing free
     assert term["robot_0"] and not trunc["robot_0"]
     assert infos["robot_0"]["coverage"] >= 0.02 and "cogmap_episode" in infos["robot_0"]
