@@ -170,25 +170,19 @@ def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, t
     # explaining away: when some arc cell is not known free, the echo came from those, and
     # the arc leaves known floor alone; when the map holds the whole arc free, it is wrong
     # somewhere on it, and every arc cell is raised
+    for j in range(iy1 - iy0):  # a row without inner cells: the whole span is band
+        if hi_in[j] <= lo_in[j]:
+            lo_in[j] = hi_in[j] = hi_out[j]
     floor = -math.inf
     if p[_ARC_FLOOR] > -math.inf:
         for j in range(iy1 - iy0):
-            iy = iy0 + j
-            a, b = lo_out[j], hi_out[j]
-            fa, fb = lo_in[j], hi_in[j]
-            if fb <= fa:
-                fa, fb = b, b
-            for ix in range(a, b):
-                if not (fa <= ix < fb) and L[iy, ix] >= p[_ARC_FLOOR]:
+            for ix in range(lo_out[j], hi_out[j]):
+                if not (lo_in[j] <= ix < hi_in[j]) and L[iy0 + j, ix] >= p[_ARC_FLOOR]:
                     floor = p[_ARC_FLOOR]
     for j in range(iy1 - iy0):
         iy = iy0 + j
-        a, b = lo_out[j], hi_out[j]
-        fa, fb = lo_in[j], hi_in[j]
-        if fb <= fa:
-            fa, fb = b, b
-        for ix in range(a, b):
-            if fa <= ix < fb:
+        for ix in range(lo_out[j], hi_out[j]):
+            if lo_in[j] <= ix < hi_in[j]:
                 continue
             before = L[iy, ix]
             if before < floor:
