@@ -93,11 +93,20 @@ def nesting_depth(value: Any, limit: int = MAX_NESTING) -> int:
     return deepest
 
 
+def _safe_yaml(text: str) -> Any:
+    """One YAML document through the safe loader (libyaml's when installed)."""
+    loader = SAFE_LOADER(text)
+    try:
+        return loader.get_single_data()
+    finally:
+        loader.dispose()
+
+
 def parse_document(text: str, is_json: bool, error: type[ValueError], what: str) -> Any:
     """Parse YAML (safe loader) or JSON text; `error` naming `what` for bad syntax or a
     document nested deeper than `MAX_NESTING`."""
     try:
-        data = json.loads(text) if is_json else yaml.load(text, Loader=SAFE_LOADER)  # noqa: S506
+        data = json.loads(text) if is_json else _safe_yaml(text)
     except (yaml.YAMLError, json.JSONDecodeError) as exc:
         raise error(f"{what}: not valid {'JSON' if is_json else 'YAML'}: {exc}") from None
     except RecursionError:
