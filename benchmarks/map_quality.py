@@ -28,7 +28,9 @@ import numpy as np
 import cogmap_env
 from cogmap_env import metrics
 from cogmap_env.agents import make_policy, run_episode
+from cogmap_env.beam_model import BeamModel
 from cogmap_env.bundled_maps import BUNDLED
+from cogmap_env.sonar import sonar_model
 
 TARGETS = {"pioneer": (0.8, 0.05), "ideal": (0.95, 0.01)}
 
@@ -50,9 +52,10 @@ def family_of(world: str) -> str:
     return "builtin" if world.startswith("paper") else "bundled"
 
 
-def episode(job: tuple[str, int | None, str, str, int, int]) -> dict:
+def episode(job: tuple[str, int | None, str, str, int, int, dict, str]) -> dict:
     """One episode's map-quality figures."""
-    world, world_seed, sonar, policy, steps, seed = job
+    world, world_seed, sonar, policy, steps, seed, overrides, odometry = job
+    model = BeamModel.for_sonar(sonar_model(sonar), **overrides) if overrides else None
     env = cogmap_env.parallel_env(
         world=world,
         world_seed=world_seed,
@@ -60,6 +63,8 @@ def episode(job: tuple[str, int | None, str, str, int, int]) -> dict:
         max_cycles=steps,
         sonar=sonar,
         random_starts=True,
+        sensor_model=model,
+        odometry=odometry,
     )
     t0 = time.perf_counter()
     result = run_episode(env, make_policy(policy), seed=seed)
@@ -88,9 +93,20 @@ def main() -> None:
     p.add_argument("--no-bundled", action="store_true", help="skip the bundled real maps")
     p.add_argument("--jobs", type=int, default=1, help="worker processes")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument(
+        "--odometry", default="pioneer", help="odometry preset (none isolates the sonar)"
+    )
+    p.add_argument(
+        "--model",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        help="a BeamModel override, e.g. --model confirmed=2.0 (repeatable)",
+    )
     args = p.parse_args()
+    overrides = {k: float(v) for k, v in (item.split("=", 1) for item in args.model)}
     jobs = [
-        (w, s, sonar, policy, args.steps, args.seed)
+        (w, s, sonar, policy, args.steps, args.seed, overrides, args.odometry)
         for sonar in args.sonars.split(",")
         for policy in args.policies.split(",")
         for w, s in worlds(args.world_seeds, not args.no_bundled)
@@ -101,7 +117,11 @@ def main() -> None:
             rows = list(pool.map(episode, jobs))
     else:
         rows = [episode(j) for j in jobs]
-    print(f"{len(rows)} episodes of {args.steps} steps, 2 robots, {time.perf_counter() - t0:.0f} s")
+    print(
+        f"{len(rows)} episodes of {args.steps} steps, 2 robots, {time.perf_counter() - t0:.0f} s"
+        + f", odometry {args.odometry}"
+        + (f", BeamModel overrides {overrides}" if overrides else "")
+    )
     print("| sonar | policy | family | episodes | recall | false-free | coverage | free labels |")
     print("|---|---|---|---|---|---|---|---|")
     keys = sorted({(r["sonar"], r["policy"]) for r in rows}, key=lambda k: jobs_order(k, jobs))

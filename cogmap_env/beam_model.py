@@ -65,7 +65,9 @@ from cogmap_env.robot import SONAR_CONE, SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR
     _RAY_SPACING,
     _CONFIRMED,
     _ARC_REFERENCE,
-) = range(14)
+    _CHORD_WEIGHT,
+    _BAND_PER_METRE,
+) = range(16)
 
 #: Truth-raster labels (cogmap_env.world FREE, SOLID), numeric so the kernels need no import.
 _TRUTH_FREE = 0
@@ -119,6 +121,8 @@ def _free_ray(L, ox, oy, res, sx, sy, dx, dy, length, p, stamp, sid, sx0, sy0, t
     ty = ((iy + (1 if dy > 0.0 else 0)) - fy) * res / dy if dy != 0.0 else inf
     l_free, lowest = p[_L_FREE], -p[_FREE_CLAMP]
     sny, snx = stamp.shape
+    inv_res = 1.0 / res
+    t_enter = 0.0
     while True:
         t_exit = min(tx, ty)
         if t_exit > length:
@@ -133,7 +137,9 @@ def _free_ray(L, ox, oy, res, sx, sy, dx, dy, length, p, stamp, sid, sx0, sy0, t
             fresh = stamp[ky, kx] != sid
             stamp[ky, kx] = sid
         if fresh and before <= p[_CONFIRMED]:
-            inc = l_free * p[_ERODE] if occluded else l_free
+            # a ray that only clips the cell's corner says little about it
+            chord = min(t_exit - t_enter, res) * inv_res if p[_CHORD_WEIGHT] > 0.0 else 1.0
+            inc = (l_free * p[_ERODE] if occluded else l_free) * chord
             after = max(before + inc, lowest)
             if after < before:
                 L[iy, ix] = after
@@ -141,6 +147,7 @@ def _free_ray(L, ox, oy, res, sx, sy, dx, dy, length, p, stamp, sid, sx0, sy0, t
                     track_label(truth, seen, counts, iy, ix, before, after)
         if occluded:
             return
+        t_enter = t_exit
         if tx < ty:
             tx += tdx
             ix += step_x
@@ -154,7 +161,7 @@ def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, t
     """Occupied increments on the echo arc: cells within band of r across the echo cone."""
     truth, seen, counts, track = tr
     ny, nx = L.shape
-    band = p[_BAND]
+    band = p[_BAND] + p[_BAND_PER_METRE] * r
     # a single-ray sonar still marks the cell its echo came from
     half = max(p[_ECHO_HALF], 0.6 * res / max(r, res))
     edges = _edges(sth, half)
@@ -219,7 +226,7 @@ def beam_update(
         if math.isnan(r) or r >= max_range - MAX_RANGE_EPS:
             continue
         r = max(r, min_range)
-        length = r - band
+        length = r - band - p[_BAND_PER_METRE] * r
         if length <= 0.0:
             continue
         sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
@@ -245,7 +252,7 @@ def beam_update(
                 sy0,
                 tr,
             )
-    rows = int(2.0 * (max_range + band) / res) + 4
+    rows = int(2.0 * (max_range + band + p[_BAND_PER_METRE] * max_range) / res) + 4
     lo_in, hi_in = np.empty(rows, np.int64), np.empty(rows, np.int64)
     lo_out, hi_out = np.empty(rows, np.int64), np.empty(rows, np.int64)
     for k in range(sonar_poses.shape[0]):
@@ -296,7 +303,9 @@ class BeamModel:
         echo_cone: full angle (rad) of the arc that echoes mark occupied.
         l_free: log-odds added to each cleared cell (< 0).
         l_occ: log-odds added to each echo-arc cell (> 0).
-        band: half-width (m) of the echo band; rays clear up to r - band.
+        band: half-width (m) of the echo band at range 0; rays clear up to r - band.
+        band_per_metre: growth of the band with the reading r (m per m): the band is
+            band + band_per_metre * r, so that it covers the range noise.
         free_clamp, occ_clamp: log-odds stay within [-free_clamp, occ_clamp]; a small
             free_clamp lets later echoes restore a wall that rays wrongly cleared.
         erode: share of the free increment an occluding (occupied) cell takes.
@@ -306,6 +315,8 @@ class BeamModel:
             obstacle that echoed several times).
         arc_reference: range (m) up to which an echo arc adds the full `l_occ`; a farther
             (wider) arc adds l_occ * arc_reference / r to each of its cells.
+        chord_weight: scale a cell's free increment by the ray's chord through it (in
+            cells, at most 1), so a ray clipping an obstacle's corner barely clears it.
         max_range, min_range: the sonar's range limits (m); readings >= max_range - 1 mm are
             no echo.
         sonar_poses: (S, 3) sonar poses in the robot frame (x, y, heading).
@@ -325,6 +336,8 @@ class BeamModel:
         ray_spacing: float = 0.7,
         confirmed: float = 1.0,
         arc_reference: float = SONAR_MAX_RANGE,
+        chord_weight: bool = True,
+        band_per_metre: float = 0.0,
         max_range: float = SONAR_MAX_RANGE,
         min_range: float = SONAR_MIN_RANGE,
         sonar_poses: np.ndarray = SONAR_POSES,
@@ -351,6 +364,8 @@ class BeamModel:
                 ray_spacing,
                 confirmed,
                 arc_reference,
+                float(chord_weight),
+                band_per_metre,
             ]
         )
         self.sonar_poses = np.ascontiguousarray(sonar_poses, dtype=np.float64)
@@ -361,9 +376,13 @@ class BeamModel:
     @classmethod
     def for_sonar(cls, sonar: object, **overrides: float) -> BeamModel:
         """The model matched to a `cogmap_env.sonar.SonarModel`: its echo cone (a
-        single-ray sonar marks the cell on its axis only) and range limits."""
+        single-ray sonar marks the cell on its axis only), an echo band that covers one
+        sigma of its range noise, and its range limits."""
         kwargs = {
             "echo_cone": 0.0 if sonar.rays == 1 else float(sonar.cone),
+            # one sigma of the range noise beyond the cell geometry's 0.075 m
+            "band": 0.075 + float(sonar.noise_base),
+            "band_per_metre": float(sonar.noise_per_metre),
             "max_range": float(sonar.max_range),
             "min_range": float(sonar.min_range),
         }
@@ -377,7 +396,8 @@ class BeamModel:
 
     def reach(self, ranges: np.ndarray) -> float:
         """Farthest distance (m) from the robot centre that `ranges` can touch."""
-        return min(float(np.max(ranges)), self.max_range) + self.band + self._mount
+        r = min(float(np.max(ranges)), self.max_range)
+        return r + self.band + self.params[_BAND_PER_METRE] * r + self._mount
 
     def update(
         self,
