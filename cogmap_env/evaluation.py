@@ -34,6 +34,9 @@ COLUMNS = [
     "steps",
     *[f"coverage_at_{s}" for s in COVERAGE_STEPS],
     "coverage",
+    "map_coverage",
+    "obstacle_recall",
+    "false_free",
     "explored",
     "steps_to_50",
     "steps_to_90",
@@ -47,6 +50,8 @@ COLUMNS = [
 #: Columns averaged in the Markdown table.
 TABLE_COLUMNS = [
     *[f"coverage_at_{s}" for s in COVERAGE_STEPS],
+    "obstacle_recall",
+    "false_free",
     "steps_to_50",
     "steps_to_90",
     "accuracy",
@@ -196,7 +201,9 @@ def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
     }
     for s in COVERAGE_STEPS:  # empty past the episode's end: never a stale value
         row[f"coverage_at_{s}"] = series[s - 1] if s <= len(series) else None
-    for key in ("coverage", "explored", "steps_to_50", "steps_to_90", "accuracy"):
+    for key in ("coverage", "map_coverage", "obstacle_recall", "false_free", "explored"):
+        row[key] = m.get(key)
+    for key in ("steps_to_50", "steps_to_90", "accuracy"):
         row[key] = m.get(key)
     row["acceptance_index"] = m.get("acceptance_index")
     row["merge_accepted"] = m.get("merge_accepted")

@@ -67,4 +67,4 @@ def test_suites_and_table():
     for r in rows:
         r.update(policy="p", n_robots=1)
     rows[1]["steps_to_90"] = None
-    assert "| p | 1 | 2 | 0.5 | 0.5 | 0.5 | 0.5 | 1 (1/2) |" in markdown_table(rows)
+    assert "| p | 1 | 2 | 0.5 | 0.5 | 0.5 | 0.5 | 0.5 | 0.5 | 1 (1/2) |" in markdown_table(rows)
