@@ -52,7 +52,7 @@ def env_rate(
     world, n: int, steps: int, mapper: bool = True, repeats: int = 3, clock=time.perf_counter
 ) -> float:
     """Best env steps/s over `repeats` runs of `steps` pre-drawn random actions."""
-    env = cogmap_env.parallel_env(world=world, n_robots=n, max_cycles=10**9)
+    env = cogmap_env.parallel_env(world=world, n_robots=n, max_cycles=10**7)
     env.reset(seed=0)
     if not mapper:
         zero_gains = np.zeros(n)

@@ -50,7 +50,7 @@ def env_speed(steps: int, repeats: int = 3) -> None:
     base = None
     for name in ["paper_two_robots", "generated:rooms", *BUNDLED]:
         t0 = time.perf_counter()
-        env = cogmap_env.parallel_env(world=name, n_robots=2, max_cycles=10**9)
+        env = cogmap_env.parallel_env(world=name, n_robots=2, max_cycles=10**7)
         env.reset(seed=0)
         t1 = time.perf_counter()
         best = 0.0
