@@ -21,7 +21,9 @@ treats free space and conflicting evidence as the later sonar-mapping work does:
   `echo_cone` (the echo can come from anywhere in it), explaining away as MURIEL does: when
   some arc cell is not held free (log-odds >= `arc_floor`), the echo came from those and the
   arc leaves the held floor alone; when the map holds the whole arc free, the map is wrong
-  somewhere on it and every arc cell is raised (a wall that rays wrongly cleared comes back).
+  somewhere on it and every arc cell is raised (a wall that rays wrongly cleared comes back);
+* **teammates explain their echoes:** in the known-pose merged map an echo at the range of
+  another robot's position estimate inside the cone marks no arc (a robot is not a wall).
 
 Per robot and step, one compiled call applies all sonars: first every sonar's free rays
 (occluded by the map as it stood), then every echo arc, so one reading's arc never blocks
@@ -47,7 +49,13 @@ from cogmap_env.occupancy import (
     _sensor_pose,
     _wedge_lines,
 )
-from cogmap_env.robot import SONAR_CONE, SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR_POSES
+from cogmap_env.robot import (
+    BODY_RADIUS,
+    SONAR_CONE,
+    SONAR_MAX_RANGE,
+    SONAR_MIN_RANGE,
+    SONAR_POSES,
+)
 
 #: Layout of the BeamModel parameter vector read by the kernels.
 (
@@ -200,9 +208,25 @@ def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, t
                 track_label(truth, seen, counts, iy, ix, before, after)
 
 
+@numba.njit(cache=True, inline="always")
+def _echo_of_mate(sx, sy, sth, r, half, mates):
+    """Whether a teammate's body (centre estimate in `mates`) lies in the cone at the echo's
+    range r (m) from the transducer at (sx, sy) heading sth."""
+    for j in range(mates.shape[0]):
+        dx, dy = mates[j, 0] - sx, mates[j, 1] - sy
+        d = math.hypot(dx, dy)
+        if abs(d - r) > BODY_RADIUS + 0.15 or d < 1e-6:
+            continue
+        off = math.atan2(dy, dx) - sth
+        off = abs(off - 2.0 * math.pi * math.floor((off + math.pi) / (2.0 * math.pi)))
+        if off <= half + math.asin(min(1.0, BODY_RADIUS / d)):
+            return True
+    return False
+
+
 @numba.njit(cache=True)
 def beam_update(
-    L, ox, oy, res, pose, ranges, sonar_poses, p, stamp, stamp_ids, truth, seen, counts
+    L, ox, oy, res, pose, ranges, sonar_poses, p, stamp, stamp_ids, truth, seen, counts, mates
 ):
     """Apply one robot's readings `ranges` (S,) taken at `pose` (x, y, theta in L's frame) to
     log-odds L [iy, ix] with origin (ox, oy) and cell size res (see the module docstring).
@@ -210,7 +234,9 @@ def beam_update(
     `stamp` (int32 window) and `stamp_ids` (int64 (1,), the last id used) mark the cells a
     sonar's rays already cleared; the window is centred on the robot's cell. With `truth`
     of L's shape (else empty), label changes update `counts` (`track_label`), `seen` being
-    the cells some robot had in line of sight.
+    the cells some robot had in line of sight. `mates` (M, 2) are the other robots' position
+    estimates (m, L's frame; may be empty): an echo at a teammate's range within the cone is
+    explained by the teammate and marks no arc (a robot is no wall).
     """
     ny, nx = L.shape
     track = truth.shape[0] == ny and truth.shape[1] == nx
@@ -261,6 +287,8 @@ def beam_update(
             continue
         r = max(r, min_range)
         sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
+        if _echo_of_mate(sx, sy, sth, r, p[_ECHO_HALF], mates):
+            continue
         _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, tr)
 
 
@@ -271,6 +299,7 @@ def beam_replay(L, ox, oy, res, poses, ranges, sonar_poses, p, stamp):
     no_truth = np.zeros((0, 0), np.uint8)
     no_seen = np.zeros((0, 0), np.uint32)
     counts = np.zeros(N_COUNTS, np.int64)
+    no_mates = np.zeros((0, 2))
     for t in range(poses.shape[0]):
         beam_update(
             L,
@@ -286,11 +315,13 @@ def beam_replay(L, ox, oy, res, poses, ranges, sonar_poses, p, stamp):
             no_truth,
             no_seen,
             counts,
+            no_mates,
         )
 
 
 _NO_TRUTH = np.zeros((0, 0), dtype=np.uint8)
 _NO_SEEN = np.zeros((0, 0), dtype=np.uint32)
+_NO_MATES = np.zeros((0, 2))
 
 
 class BeamModel:
@@ -431,6 +462,7 @@ class BeamModel:
             truth,
             seen if seen.shape == truth.shape else np.zeros(truth.shape, np.uint32),
             c,
+            _NO_MATES,
         )
         return int(c[SEEN_FREE] - c[SOLID_FREE] - c[OTHER_FREE] - before)
 
@@ -550,6 +582,12 @@ def step_beams(
             bit,
             counts,
         )
+        n = starts.shape[0]
+        mates = np.empty((n - 1, 2))
+        for j in range(n - 1):  # the others' estimates (this step's for j < i, else last)
+            other = j + 1 if j >= i else j
+            mates[j, 0] = est_out[other, 0]
+            mates[j, 1] = est_out[other, 1]
         beam_update(
             L,
             ox,
@@ -564,6 +602,7 @@ def step_beams(
             truth,
             explored,
             counts,
+            mates,
         )
         gains_out[i] = counts[SEEN_FREE] - counts[SOLID_FREE] - counts[OTHER_FREE] - net0
     return first

@@ -123,8 +123,9 @@ def test_robot_maps_placed_by_true_starts_match_the_merged_map(exact_run) -> Non
         assert grid.frame.startswith("odom")
         fused = grid.resampled(start, into=fused or _world_grid(truth), clamp=5.0)
     agreement = metrics.acceptance_index(fused.labels(), mapper.merged_map().labels())
-    # not equal: in the merged map each robot's rays are also occluded by the other's walls
-    assert agreement > 0.85
+    # not equal: in the merged map each robot's rays are also occluded by the other's walls,
+    # and a teammate's echoes mark no arc there (each robot's own grid knows no teammate)
+    assert agreement > 0.8
 
 
 def _world_grid(truth: GroundTruth) -> OccupancyGrid:
