@@ -357,7 +357,7 @@ class BeamModel:
         self,
         clear_cone: float = 0.0,
         echo_cone: float = SONAR_CONE,
-        l_free: float = -0.4,
+        l_free: float = -0.3,
         l_occ: float = 0.9,
         band: float = 0.075,
         free_clamp: float = 2.0,
