@@ -122,11 +122,13 @@ class CogMapEnv(ParallelEnv, EzPickle):
     to [-1, 1]; NaN/inf or a wrong shape raise ``ValueError``. The robot follows the command
     within the Pioneer's acceleration limits.
 
-    Infos (per robot, every step): coverage, coverage_area (m^2), explored, step,
-    collisions, wall_collisions, distance (m), team_collisions, team_distance, and
+    Infos (per robot, every step): coverage (net correctly known share of the reachable
+    free cells, see `cogmap_env.metric_mapper`), coverage_area (m^2), explored, false_free
+    (SOLID cells labelled free / SOLID cells labelled), step, collisions, wall_collisions, distance (m), team_collisions, team_distance, and
     ``start_pose`` with ``share_start_poses``. The last step of an episode adds
     ``"cogmap_episode"`` (`cogmap_env.info_keys.EPISODE_INFO`), the `episode_metrics` dict
-    (accuracy, steps_to_50/90, map_coverage, overlap, ...); it is not called "episode", the
+    (obstacle_recall, false_free, wrong_free_area, accuracy, steps_to_50/90, map_coverage,
+    overlap, ...); it is not called "episode", the
     key of Gymnasium's and SB3's episode-statistics wrappers.
 
     Args:
@@ -164,8 +166,10 @@ class CogMapEnv(ParallelEnv, EzPickle):
             robots' maps, reported as ``merge_*`` metrics), or an object with
             ``evaluate(robot_maps, true_start_poses, truth) -> dict``.
         merge_every: with a merger, also merge every this many steps (0: at the end only).
-        sensor_model: inverse sensor model of the metric maps (default: the cone model),
-            e.g. ``cogmap_env.mapping.sensor_network.network_sensor_model()``.
+        sensor_model: inverse sensor model of the metric maps (default:
+            ``cogmap_env.beam_model.BeamModel.for_sonar(sonar)``), e.g.
+            ``cogmap_env.occupancy.ConeModel()`` (the Elfes cone, which clears through walls)
+            or ``cogmap_env.mapping.sensor_network.network_sensor_model()``.
         share_start_poses: put each robot's start pose in robot 0's start frame into its
             infos (``start_pose``: x, y, theta), for agents that coordinate; off by default,
             since it is knowledge a real team would need to measure.
