@@ -124,7 +124,8 @@ class CogMapEnv(ParallelEnv, EzPickle):
 
     Infos (per robot, every step): coverage (net correctly known share of the reachable
     free cells, see `cogmap_env.metric_mapper`), coverage_area (m^2), explored, false_free
-    (SOLID cells labelled free / SOLID cells labelled), step, collisions, wall_collisions, distance (m), team_collisions, team_distance, and
+    (SOLID cells labelled free / SOLID cells labelled), step, collisions, wall_collisions,
+    distance (m), team_collisions, team_distance, and
     ``start_pose`` with ``share_start_poses``. The last step of an episode adds
     ``"cogmap_episode"`` (`cogmap_env.info_keys.EPISODE_INFO`), the `episode_metrics` dict
     (obstacle_recall, false_free, wrong_free_area, accuracy, steps_to_50/90, map_coverage,
