@@ -13,8 +13,20 @@ its goal is reached, unreachable or abandoned, a robot plans:
    path length (m), with a bonus for keeping the current goal.
 
 The path is followed by a pure-pursuit controller with sonar slow-down and repulsion (other
-robots are not in the map); a robot that makes no progress for `stuck_steps` backs off,
-turns and abandons its goal. With no frontier left the robot stops.
+robots are not in the map), every command through the `reactive.SafetyFilter` the other
+agents use (a wall the grid holds with holes does not stop a path); a robot that makes no
+progress for `stuck_steps` backs off, turns and abandons its goal. With no frontier left in
+its map the robot stops; while frontiers remain but none is reachable (a corner start in an
+open hall, where the grid holds a few cells; goals abandoned as stuck), it wanders for
+`wander_steps` toward the sonars' most open direction, forgets the abandoned goals and plans
+again.
+
+No-echo readings (mostly the open space of a hall, sometimes a specular miss) clear the
+middle of their cone out to `noecho_clear` m and may label it free, stopping at the first
+cell the grid holds occupied (`FrontierSonarModel`): without that, a robot in a hall whose
+walls lie beyond the sonar range maps almost nothing and has no frontier to drive to, and
+with the clearing unoccluded, specular misses clear corridor walls and put frontiers
+behind them.
 
 Coordination (``coordinate=True``) needs each robot's odometry frame in a common frame:
 ``infos[agent]["start_pose"]`` (env option ``share_start_poses=True``, robot_0's start frame)
@@ -29,6 +41,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+import numba
 import numpy as np
 
 from cogmap_env import robot
@@ -40,8 +53,9 @@ from cogmap_env.agents.grid_planning import (
     frontier_clusters,
     traversal_cost,
 )
-from cogmap_env.agents.reactive import heading_error
-from cogmap_env.occupancy import ConeModel, OccupancyGrid, SensorModel, update_grid
+from cogmap_env.agents.reactive import SafetyFilter, avoid, heading_error, keep_off_flanks
+from cogmap_env.beam_model import BeamModel
+from cogmap_env.occupancy import OccupancyGrid, SensorModel, update_grid
 
 Pose = tuple[float, float, float]
 
@@ -49,6 +63,81 @@ Pose = tuple[float, float, float]
 #: readings (sigma 6 cm at 5 m), which a model with the true maximum would take for echoes
 #: near 5 m and clear through the walls that a specular miss skipped.
 NO_ECHO_RANGE = robot.SONAR_MAX_RANGE - 0.25
+
+
+@numba.njit(cache=True)
+def _clear_no_echo(L, ox, oy, res, pose, ranges, sonar_poses, no_echo, reach, l_free, floor):
+    """Lower the log-odds of cells along 3 rays (0, +/-7.5 deg) of every no-echo reading
+    by `l_free`, down to `floor`, out to `reach` m; a ray stops at a cell held occupied."""
+    ny, nx = L.shape
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    step = 0.5 * res
+    touched = np.zeros((ny, nx), dtype=np.bool_)
+    for k in range(ranges.shape[0]):
+        if ranges[k] < no_echo:
+            continue
+        wx = pose[0] + c * sonar_poses[k, 0] - s * sonar_poses[k, 1]
+        wy = pose[1] + s * sonar_poses[k, 0] + c * sonar_poses[k, 1]
+        for j in range(3):
+            a = pose[2] + sonar_poses[k, 2] + (j - 1) * math.radians(7.5)
+            ca, sa = math.cos(a), math.sin(a)
+            for i in range(1, int(reach / step) + 1):
+                ix = int(math.floor((wx + i * step * ca - ox) / res))
+                iy = int(math.floor((wy + i * step * sa - oy) / res))
+                if ix < 0 or iy < 0 or ix >= nx or iy >= ny or L[iy, ix] > 0.0:
+                    break
+                touched[iy, ix] = True
+    for iy in range(ny):
+        for ix in range(nx):
+            if touched[iy, ix] and L[iy, ix] > floor:
+                L[iy, ix] = max(L[iy, ix] + l_free, floor)
+
+
+class FrontierSonarModel:
+    """The frontier agent's inverse sonar model (a `cogmap_env.occupancy.SensorModel`):
+    echoes through `BeamModel` (rays across the cone's middle `clear_cone`, occluded by
+    cells held occupied), no-echo readings through an occluded clearing of their own.
+
+    The cone model cleared whole cones, through the walls of a corridor met obliquely, and
+    put frontiers behind them that the robot drove at for the rest of the episode.
+
+    A reading at or beyond `NO_ECHO_RANGE` clears cells along three rays of the cone's
+    middle out to `clear_range` m by `l_free` per scan, down to `floor` (below the free
+    threshold, so open space is labelled free), stopping at the first cell held occupied:
+    a wall the grid already holds is not cleared through by a specular miss.
+    """
+
+    def __init__(
+        self,
+        clear_range: float = 2.0,
+        floor: float = -1.5,
+        l_free: float = -0.45,
+        clear_cone: float = math.radians(15.0),
+    ) -> None:
+        self.beam = BeamModel(clear_cone=clear_cone, max_range=NO_ECHO_RANGE)
+        self.clear_range, self.floor, self.l_free = clear_range, floor, l_free
+        self.sonar_poses = self.beam.sonar_poses
+
+    def reach(self, ranges: np.ndarray) -> float:
+        return max(self.beam.reach(ranges), self.clear_range + 0.3)
+
+    def update(self, L, origin, res, pose, ranges, truth=None) -> int:
+        pose = np.asarray(pose, np.float64)
+        ranges = np.asarray(ranges, np.float64)
+        _clear_no_echo(
+            L,
+            float(origin[0]),
+            float(origin[1]),
+            float(res),
+            pose,
+            ranges,
+            self.sonar_poses,
+            NO_ECHO_RANGE,
+            self.clear_range,
+            self.l_free,
+            self.floor,
+        )
+        return self.beam.update(L, origin, res, pose, ranges)
 
 
 @dataclass
@@ -76,6 +165,12 @@ class FrontierConfig:
     teammate_radius: float = 0.55
     escape_radius: float = 0.5
     lethal_penalty: float = 20.0
+    #: How far (m) a no-echo reading clears its cone, and the log-odds floor of that
+    #: clearing (below the free threshold, so it labels cells free).
+    noecho_clear: float = 2.0
+    noecho_floor: float = -1.5
+    #: Steps of wandering toward open space when frontiers remain but none is reachable.
+    wander_steps: int = 10
 
 
 @dataclass
@@ -89,9 +184,12 @@ class _Robot:
     progress: int = 0
     since_plan: int = 10**9
     recover: int = 0
+    wander: int = 0
+    wander_heading: float = 0.0
     finished: bool = False
     history: list[np.ndarray] = field(default_factory=list)
     excluded: list[np.ndarray] = field(default_factory=list)
+    safety: SafetyFilter = field(default_factory=SafetyFilter)
 
 
 def compose(frame: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -131,8 +229,8 @@ class Frontier:
         coordinate: fuse maps and spread goals over robots whose odometry frames are known
             in a common frame (from ``infos[agent]["start_pose"]`` or `set_transforms`).
         config: tuning (`FrontierConfig`).
-        model: inverse sonar model for the grids (default: the cone model with no-echo
-            readings from `NO_ECHO_RANGE` on).
+        model: inverse sonar model for the grids (default: `FrontierSonarModel`, no-echo
+            readings from `NO_ECHO_RANGE` on clearing `noecho_clear` m).
         resolution: grid cell size (m).
     """
 
@@ -145,7 +243,7 @@ class Frontier:
     ) -> None:
         self.coordinate = coordinate
         self.config = config or FrontierConfig()
-        self.model = model or ConeModel(max_range=NO_ECHO_RANGE)
+        self.model = model or FrontierSonarModel(self.config.noecho_clear, self.config.noecho_floor)
         self.resolution = resolution
         self._lethal = robot.BODY_RADIUS + self.config.margin
         self._escape = int(math.ceil(self.config.escape_radius / resolution))
@@ -183,7 +281,12 @@ class Frontier:
         due = [a for a in observations if self._due(self._robots[a])]
         if due:
             self._replan(due)
-        return {a: self._drive(self._robots[a], obs) for a, obs in observations.items()}
+        out = {}
+        for a, obs in observations.items():
+            r = self._robots[a]
+            wanted = self._drive(r, obs)
+            out[a] = r.safety.filter(obs[:16], r.pose, wanted).astype(np.float32)
+        return out
 
     def maps(self) -> dict[str, OccupancyGrid]:
         """Each robot's own occupancy grid, in its odometry frame."""
@@ -229,7 +332,7 @@ class Frontier:
 
     # ------------------------------------------------------------------ planning
     def _due(self, r: _Robot) -> bool:
-        if r.recover > 0:
+        if r.recover > 0 or r.wander > 0:
             return False
         if r.since_plan >= self.config.replan_every:
             return True
@@ -323,7 +426,12 @@ class Frontier:
             r.since_plan = 0
             if not ok.any():
                 r.goal = r.path = None
-                r.finished = True
+                # frontiers left but none to go to: wander to open space, retry old goals
+                r.finished = not len(cells)
+                if not r.finished:
+                    r.wander = cfg.wander_steps
+                    r.wander_heading = math.nan
+                    r.excluded.clear()
                 continue
             idx = np.flatnonzero(ok)
             d2 = np.sum((centres[idx] - centroid[cluster[idx]]) ** 2, axis=1)
@@ -353,6 +461,9 @@ class Frontier:
         if r.recover > 0:
             r.recover -= 1
             return self._back_off(sonar)
+        if r.wander > 0:
+            r.wander -= 1
+            return self._wander(r, sonar)
         if r.path is None:
             return np.zeros(2, dtype=np.float32)
         if (
@@ -387,6 +498,22 @@ class Frontier:
         if front < cfg.stop_distance and abs(alpha) < 0.3:
             turn = 0.8 if left >= right else -0.8
         return np.array([speed, float(np.clip(turn, -1.0, 1.0))], dtype=np.float32)
+
+    def _wander(self, r: _Robot, sonar: np.ndarray) -> np.ndarray:
+        """Head for the most open of the front sonars' directions (chosen once per wander)
+        and drive there, turning away from what comes near."""
+        if math.isnan(r.wander_heading):
+            k = int(np.argmax(sonar[:8] + 0.01 * np.arange(8)))  # ties: the right side
+            r.wander_heading = float(r.pose[2] + robot.SONAR_POSES[k, 2])
+        escape = avoid(sonar, stop=0.45)
+        if escape is not None:
+            r.wander_heading = math.nan
+            return escape
+        err = heading_error(r.wander_heading, float(r.pose[2]))
+        turn = float(np.clip(2.0 * err + keep_off_flanks(sonar), -1.0, 1.0))
+        room = float(np.clip((float(np.min(sonar[2:6])) - 0.3) / 0.8, 0.0, 1.0))
+        speed = self.config.max_speed * max(0.0, math.cos(err)) ** 2 * room
+        return np.array([speed, turn], dtype=np.float32)
 
     @staticmethod
     def _back_off(sonar: np.ndarray) -> np.ndarray:

@@ -350,12 +350,23 @@ class SafetyFilter:
     for `horizon` seconds from the current velocities under the Pioneer's acceleration
     limits. A command is safe when the footprint stays `margin` m clear of every point, or,
     when the robot is already closer, does not get closer. The wanted action is kept if
-    safe, else the nearest safe candidate is used; when none is safe, the candidate that
-    keeps the most clearance (moving away from the nearest point rather than freezing).
+    safe, else the nearest safe candidate is used. When none is safe (a robot beside a wall
+    inside the margin: every turn swings a corner of the octagon toward it), standing still
+    would be, for good: the robot then takes the moving command nearest the wanted one
+    (the wanted one first) that gives up at most `slack` m of clearance and keeps
+    `min_clearance` m; failing that, the candidate that keeps the most clearance.
     """
 
-    def __init__(self, memory: int = 50, horizon: float = 1.0, margin: float = 0.1) -> None:
+    def __init__(
+        self,
+        memory: int = 50,
+        horizon: float = 1.0,
+        margin: float = 0.1,
+        slack: float = 0.03,
+        min_clearance: float = 0.03,
+    ) -> None:
         self.memory, self.margin = memory, margin
+        self.slack, self.min_clearance = slack, min_clearance
         self.steps = max(1, int(round(horizon / robot.CONTROL_PERIOD)))
         self._ring = np.full((memory, 16, 2), np.nan)
         self._next = 0
@@ -423,7 +434,16 @@ class SafetyFilter:
                 cand = self._candidates
                 low = _rollouts(pts, self._planes, cand * self._scale, *limits)
                 safe = np.nonzero(low >= need)[0]
-                if len(safe):
+                if not len(safe):
+                    floor = max(min(need, here) - self.slack, self.min_clearance)
+                    if first[0] >= floor and np.any(wanted != 0.0):
+                        safe = None
+                    else:
+                        moving = (cand[:, 0] != 0.0) | (cand[:, 1] != 0.0)
+                        safe = np.nonzero((low >= floor) & moving)[0]
+                if safe is None:
+                    choice = wanted
+                elif len(safe):
                     d = (cand[safe, 0] - wanted[0]) ** 2 + 0.5 * (cand[safe, 1] - wanted[1]) ** 2
                     choice = cand[safe[int(np.argmin(d))]]
                 elif low.max() > first[0]:

@@ -2,10 +2,21 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
-from cogmap_env.agents.reactive import SafetyFilter, WallFollowing, front_distance, side_wall
+from cogmap_env.agents.reactive import (
+    SafetyFilter,
+    WallFollowing,
+    avoid,
+    front_distance,
+    heading_error,
+    keep_off_flanks,
+    side_wall,
+)
+from cogmap_env.robot import SONAR_POSES
 
 
 class WallFollowerController:
@@ -13,9 +24,25 @@ class WallFollowerController:
 
     Drives straight until it meets a wall, then follows it with `reactive.WallFollowing`;
     when the wall is lost it drives straight until it meets another.
+
+    A boundary followed all the way round (the robot comes back within `loop_close` m of a
+    point of its follow path at least `loop_length` m back, the loop enclosing 1 m^2 or
+    more) is closed: a right-hand follower around a free-standing box, or two followers on
+    one box, would circle it for the rest of the episode. The robot then leaves it: it
+    turns away from the boundary by 45-135 deg (drawn) and drives straight for at least
+    `leave_length` m (or 200 steps), re-aiming at the most open direction when blocked,
+    before it takes up the next wall it meets.
     """
 
-    def __init__(self, side: str = "right", distance: float = 0.55) -> None:
+    def __init__(
+        self,
+        side: str = "right",
+        distance: float = 0.55,
+        rng: np.random.Generator | None = None,
+        loop_close: float = 0.4,
+        loop_length: float = 3.0,
+        leave_length: float = 2.0,
+    ) -> None:
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
         self.side = side
@@ -23,21 +50,76 @@ class WallFollowerController:
         self.follower = WallFollowing(side, distance)
         self.safety = SafetyFilter()
         self.found = False
+        self.rng = rng or np.random.default_rng(0)
+        self.loop_close, self.loop_length, self.leave_length = loop_close, loop_length, leave_length
+        self._path: list[np.ndarray] = []
+        self._arc: list[float] = []
+        self._leave: tuple[np.ndarray, float] | None = None  # (from where, heading)
+        self._leave_steps = 0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        sonar = obs[:16]
+        sonar, pose = obs[:16], np.asarray(obs[16:19], dtype=np.float64)
+        if self._leave is not None:
+            start, heading = self._leave
+            self._leave_steps += 1
+            if math.dist(start, pose[:2]) < self.leave_length and self._leave_steps < 200:
+                if front_distance(sonar) < 0.45:  # blocked: aim at the most open way
+                    k = int(np.argmax(sonar[:8]))
+                    self._leave = (start, float(pose[2] + SONAR_POSES[k, 2]))
+                return self.safety.filter(sonar, pose, self._drive(sonar, pose, heading))
+            self._leave = None
+            self.found = False
         if not self.found:
             near = side_wall(sonar, self.side, max_range=self.distance + 0.3) is not None
             self.found = near or front_distance(sonar) < self.distance + 0.3
             if not self.found:
-                return np.array([0.8, 0.0])
-        action, event = self.follower.step(sonar, obs[16:19])
+                return self.safety.filter(sonar, pose, np.array([0.8, 0.0]))
+            self._path, self._arc = [], []
+        action, event = self.follower.step(sonar, pose)
         self.found = event != "lost"
-        return self.safety.filter(sonar, obs[16:19], action)
+        if self._closed(pose):
+            away = 1.0 if self.side == "right" else -1.0  # a turn away from the boundary
+            heading = float(pose[2]) + away * self.rng.uniform(math.pi / 4, 3 * math.pi / 4)
+            self._leave = (pose[:2].copy(), heading)
+            self._leave_steps = 0
+            self._path, self._arc = [], []
+            self.follower = WallFollowing(self.side, self.distance)
+            action = self._drive(sonar, pose, heading)
+        return self.safety.filter(sonar, pose, action)
+
+    def _closed(self, pose: np.ndarray) -> bool:
+        """Record the follow path; whether it has just come round to an earlier point."""
+        here = pose[:2].copy()
+        if self._path and math.dist(self._path[-1], here) < 0.05:
+            return False
+        length = self._arc[-1] + math.dist(self._path[-1], here) if self._path else 0.0
+        self._path.append(here)
+        self._arc.append(length)
+        back = [i for i, a in enumerate(self._arc) if a < length - self.loop_length]
+        if not back:
+            return False
+        p = np.asarray(self._path[: back[-1] + 1])
+        near = np.flatnonzero(np.hypot(p[:, 0] - here[0], p[:, 1] - here[1]) < self.loop_close)
+        if not len(near):
+            return False
+        cycle = np.asarray(self._path[int(near[0]) :])
+        x, y = cycle[:, 0], cycle[:, 1]
+        area = 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
+        return area >= 1.0
+
+    @staticmethod
+    def _drive(sonar: np.ndarray, pose: np.ndarray, heading: float) -> np.ndarray:
+        escape = avoid(sonar, stop=0.45)
+        if escape is not None:
+            return escape
+        err = heading_error(heading, float(pose[2]))
+        turn = float(np.clip(2.0 * err + keep_off_flanks(sonar), -1.0, 1.0))
+        room = float(np.clip((front_distance(sonar) - 0.3) / 0.8, 0.0, 1.0))
+        return np.array([0.7 * max(0.0, math.cos(err)) ** 2 * room, turn])
 
 
 class WallFollower(ControllerTeam):
     """Team of independent wall followers."""
 
     def __init__(self, side: str = "right", distance: float = 0.55) -> None:
-        super().__init__(lambda agent, rng: WallFollowerController(side, distance))
+        super().__init__(lambda agent, rng: WallFollowerController(side, distance, rng))
