@@ -1,6 +1,7 @@
 """Map-merging benchmark (printed, not asserted): accuracy, false merges, speed, vs a baseline.
 
-    .venv/bin/python benchmarks/merging.py [--pairs 100] [--no-baseline]
+    .venv/bin/python benchmarks/merging.py [--pairs 100] [--no-baseline] [--no-real]
+        [--cross-pairs 200] [--cache DIR] [--grids]
 
 1. ``--pairs`` generated pairs of partial 10 x 10 m maps of random 20 x 20 m box worlds, overlap
    uniform in 10-90 %, any rotation, noise (corners 3 cm, cells 1 cm, orientation 0.5 deg):
@@ -8,26 +9,30 @@
    target 0), success by overlap bin; the same for brute-force correlation, raw and verified.
 2. Time per merge of two maps of about 50 corners (target < 50 ms).
 3. Time to merge 8 robots in a 40 x 40 m world (target < 1 s).
-4. ``--real`` real env pairs (``--no-real`` skips): two robots' sonar grids after an episode
-   (world, policy, odometry, sonar below; mostly the default Pioneer sonar), both the env's
-   grids (plain cone model) and grids rebuilt from the same readings for merging
-   (``robot_map_model.MergingConeModel``), merged with the grid thresholds; correct when within
-   20 cm / 3 deg of the truth from the start poses; then every pair of maps of different worlds
-   (must all be refused).
+4. Env episodes (``--no-real`` skips; run once and cached in ``--cache``, see
+   benchmarks/merging_episodes.py): the paper agent's cognitive maps of 2-3 robots with random
+   starts in built-in, generated (rooms, obstacles, maze), bundled and hard worlds (2-fold and
+   4-fold symmetric rooms, rooms sharing their outer walls), every robot pair at half and full
+   episode length: right (within 0.5 m and 5 deg of the maps' true relative placement), WRONG,
+   refused (and why), per family; ``--cross-pairs`` pairs of maps of different worlds (must all
+   be refused); time per merge (CPU: the machine is shared). ``--grids`` does the same for the
+   env's grids rebuilt for merging (``robot_map_model.MergingConeModel``).
+5. The 8 robots' cognitive maps of one env episode through ``merge_all`` (target < 1 s).
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
-import cogmap_env
-from cogmap_env.agents import make_policy
 from cogmap_env.merging import merge, merge_all, true_relative_transform
 from cogmap_env.merging.correlation_baseline import correlation_merge
 from cogmap_env.merging.geometry import transform_error
+from cogmap_env.merging.inputs import grid_input_from_points
 from cogmap_env.merging.synthetic import (
     make_map,
     overlapping_regions,
@@ -35,8 +40,9 @@ from cogmap_env.merging.synthetic import (
     random_world,
     true_transform,
 )
-from cogmap_env.merging.verification import verify
-from cogmap_env.robot_map_model import mapper_robot_maps
+from cogmap_env.merging.verification import VerifyOptions, verify
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 NOISE = {"corner_noise": 0.03, "point_noise": 0.01, "theta_noise": np.deg2rad(0.5)}
 BINS = [(0.1, 0.3), (0.3, 0.5), (0.5, 0.7), (0.7, 0.9)]
@@ -158,93 +164,183 @@ def speed_eight_robots(seed: int = 2) -> None:
     )
 
 
-#: (world, world_seed, policy, max_cycles, odometry, sonar) of the real-env pairs.
-REAL_EPISODES = [
-    ("paper_two_robots", None, "wall", 2000, "none", "ideal"),
-    ("paper_two_robots", None, "frontier", 2000, "none", "ideal"),
-    *[("paper_two_robots", None, p, 2000, o, "pioneer") for p in POLICIES for o in ODOMS],
-    *[("generated:obstacles", s, "wall", 2000, o, "pioneer") for s in range(3) for o in ODOMS],
-    *[("generated:obstacles", s, "frontier", 2000, "pioneer", "pioneer") for s in range(3)],
-    ("generated:rooms", 1, "frontier", 3000, "none", "pioneer"),
-]
+def _family(world: str) -> str:
+    if world.startswith("hard:"):
+        return ":".join(world.split(":")[:2])
+    return world
 
 
-def _episode_maps(world, world_seed, policy, cycles, odometry, sonar):
-    """The env's robot grids and the grids rebuilt for merging (MergingConeModel)."""
-    env = cogmap_env.parallel_env(
-        world=world, max_cycles=cycles, odometry=odometry, sonar=sonar, world_seed=world_seed
-    )
-    team = make_policy(policy)
-    obs, infos = env.reset(seed=0)
-    team.reset(0)
-    while env.agents:
-        obs, _, _, _, infos = env.step(team.act(obs, infos))
-    u = env.unwrapped
-    grids = {"env": u.robot_maps(), "merging": mapper_robot_maps(u.mapper)}
-    return grids, u.start_poses.copy(), u.mapper.coverage
+def _symmetric(world: str) -> bool:
+    """Worlds whose layout (nearly) repeats under a rotation: their twins are expected."""
+    return world.startswith("hard:sym") or world in ("paper_two_robots", "ros_turtlebot3_world")
 
 
-def _verdict(res, maps, starts) -> tuple[str, str]:
-    truth = true_relative_transform(starts[0], starts[1])
-    centre = maps[1].occupied_points().mean(axis=0)
-    err = transform_error(res.transform, truth, centre) if res.transform else None
-    verdict = "refused" if not res.accepted else ("WRONG" if _wrong(err) else "correct")
-    return verdict, f"{err[0]:.2f} m {np.rad2deg(err[1]):.1f} deg" if err else "-"
+def _merge_timed(a, b):
+    w0, c0 = time.perf_counter(), time.process_time()
+    res = merge(a, b)
+    return res, time.perf_counter() - w0, time.process_time() - c0
 
 
-def real_pairs() -> None:
+def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
+    """Pairs of maps of env episodes (benchmarks/merging_episodes.py): same-world pairs judged
+    against the maps' true placement, and cross-world pairs (must all be refused)."""
+    import merging_episodes as me
+
+    cache.mkdir(parents=True, exist_ok=True)
+    for spec in me.episode_specs():
+        me.run_episode(spec, cache)
+    eps = [x for p in sorted(cache.glob("*.json")) for x in me.load_episode(p)]
+    eps = [e for e in eps if len(e["cmaps"]) <= 3]
+    walls, placed = {}, {}
+    for k, e in enumerate(eps):
+        key = tuple(e["spec"])
+        if key not in walls:
+            walls[key] = me.wall_points(e["world"], e["spec"][1])
+        placed[k] = [
+            me.map_in_world(m.occupied, e["starts"][i], walls[key])
+            for i, m in enumerate(e["cmaps"])
+        ]
+    n_eps = len({tuple(e["spec"]) for e in eps})
     print(
-        "== real env pairs (2 robots, seed 0): env grids (plain cone model) | grids for merging"
-        " (robot_map_model.MergingConeModel): verdict, error of the best at B's centroid, time"
+        f"== env episodes: {n_eps} (paper agent, 2-3 robots, random starts), maps at half and "
+        "full length; right = within 0.5 m and 5 deg of the maps' true relative placement "
+        "(each map's start pose refined by ICP on the true walls: its frame sits a few degrees "
+        "off the start pose), also judged against the start poses"
     )
-    episodes = []
-    for spec in REAL_EPISODES:
-        grids, starts, cov = _episode_maps(*spec)
-        line, verdicts = "", {}
-        for kind, maps in grids.items():
-            t0 = time.perf_counter()
-            res = merge(maps[0], maps[1])
-            dt = time.perf_counter() - t0
-            verdicts[kind], shown = _verdict(res, maps, starts)
-            line += f" | {verdicts[kind]:<7} ({shown}, {dt:.2f} s)"
-        print(
-            f"  {spec[0]:<19} {spec[1] if spec[1] is not None else '-'} {spec[2]:<8} odom "
-            f"{spec[4]:<7} sonar {spec[5]:<7} cov {cov:.2f}{line} {res.reason[:40]}"
+    last = [
+        k
+        for k, e in enumerate(eps)
+        if e["step"] == max(x["step"] for x in eps if x["spec"] == e["spec"])
+    ]
+    rng = np.random.default_rng(0)
+    cross = [(a, b) for a in last for b in last if a < b and eps[a]["world"] != eps[b]["world"]]
+    cross = [cross[i] for i in rng.choice(len(cross), min(cross_pairs, len(cross)), replace=False)]
+    for kind in kinds:
+        inputs = {}
+
+        def get(k: int, i: int, kind=kind, inputs=inputs):
+            if (k, i) not in inputs:
+                e = eps[k]
+                inputs[(k, i)] = (
+                    e["cmaps"][i] if kind == "cognitive" else grid_input_from_points(*e["grids"][i])
+                )
+            return inputs[(k, i)]
+
+        rows, times = [], []
+        for k, e in enumerate(eps):
+            n = len(e["cmaps"])
+            for i in range(n):
+                for j in range(i + 1, n):
+                    a, b = get(k, i), get(k, j)
+                    truth = true_relative_transform(np.array(placed[k][i]), np.array(placed[k][j]))
+                    start = true_relative_transform(e["starts"][i], e["starts"][j])
+                    ov = verify(a, b, truth, VerifyOptions(min_overlap_cells=0)).overlap
+                    res, wall, cpu = _merge_timed(a, b)
+                    times.append((wall, cpu))
+                    centre = b.occupied.mean(axis=0)
+                    err = transform_error(res.transform, truth, centre) if res.transform else None
+                    err_s = transform_error(res.transform, start, centre) if res.transform else None
+                    ok = err is not None and err[0] <= 0.5 and err[1] <= np.deg2rad(5.0)
+                    ok_s = err_s is not None and err_s[0] <= 0.5 and err_s[1] <= np.deg2rad(5.0)
+                    rows.append((e["world"], ov, res.accepted, ok, ok_s, res.reason))
+        acc = [r for r in rows if r[2]]
+        ov30 = [r for r in rows if r[1] >= 0.3]
+        ov30_ns = [r for r in ov30 if not _symmetric(r[0])]
+        ambiguous = sum(r[5].startswith("ambiguous") for r in rows)
+        label = (
+            "cognitive maps (paper agent)"
+            if kind == "cognitive"
+            else "env grids (MergingConeModel)"
         )
-        episodes.append(((spec[0], spec[1]), spec[5], grids, verdicts, dt))
-    for kind in ("env", "merging"):
-        for sonar in ("pioneer", "ideal"):
-            sel = [e for e in episodes if e[1] == sonar]
+        print(
+            f"  {label}: {len(rows)} pairs: {sum(r[3] for r in acc)} right, "
+            f"{sum(not r[3] for r in acc)} WRONG, {len(rows) - len(acc)} refused ({ambiguous} as "
+            f"ambiguous); accepted wrong by the start poses: {sum(not r[4] for r in acc)}"
+        )
+        share = np.mean([r[2] and r[3] for r in ov30]) if ov30 else 0.0
+        share_ns = np.mean([r[2] and r[3] for r in ov30_ns]) if ov30_ns else 0.0
+        print(
+            f"    overlap >= 30 %: {len(ov30)} pairs, "
+            f"{sum(r[2] and r[3] for r in ov30)} merged right ({share:.0%}); without the "
+            f"(near-)symmetric worlds: {sum(r[2] and r[3] for r in ov30_ns)} of {len(ov30_ns)} "
+            f"({share_ns:.0%})"
+        )
+        fams = sorted({_family(r[0]) for r in rows})
+        print(f"    {'family':<22} pairs  ov>=30%  merged right  wrong  ambiguous")
+        for f in fams:
+            sel = [r for r in rows if _family(r[0]) == f]
+            o = [r for r in sel if r[1] >= 0.3]
             print(
-                f"  {kind:<7} grids, sonar {sonar:<7}: "
-                f"{sum(e[3][kind] == 'correct' for e in sel)}/{len(sel)} correct, "
-                f"{sum(e[3][kind] == 'WRONG' for e in sel)} wrong"
+                f"    {f:<22} {len(sel):5d} {len(o):8d} {sum(r[2] and r[3] for r in o):13d} "
+                f"{sum(r[2] and not r[3] for r in sel):6d} "
+                f"{sum(r[5].startswith('ambiguous') for r in sel):10d}"
             )
-        false, total, times = 0, 0, []
-        for i, a in enumerate(episodes):
-            for b in episodes[i + 1 :]:
-                if a[0] != b[0]:
-                    total += 1
-                    t0 = time.perf_counter()
-                    false += merge(a[2][kind][0], b[2][kind][1]).accepted
-                    times.append(time.perf_counter() - t0)
-        print(
-            f"  {kind:<7} grids, different worlds: {false}/{total} pairs wrongly accepted, "
-            f"median {np.median(times):.2f} s/merge"
+        false = 0
+        for a, b in cross:
+            res, wall, cpu = _merge_timed(get(a, 0), get(b, 1 % len(eps[b]["cmaps"])))
+            times.append((wall, cpu))
+            false += res.accepted
+        n_outer = sum(
+            _family(eps[a]["world"]) == _family(eps[b]["world"])
+            or eps[a]["world"].split(":")[:2] == eps[b]["world"].split(":")[:2]
+            for a, b in cross
         )
+        n_sym = sum(_symmetric(eps[a]["world"]) or _symmetric(eps[b]["world"]) for a, b in cross)
+        print(
+            f"    different worlds: {false} of {len(cross)} pairs accepted ({n_outer} pairs of "
+            f"worlds sharing their outer walls or family, {n_sym} with a symmetric world)"
+        )
+        wall_t, cpu_t = np.array(times).T
+        med_cpu, med_wall = 1e3 * np.median(cpu_t), 1e3 * np.median(wall_t)
+        print(
+            f"    one merge: median {med_cpu:.0f} ms CPU ({med_wall:.0f} ms wall, shared "
+            f"machine), 90th percentile {1e3 * np.percentile(cpu_t, 90):.0f} ms CPU "
+            "(target <= 50 ms)"
+        )
+
+
+def eight_robot_episode(cache) -> None:
+    """merge_all of the 8 robots' cognitive maps of one env episode (target < 1 s)."""
+    import merging_episodes as me
+
+    spec = me.EIGHT_ROBOTS
+    path = me.run_episode(spec, cache)
+    e = me.load_episode(path)[-1]
+    holder = {}
+    w, c = _best_time(lambda: holder.setdefault("r", merge_all(e["cmaps"])), repeats=3)
+    res = holder["r"]
+    walls = me.wall_points(e["world"], e["spec"][1])
+    placed = [me.map_in_world(m.occupied, e["starts"][i], walls) for i, m in enumerate(e["cmaps"])]
+    bad = 0
+    for i, t in enumerate(res.transforms):
+        if t is None or i == res.reference:
+            continue
+        truth = true_relative_transform(np.array(placed[res.reference]), np.array(placed[i]))
+        d, a = transform_error(t, truth, e["cmaps"][i].occupied.mean(axis=0))
+        bad += d > 0.5 or a > np.deg2rad(5.0)
+    print(
+        f"== 8 robots' cognitive maps ({spec[0]}:{spec[1]}, {spec[3]} steps): merge_all "
+        f"{c:.2f} s CPU, {w:.2f} s wall (target <= 1 s); groups {res.groups}, "
+        f"{bad} robots placed wrongly"
+    )
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--pairs", type=int, default=100)
     parser.add_argument("--no-baseline", action="store_true")
-    parser.add_argument("--no-real", action="store_true")
+    parser.add_argument("--no-real", action="store_true", help="skip the env episodes")
+    parser.add_argument("--cross-pairs", type=int, default=200)
+    parser.add_argument("--cache", type=Path, default=Path("/tmp/cogmap_merging_cache"))
+    parser.add_argument("--grids", action="store_true", help="also the env grids")
     args = parser.parse_args()
     accuracy(args.pairs, not args.no_baseline)
     speed_two_maps()
     speed_eight_robots()
     if not args.no_real:
-        real_pairs()
+        kinds = ("cognitive", "grid") if args.grids else ("cognitive",)
+        episode_pairs(args.cache, args.cross_pairs, kinds)
+        eight_robot_episode(args.cache)
 
 
 if __name__ == "__main__":

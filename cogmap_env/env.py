@@ -587,8 +587,10 @@ class CogMapEnv(ParallelEnv, EzPickle):
         It first merges grids rebuilt from the robots' own histories with
         `MergingConeModel` (narrow clearing, echoes explaining away known floor: far more
         merges with the Pioneer sonar), then, if some robot stayed unmerged, the robots'
-        plain grids (better with single-ray sonar, where the first can be ambiguous).
-        Neither accepted a wrong merge in `benchmarks/merging.py`.
+        plain grids (better with single-ray sonar, where the first can be ambiguous); the
+        merger's `last_map` and `last_result` are those of the report kept. Merges that a
+        second transform explains nearly as well (a symmetric room's twin) are refused
+        (`merge.GRID_OPTIONS`): neither accepted a wrong merge in `benchmarks/merging.py`.
         """
         from cogmap_env.occupancy import ConeModel
         from cogmap_env.robot_map_model import mapper_robot_maps
@@ -596,12 +598,14 @@ class CogMapEnv(ParallelEnv, EzPickle):
         report = self.merger.evaluate(mapper_robot_maps(self.mapper), self.start_poses, self.truth)
         if report.get("merge_accepted", 1.0) < 1.0:
             first_map = getattr(self.merger, "last_map", None)
+            first_result = getattr(self.merger, "last_result", None)
             cone_maps = mapper_robot_maps(self.mapper, ConeModel())
             plain = self.merger.evaluate(cone_maps, self.start_poses, self.truth)
             if plain.get("merge_accepted", 0.0) > report["merge_accepted"]:
                 report = plain
             elif first_map is not None:
                 self.merger.last_map = first_map
+                self.merger.last_result = first_result
         self._merge_report = report
 
     # ----------------------------------------------------------------- ground truth

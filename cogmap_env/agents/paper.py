@@ -159,6 +159,10 @@ class PaperConfig:
     map_slack: float = 0.08
     visit_cell: float = 0.5
     known_obstacle_margin: float = 0.35
+    #: A closed loop around an obstacle puts the inside of its boundary into the cognitive
+    #: map's partitions as obstacle (`CognitiveMap.add_obstacle_outline`), whether or not
+    #: the line fit found all its corners.
+    outline_obstacles: bool = True
     #: Exploring, a direction whose nearest echo within `obstacle_range` m lies off every
     #: followed boundary scores `obstacle_bonus` more: head for obstacles still to map.
     obstacle_bonus: float = 4.0
@@ -469,9 +473,10 @@ class PaperRobot:
             path = np.array(self.follow_path[loop_from or 0 :])
             corners = self._loop_corners(path, self.follow_marks[loop_from]) if closed else None
             why = "closed" if closed else "mapped" if mapped else "lost" if lost else "timeout"
-            self.loops.append(
-                Loop(path, closed, cfg.follow_side, corners, cfg.follow_distance, why)
-            )
+            loop = Loop(path, closed, cfg.follow_side, corners, cfg.follow_distance, why)
+            self.loops.append(loop)
+            if loop.around_obstacle and cfg.outline_obstacles:
+                self.cmap.add_obstacle_outline(loop.boundary)
             self._closed = None
             self._enter(PLAN)
             return np.zeros(2)

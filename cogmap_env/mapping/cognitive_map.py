@@ -20,9 +20,10 @@ from cogmap_env.mapping.corners import CornerMap, corner_graph_from_points, extr
 from cogmap_env.mapping.edge_points import EdgePointMap
 from cogmap_env.mapping.line_fitting import Rectifier
 from cogmap_env.mapping.local_grid import LocalGrid
-from cogmap_env.mapping.partitions import FREE, Partitions
+from cogmap_env.mapping.partitions import FREE, Partitions, outline_rectangles
 from cogmap_env.mapping.sensor_models import SensorModel, cone_model
 from cogmap_env.mapping.topological_graph import build_graph
+from cogmap_env.robot import SONAR_POSES
 
 __all__ = ["CognitiveMap", "corner_graph_from_points"]
 
@@ -65,6 +66,7 @@ class CognitiveMap:
         self._built_version = -1
         self.partitions: Partitions | None = None
         self._obstacles: list[tuple[float, ...]] = []
+        self._outlines: list[np.ndarray] = []
         self._here: int | None = None
 
     @property
@@ -86,6 +88,7 @@ class CognitiveMap:
         g = self.grid
         g.update(ranges, pose)
         self.edges.integrate(g.cells_world(), g.logodds.reshape(-1), self._l_occ, self._l_free)
+        self.edges.clear_beams(pose, SONAR_POSES, ranges)
         xy = pose[:2]
         last = self._trail[-1]
         if math.hypot(xy[0] - last[0], xy[1] - last[1]) >= self.trail_spacing:
@@ -108,6 +111,21 @@ class CognitiveMap:
             self.partitions.record_transition(self._here, here)
         self._here = here
 
+    def add_obstacle_outline(self, outline: np.ndarray) -> None:
+        """Add an obstacle known by its outline (K, 2) m in the odometry frame (the boundary
+        of an obstacle the robot went round): its inside becomes obstacle partitions
+        (:func:`~cogmap_env.mapping.partitions.outline_rectangles`), whatever its shape and
+        whether or not its corners were all found."""
+        outline = np.asarray(outline, dtype=float).reshape(-1, 2)
+        if len(outline) >= 3:
+            self._outlines.append(outline.copy())
+            self._built_version = -1
+
+    @property
+    def obstacle_outlines(self) -> list[np.ndarray]:
+        """The outlines given to :meth:`add_obstacle_outline` (odometry frame)."""
+        return list(self._outlines)
+
     def _rebuild(self) -> None:
         if self._built_version == self.edges.version and self._map is not None:
             return
@@ -125,7 +143,9 @@ class CognitiveMap:
         lo = np.floor(q.min(axis=0) / r - 1) * r
         hi = np.ceil(q.max(axis=0) / r + 1) * r
         bounds = (lo[0], lo[1], hi[0], hi[1])
-        obstacles = [tuple(np.round(o, 3)) for o in self._map.obstacle_rectangles(self.theta)]
+        outlined = [r for o in self._outlines for r in outline_rectangles(self._rectified(o))]
+        cornered = self._map.obstacle_rectangles(self.theta)
+        obstacles = [tuple(np.round(o, 3)) for o in outlined + cornered]
         old = self.partitions
         if (
             old is None

@@ -88,6 +88,66 @@ def _union(a: Rect, b: Rect) -> Rect | None:
     return None
 
 
+def outline_rectangles(
+    outline: np.ndarray,
+    resolution: float = 0.1,
+    margin: float = 0.1,
+    min_fill: float = 0.8,
+    min_side: float = 0.2,
+) -> list[Rect]:
+    """Rectangles covering the inside of a closed ``outline`` (K, 2) (e.g. the boundary of
+    an obstacle the robot went round), in the outline's own (rectified) frame.
+
+    The inside is rasterised at ``resolution`` (cell centres in the polygon). When it fills
+    at least ``min_fill`` of its bounding box (a box seen through odometry noise) that box is
+    the obstacle; otherwise each row's runs become strips and strips with the same ends on
+    consecutive rows merge (an L gives two rectangles). Rectangles grow by ``margin`` (m: the
+    boundary is the followed path moved in by the follow distance, rounded at corners);
+    those thinner than ``min_side`` (m) are dropped."""
+    from cogmap_env.mapping.corners import points_in_polygon
+
+    poly = np.asarray(outline, dtype=float).reshape(-1, 2)
+    if len(poly) < 3:
+        return []
+    lo = np.floor(poly.min(axis=0) / resolution) * resolution
+    hi = np.ceil(poly.max(axis=0) / resolution) * resolution
+    nx, ny = np.maximum(np.round((hi - lo) / resolution).astype(int), 1)
+    xs = lo[0] + (np.arange(nx) + 0.5) * resolution
+    ys = lo[1] + (np.arange(ny) + 0.5) * resolution
+    gx, gy = np.meshgrid(xs, ys)
+    inside = points_in_polygon(poly, np.column_stack([gx.ravel(), gy.ravel()])).reshape(ny, nx)
+    if not inside.any():
+        return []
+    out: list[Rect] = []
+
+    def add(x0: float, y0: float, x1: float, y1: float) -> None:
+        if x1 - x0 >= min_side - _EPS and y1 - y0 >= min_side - _EPS:
+            out.append(
+                (float(x0 - margin), float(y0 - margin), float(x1 + margin), float(y1 + margin))
+            )
+
+    if inside.mean() >= min_fill:
+        iy, ix = np.nonzero(inside)
+        add(*(lo + np.array([ix.min(), iy.min()]) * resolution),
+            *(lo + np.array([ix.max() + 1, iy.max() + 1]) * resolution))  # fmt: skip
+        return out
+    open_strips: dict[tuple[int, int], int] = {}  # (ix0, ix1) -> first row
+    for iy in range(ny + 1):
+        runs = set()
+        if iy < ny:
+            row = np.concatenate([[False], inside[iy], [False]]).astype(np.int8)
+            d = np.diff(row)
+            runs = set(zip(np.flatnonzero(d == 1).tolist(), np.flatnonzero(d == -1).tolist()))
+        for key in sorted(open_strips):
+            if key not in runs:
+                row0 = open_strips.pop(key)
+                add(lo[0] + key[0] * resolution, lo[1] + row0 * resolution,
+                    lo[0] + key[1] * resolution, lo[1] + iy * resolution)  # fmt: skip
+        for key in sorted(runs):
+            open_strips.setdefault(key, iy)
+    return out
+
+
 class Partitions:
     """The partition set of a map with bounds ``bounds`` (x0, y0, x1, y1)."""
 

@@ -98,3 +98,37 @@ def point_image(
     ok = (idx[:, 0] >= 0) & (idx[:, 1] >= 0) & (idx[:, 0] < shape[1]) & (idx[:, 1] < shape[0])
     img[idx[ok, 1], idx[ok, 0]] = 1.0
     return img
+
+
+def dominant_orientation(
+    points: np.ndarray, bin_size: float = 0.1, step: float = np.deg2rad(1.0), min_gain: float = 1.1
+) -> float | None:
+    """Dominant wall orientation (rad, in [-pi/4, pi/4)) of occupied cell centres, or None.
+
+    For each rotation in ``step`` over 90 deg the points are projected on the two rotated
+    axes and binned (``bin_size`` m); walls along those axes pile into few bins, so the
+    orientation maximising the summed squared bin counts wins (refined by a parabola through
+    its neighbours). None when that peak is not ``min_gain`` times the median over rotations
+    (no dominant pair of perpendicular directions), or with too few points.
+    """
+    pts = np.asarray(points, dtype=float).reshape(-1, 2)
+    if len(pts) < 20:
+        return None
+    pts = pts - pts.mean(axis=0)
+    angles = np.arange(-np.pi / 4, np.pi / 4, step)
+    c, s = np.cos(angles)[:, None], np.sin(angles)[:, None]
+    scores = np.zeros(len(angles))
+    for proj in (c * pts[:, 0] + s * pts[:, 1], -s * pts[:, 0] + c * pts[:, 1]):
+        idx = np.floor(proj / bin_size).astype(np.int64)
+        idx -= idx.min(axis=1, keepdims=True)
+        width = int(idx.max()) + 1
+        flat = (idx + np.arange(len(angles))[:, None] * width).ravel()
+        counts = np.bincount(flat, minlength=len(angles) * width).astype(float)
+        scores += (counts.reshape(len(angles), width) ** 2).sum(axis=1)
+    k = int(np.argmax(scores))
+    if scores[k] < min_gain * np.median(scores):
+        return None
+    lo, mid, hi = scores[k - 1], scores[k], scores[(k + 1) % len(scores)]
+    denom = lo - 2.0 * mid + hi
+    offset = 0.5 * (lo - hi) / denom if denom < 0 else 0.0
+    return float(wrap((angles[k] + offset * step) * 4.0) / 4.0)

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy import fft
-from scipy.ndimage import binary_dilation, maximum_filter
+from scipy.ndimage import binary_dilation
 
 from cogmap_env.merging.geometry import Transform, point_image, rotation, wrap
 from cogmap_env.merging.inputs import MergeInput
@@ -37,20 +37,49 @@ class CorrelationOptions:
     band: int = 1
     wall_weight: float = 2.0
     clash_weight: float = 4.0
-    fine_span: float = np.deg2rad(4.0)
-    fine_step: float = np.deg2rad(1.0)
+    fine_span: float = np.deg2rad(2.0)
+    fine_step: float = np.deg2rad(2.0)
     coarse_step: float = np.deg2rad(3.0)
     peaks_per_rotation: int = 2
-    max_candidates: int = 6
+    max_candidates: int = 8
     peak_separation: float = 1.0
 
 
 def _split(m: MergeInput, origin: np.ndarray, res: float, shape, band: int):
     """Wall, wall band, free and interior-free images of a map (free wins over nothing only)."""
-    wall = point_image(m.occupied, origin, res, shape)
-    free = point_image(m.free, origin, res, shape) * (1.0 - wall)
+    wall, free = _wall_free(m, origin, res, shape)
     grown = binary_dilation(wall > 0, np.ones((2 * band + 1,) * 2, bool)).astype(np.float32)
     return wall, grown, free, free * (1.0 - grown)
+
+
+def _wall_free(m: MergeInput, origin: np.ndarray, res: float, shape):
+    wall = point_image(m.occupied, origin, res, shape)
+    return wall, point_image(m.free, origin, res, shape) * (1.0 - wall)
+
+
+def _thin(points: np.ndarray, cell: float) -> np.ndarray:
+    """One point (the cell centre) per occupied ``cell`` of ``points``."""
+    if len(points) == 0:
+        return points
+    return (np.unique(np.floor(points / cell).astype(np.int64), axis=0) + 0.5) * cell
+
+
+def _peaks(corr: np.ndarray, sep: int, count: int) -> list[int]:
+    """Flat indices of up to ``count`` positive maxima of ``corr``, each the largest value
+    within ``sep`` cells (circularly) of the ones before."""
+    work = corr.copy()
+    h, w = work.shape
+    out = []
+    for _ in range(count):
+        k = int(np.argmax(work))
+        if work.flat[k] <= 0:
+            break
+        out.append(k)
+        y, x = divmod(k, w)
+        rows = np.arange(y - sep, y + sep + 1) % h
+        cols = np.arange(x - sep, x + sep + 1) % w
+        work[np.ix_(rows, cols)] = -np.inf
+    return out
 
 
 def rotations_to_try(theta_a: float | None, theta_b: float | None, opt: CorrelationOptions):
@@ -79,6 +108,8 @@ def correlation_candidates(
     pa = np.vstack([a.occupied, a.free])
     oa = pa.min(axis=0) - 2 * res
     ha, wa = (np.ceil((pa.max(axis=0) - oa) / res).astype(int) + 2)[::-1]
+    # B's cells are rasterised once per rotation: keep one point per half image cell.
+    b = MergeInput(b.corner_graph, _thin(b.occupied, res / 2), _thin(b.free, res / 2), res)
     pb = np.vstack([b.occupied, b.free])
     cb = pb.mean(axis=0)
     radius = float(np.max(np.hypot(*(pb - cb).T))) + 2 * res
@@ -92,14 +123,12 @@ def correlation_candidates(
     for phi in rotations_to_try(theta_a, theta_b, opt):
         rot = rotation(phi)
         moved = MergeInput(a.corner_graph, (b.occupied - cb) @ rot.T, (b.free - cb) @ rot.T, res)
-        wall_b, _, free_b, _ = _split(moved, ob, res, shape, opt.band)
+        wall_b, free_b = _wall_free(moved, ob, res, shape)
         fw, ff = np.conj(fft.rfft2(wall_b, workers=1)), np.conj(fft.rfft2(free_b, workers=1))
         total = spec_a[0] * ff + opt.wall_weight * spec_a[1] * fw
         total -= opt.clash_weight * (spec_a[2] * fw + spec_a[3] * ff)
         corr = fft.irfft2(total, s=shape, workers=1)
-        peaks = (corr == maximum_filter(corr, size=2 * sep + 1, mode="wrap")) & (corr > 0)
-        flat = np.flatnonzero(peaks)
-        for k in flat[np.argsort(-corr.flat[flat])][: opt.peaks_per_rotation]:
+        for k in _peaks(corr, sep, opt.peaks_per_rotation):
             dy, dx = np.unravel_index(k, shape)
             dy = dy - shape[0] if dy >= ha else dy
             dx = dx - shape[1] if dx >= wa else dx

@@ -22,8 +22,10 @@ class MergeInput:
 
     ``occupied`` (K, 2) and ``free`` (F, 2) are the centres of occupied and free grid cells of
     size ``resolution`` (m). ``free`` is optional but makes verification much stronger.
-    ``source`` is "grid" for a sonar occupancy grid (see :func:`grid_merge_input`): merging two
-    of them uses the thresholds calibrated on real grids (``merge.GRID_OPTIONS``).
+    ``source`` is "grid" for a sonar occupancy grid (see :func:`grid_merge_input`) and
+    "cognitive_map" for the paper agent's map (:func:`cognitive_map_merge_input`): merging two
+    of a kind uses the thresholds calibrated on real maps of that kind
+    (``merge.GRID_OPTIONS``, ``merge.COGNITIVE_MAP_OPTIONS``).
     """
 
     corner_graph: nx.Graph
@@ -80,26 +82,54 @@ def points_from_labels(
     return centres(np.isin(labels, occupied_values)), centres(np.isin(labels, free_values))
 
 
-def grid_merge_input(grid: object, max_typing_points: int = 20000) -> MergeInput:
-    """A robot's :class:`~cogmap_env.occupancy.OccupancyGrid` as a merge input.
+def grid_input_from_points(
+    occupied: np.ndarray,
+    free: np.ndarray,
+    resolution: float,
+    corners: bool = False,
+    max_typing_points: int = 20000,
+) -> MergeInput:
+    """A sonar grid's occupied / free cell centres as a merge input (``source="grid"``).
 
-    Occupied and free cells are the grid's labels; the corner graph is the cognitive-map
-    builder's (``corner_graph_from_points``), its corners typed with (at most
-    ``max_typing_points``, evenly subsampled) free cells.
+    With ``corners`` the corner graph is the cognitive-map builder's
+    (``corner_graph_from_points``, its corners typed with at most ``max_typing_points``
+    evenly subsampled free cells; ~0.15 s for a room); without (the default) it holds no
+    corners, only the grid's dominant orientation (``geometry.dominant_orientation``), and
+    the merge searches the images (grid corners are rounded arcs: they rarely match).
     """
-    from cogmap_env.mapping.corners import corner_graph_from_points
+    from cogmap_env.merging.geometry import dominant_orientation
 
-    occupied, free = grid.occupied_points(), grid.free_points()
-    typing = free[:: max(1, int(np.ceil(len(free) / max_typing_points)))]
-    graph = corner_graph_from_points(occupied, grid.resolution, free_points=typing)
-    return MergeInput(graph, occupied, free, grid.resolution, source="grid")
+    occupied = np.asarray(occupied, dtype=float).reshape(-1, 2)
+    free = np.asarray(free, dtype=float).reshape(-1, 2)
+    if corners:
+        from cogmap_env.mapping.corners import corner_graph_from_points
+
+        typing = free[:: max(1, int(np.ceil(len(free) / max_typing_points)))]
+        graph = corner_graph_from_points(occupied, resolution, free_points=typing)
+    else:
+        theta = dominant_orientation(occupied)
+        graph = nx.Graph() if theta is None else nx.Graph(theta=theta)
+    return MergeInput(graph, occupied, free, resolution, source="grid")
+
+
+def grid_merge_input(grid: object, corners: bool = False) -> MergeInput:
+    """A robot's :class:`~cogmap_env.occupancy.OccupancyGrid` as a merge input: its labels'
+    occupied and free cells (:func:`grid_input_from_points`)."""
+    return grid_input_from_points(
+        grid.occupied_points(), grid.free_points(), grid.resolution, corners
+    )
 
 
 def cognitive_map_merge_input(cmap: object) -> MergeInput:
     """The paper agent's CognitiveMap as a merge input: its corner graph, its edge points
-    (occupied) and its trail (free: places the robot has been)."""
+    (occupied) and the floor its local grid saw (free: cells of ``line_resolution`` holding
+    a cell seen confidently free, and the trail's cells)."""
+    res = cmap.line_resolution
     occupied, _ = cmap.edges.points(cmap.min_hits)
-    return MergeInput(cmap.corner_graph(), occupied, cmap.trail, cmap.line_resolution)
+    seen = cmap.edges.free_points(res)
+    cells = np.unique(np.floor(np.vstack([seen, cmap.trail]) / res).astype(np.int64), axis=0)
+    free = (cells + 0.5) * res
+    return MergeInput(cmap.corner_graph(), occupied, free, res, source="cognitive_map")
 
 
 def as_merge_input(obj: object) -> MergeInput:

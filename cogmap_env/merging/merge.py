@@ -1,18 +1,26 @@
 """Map merging front end: two maps (:func:`merge`), N robots (:func:`merge_all`), fusion.
 
-Pipeline for two maps: corner-graph hypothesis growing proposes transforms (best supported
-first); the top ``max_verify`` with at least ``rival_support_ratio`` of the best support are
-screened by a loose check on a sample of cells (``screen_*``), and those that pass are refined
-by ICP on occupied cells and verified on the overlap. The best accepted one wins, unless
-another clearly different transform is accepted with a similar score (``ambiguity_ratio``):
-then the merge is refused as ambiguous, since a wrong merge is worse than none.
+Pipeline for two maps:
 
-Sonar occupancy grids give poor corner graphs (walls as arcs, rounded corners), so when no
-corner hypothesis is accepted and both maps have free cells, transforms from image
-correlation (:mod:`cogmap_env.merging.grid_correlation`) are refined and verified the same
-way (``correlation``: "fallback", "always" or "never"; default "never", "fallback" for grids).
-Two grids (``MergeInput.source == "grid"``) use ``GRID_OPTIONS`` (image fallback, calibrated
-thresholds) unless the caller overrides them.
+1. Proposals: corner-graph hypothesis growing (best supported first, at least
+   ``rival_support_ratio`` of the best support, ``max_corner_candidates`` at most) and, unless
+   ``correlation="never"``, image correlation (:mod:`cogmap_env.merging.grid_correlation`:
+   the best shifts of every quarter turn between the maps' dominant orientations, so that a
+   symmetric twin is always among the proposals). "fallback" is kept as an alias of "always".
+2. Screening: each proposal's ``fit`` (agreeing wall cells less ``clash_weight`` x
+   disagreeing cells, :mod:`verification`) on a sample of B's cells; the best of each quarter
+   turn and the next best, ``max_verify`` distinct ones, go on.
+3. ICP on occupied cells, then verification on the overlap; the best fit is the pick.
+4. The pick is accepted only when it passes every check (acceptance index, wall agreement,
+   overlap, ``min_wall_agree``), explains at least ``min_fit`` wall cells, and no clearly
+   different transform fits nearly as well: a rival with ``rival_fraction`` of its fit, an
+   acceptance index within ``rival_acceptance_drop`` and a wall agreement of at least
+   ``rival_min_occupied`` makes the merge "ambiguous" (symmetric rooms: the reason names the
+   twin), since a wrong merge is worse than none.
+
+Two grids (``MergeInput.source == "grid"``) use ``GRID_OPTIONS`` and two cognitive maps
+(``"cognitive_map"``) ``COGNITIVE_MAP_OPTIONS``, both calibrated on env episodes
+(benchmarks/merging.py), unless the caller overrides them.
 """
 
 from __future__ import annotations
@@ -42,18 +50,21 @@ class MergeOptions:
     """Pipeline settings; ``merge(**options)`` also takes any GrowingOptions/VerifyOptions field."""
 
     min_matches: int = 2
-    max_verify: int = 8
+    max_corner_candidates: int = 12
+    max_verify: int = 4
     rival_support_ratio: float = 0.5
-    ambiguity_ratio: float = 0.8
+    min_fit: float = 0.0
+    rival_fraction: float = 0.3
+    rival_acceptance_drop: float = 0.02
+    rival_min_occupied: float = 0.8
     distinct_trans: float = 0.5
     distinct_rot: float = np.deg2rad(5.0)
     use_icp: bool = True
-    screen_occupied_index: float = 0.5
-    screen_acceptance: float = 0.85
-    icp_max_points: int = 1500
+    icp_max_points: int = 300
+    icp_iterations: int = 10
     icp_max_dist: float = 0.6
     icp_min_dist: float = 0.15
-    correlation: str = "never"
+    correlation: str = "always"
     growing: GrowingOptions = field(default_factory=GrowingOptions)
     verify: VerifyOptions = field(default_factory=VerifyOptions)
     image: CorrelationOptions = field(default_factory=CorrelationOptions)
@@ -84,10 +95,10 @@ class MergeOptions:
 class _Prepared:
     """A map with its raster, ICP target and subsampled points, computed once."""
 
-    def __init__(self, m: MergeInput, max_points: int) -> None:
+    def __init__(self, m: MergeInput, max_points: int, band: int = 1) -> None:
         self.map = m
         self.corners = CornerArrays(m.corner_graph)
-        self.raster = Raster(m)
+        self.raster = Raster(m, band)
         self.target = IcpTarget(m.occupied)
         step = max(1, int(np.ceil(len(m.occupied) / max_points)))
         self.sample = m.occupied[::step]
@@ -102,89 +113,130 @@ def _distinct(t: Transform, u: Transform, opt: MergeOptions) -> bool:
     )
 
 
-def _verify_candidates(
-    pa: _Prepared, pb: _Prepared, cands: list[Candidate], opt: MergeOptions, screen: bool
-) -> tuple[list, tuple | None]:
-    """Screen (optionally), refine by ICP and verify candidates; distinct transforms only.
+def _screen(
+    pa: _Prepared, pb: _Prepared, cands: list[Candidate], opt: MergeOptions
+) -> list[Candidate]:
+    """Rank candidates by their fit on B's sampled cells (no ICP): the best of each quarter
+    turn (so that a symmetric twin is always refined and compared), then the next best, up
+    to ``max_verify`` distinct ones in all."""
+    loose = replace(opt.verify, min_overlap_cells=0, min_overlap=0.0)
+    fits = [verify(pa.map, pb.screen, c.transform, loose, pa.raster, pb.raster).fit for c in cands]
+    theta_a = pa.map.corner_graph.graph.get("theta")
+    theta_b = pb.map.corner_graph.graph.get("theta")
+    base = 0.0 if theta_a is None or theta_b is None else float(theta_a) - float(theta_b)
+    order = np.argsort(-np.array(fits), kind="stable").tolist()
+    quarter = [int(np.round(wrap(c.transform[2] - base) / (np.pi / 2))) % 4 for c in cands]
+    first = [next((k for k in order if quarter[k] == q and fits[k] > 0), None) for q in range(4)]
+    picked = sorted((k for k in first if k is not None), key=order.index)
+    out: list[Candidate] = []
+    for k in picked + [k for k in order if k not in picked]:
+        c = cands[k]
+        if len(out) >= max(opt.max_verify, len(picked)) or (fits[k] <= 0 and out):
+            break
+        if all(_distinct(c.transform, u.transform, opt) for u in out):
+            out.append(c)
+    return out
 
-    Returns the verified (transform, candidate, verification) triples and the first refused at
-    screening (None if none)."""
-    loose = replace(
-        opt.verify,
-        min_acceptance=opt.screen_acceptance,
-        min_occupied_index=opt.screen_occupied_index,
-        min_overlap_cells=0,
-        min_overlap=0.0,
-    )
+
+def _verify_candidates(
+    pa: _Prepared, pb: _Prepared, cands: list[Candidate], opt: MergeOptions
+) -> list[tuple[Transform, Candidate, object]]:
+    """Refine by ICP and verify candidates; distinct transforms only."""
     tried: list[tuple[Transform, Candidate, object]] = []
-    refused = None
     for cand in cands:
         t = cand.transform
-        if screen:
-            quick = verify(pa.map, pb.screen, t, loose, pa.raster, pb.raster)
-            if not quick.accepted:
-                refused = refused or (t, cand, replace(quick, reason=f"{quick.reason} (screen)"))
-                continue
         if opt.use_icp:
-            t = icp(pa.target, pb.sample, t, opt.icp_max_dist, opt.icp_min_dist).transform
+            t = icp(
+                pa.target,
+                pb.sample,
+                t,
+                opt.icp_max_dist,
+                opt.icp_min_dist,
+                iterations=opt.icp_iterations,
+            ).transform
         if any(not _distinct(t, u, opt) for u, _, _ in tried):
             continue
         tried.append((t, cand, verify(pa.map, pb.map, t, opt.verify, pa.raster, pb.raster)))
-    return tried, refused
+    return tried
 
 
 def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeResult:
+    """Propose (corners, images), rank, refine and verify; pick the best fit; refuse when
+    it fails a threshold or when a clearly different transform fits nearly as well."""
     candidates = match_corner_graphs(pa.corners, pb.corners, opt.growing)
     candidates = [c for c in candidates if c.support >= opt.min_matches]
     if candidates:
         floor = opt.rival_support_ratio * candidates[0].support
-        candidates = [c for c in candidates if c.support >= floor]
-    tried, refused = _verify_candidates(pa, pb, candidates[: opt.max_verify], opt, screen=True)
-    corner_ok = any(x[2].accepted for x in tried)
-    if opt.correlation == "always" or (opt.correlation == "fallback" and not corner_ok):
-        images = [
+        candidates = [c for c in candidates if c.support >= floor][: opt.max_corner_candidates]
+    n_corner = len(candidates)
+    if opt.correlation != "never":
+        theta_a, theta_b = (
+            pa.map.corner_graph.graph.get("theta"),
+            pb.map.corner_graph.graph.get("theta"),
+        )
+        candidates += [
             Candidate(t, [], 0, 0, residual=score)
-            for t, score in correlation_candidates(pa.map, pb.map, options=opt.image)
+            for t, score in correlation_candidates(pa.map, pb.map, theta_a, theta_b, opt.image)
         ]
-        more, _ = _verify_candidates(pa, pb, images, opt, screen=False)
-        tried += [x for x in more if all(_distinct(x[0], u, opt) for u, _, _ in tried)]
-    if not tried and refused is None:
+    if not candidates:
         return MergeResult(
             None,
             reason=f"no corner hypothesis with >= {opt.min_matches} matches"
             + ("" if opt.correlation == "never" else " and no image match"),
         )
-    if not tried:
-        tried = [refused]
-    accepted = [x for x in tried if x[2].accepted]
-    key = lambda x: x[2].wall_agree * x[2].occupied_index  # noqa: E731
-    pick = max(accepted or tried, key=key)
+    tried = _verify_candidates(pa, pb, _screen(pa, pb, candidates, opt), opt)
+    key = lambda x: x[2].fit  # noqa: E731
+    pick = max(tried, key=key)
     t, cand, ver = pick
-    score = float(key(pick))
-    reason = ver.reason
-    ok = ver.accepted
-    rivals = [x for x in accepted if x is not pick and key(x) >= opt.ambiguity_ratio * score]
-    if ok and rivals:
-        ok, reason = False, f"ambiguous: {len(rivals)} other transform(s) fit as well"
+    reason, ok = ver.reason, ver.accepted
+    best = key(pick)
+    others = [x for x in tried if x is not pick]
+    rival_fit = max((key(x) for x in others), default=-np.inf)
+    rivals = [
+        x
+        for x in others
+        if key(x) >= opt.rival_fraction * best
+        and x[2].acceptance_index >= ver.acceptance_index - opt.rival_acceptance_drop
+        and x[2].occupied_index >= opt.rival_min_occupied
+    ]
+    if ok and (best < max(opt.min_fit, 1e-9) or rivals):
+        ok = False
+        if rivals:
+            r = max(rivals, key=key)
+            dist = float(np.hypot(r[0][0] - t[0], r[0][1] - t[1]))
+            reason = (
+                f"ambiguous: a second transform ({dist:.1f} m, "
+                f"{np.rad2deg(abs(wrap(r[0][2] - t[2]))):.0f} deg away) fits nearly as well "
+                f"(acceptance {r[2].acceptance_index:.3f} vs {ver.acceptance_index:.3f}, "
+                f"fit {key(r):.0f} vs {best:.0f})"
+            )
+        else:
+            reason = f"fit {best:.0f} < {opt.min_fit:.0f}: too little wall agrees"
     matches = corner_matches(pa.corners, pb.corners, t, opt.growing.match_dist)
     return MergeResult(
         transform=t,
         matches=matches,
-        score=score,
+        score=float(max(ver.wall_agree * ver.occupied_index, 0.0)),
         accepted=ok,
         reason=reason,
         overlap=ver.overlap,
         acceptance_index=ver.acceptance_index,
         details={
             "occupied_index": ver.occupied_index,
+            "fit": ver.fit,
+            "rival_fit": float(rival_fit),
+            "checks_passed": ver.accepted,
             "support": cand.support,
             "hypotheses": cand.hypotheses,
             "source": "corners" if cand.hypotheses else "image",
             "candidates": len(candidates),
+            "corner_candidates": n_corner,
             "verified": len(tried),
             "overlap_cells": ver.overlap_cells,
             "rivals": [
-                (x[0], x[2].acceptance_index, x[2].occupied_index) for x in tried if x is not pick
+                (x[0], x[2].acceptance_index, x[2].occupied_index, x[2].fit)
+                for x in tried
+                if x is not pick
             ],
         },
     )
@@ -192,25 +244,50 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
 
 #: Verification thresholds for two sonar occupancy grids, calibrated on real env maps of the
 #: default Pioneer sonar (see benchmarks/merging.py). On grids built for merging
-#: (``robot_map_model.MergingConeModel``; 55 same-world and ~150 cross-world pairs, every
-#: verified candidate) correct transforms of well-explored pairs score acceptance 0.946-0.981,
-#: wall agreement 0.80-0.91 and 1400-1800 agreeing wall cells; the best wrong ones (other
-#: worlds, wrong poses, maps bent by odometry drift) reach acceptance 0.943 at wall agreement
-#: 0.72, wall agreement 0.78 at acceptance 0.939 (854 wall cells), or 1395 wall cells at
-#: acceptance 0.932. On the env's plain cone-model grids wrong transforms reach acceptance 0.96
-#: with wall agreement 0.6-0.97 on few wall cells. So all three must pass; the margins are a
-#: few thousandths of acceptance: refuse rather than loosen. ``merge(**options)`` overrides.
+#: (``robot_map_model.MergingConeModel``) correct transforms of well-explored pairs score
+#: acceptance 0.94-0.98, wall agreement 0.78-0.91 and 1000-1800 agreeing wall cells; wrong
+#: ones (other worlds, wrong poses, maps bent by odometry drift) reach acceptance 0.943 at
+#: wall agreement 0.72, or 1395 wall cells at acceptance 0.932, and in symmetric rooms the
+#: twin passes every check (acceptance 0.956-0.960) while the right transform scores within
+#: 0.005-0.02 of it at wall agreement 0.73-0.78: so all three checks must pass and a second
+#: transform within 0.04 of acceptance (wall agreement >= 0.65, 30 % of the fit) refuses the
+#: merge as ambiguous. The margins are a few thousandths of acceptance: refuse rather than
+#: loosen. ``merge(**options)`` overrides.
 GRID_OPTIONS: dict[str, object] = {
     "min_acceptance": 0.94,
     "min_occupied_index": 0.78,
     "min_wall_agree": 1000,
-    "correlation": "fallback",
+    "rival_fraction": 0.3,
+    "rival_acceptance_drop": 0.04,
+    "rival_min_occupied": 0.65,
+}
+
+
+#: Thresholds for two of the paper agent's cognitive maps (``cognitive_map_merge_input``:
+#: edge points, the floor its local grid saw), calibrated on benchmarks/merging.py's env
+#: episodes (paper agent, 2-3 robots, random starts; built-in, generated, bundled, symmetric
+#: and shared-outer-wall worlds; 200 same-world and 200 cross-world pairs). Right transforms
+#: of well-explored pairs score acceptance 0.98-1.0 with fits of 400-1650 wall cells; the
+#: wrong ones that pass looser checks are symmetric twins (a 2- or 4-fold room whose twin
+#: fits within 0.01-0.03 of acceptance), small overlaps (fit < 400) and the 180 deg twin of a
+#: room's outer walls. So: acceptance >= 0.98, wall agreement >= 0.85, fit >= 400, and a
+#: merge is refused when another transform explains at least 30 % as much wall with an
+#: acceptance within 0.03 (wall agreement >= 0.85).
+COGNITIVE_MAP_OPTIONS: dict[str, object] = {
+    "min_acceptance": 0.98,
+    "min_occupied_index": 0.85,
+    "min_fit": 400.0,
+    "rival_fraction": 0.3,
+    "rival_acceptance_drop": 0.03,
+    "rival_min_occupied": 0.85,
 }
 
 
 def _options(inputs: list[MergeInput], options: dict) -> MergeOptions:
     if inputs and all(m.source == "grid" for m in inputs):
         options = {**GRID_OPTIONS, **options}
+    elif inputs and all(m.source == "cognitive_map" for m in inputs):
+        options = {**COGNITIVE_MAP_OPTIONS, **options}
     return MergeOptions.from_kwargs(**options)
 
 
@@ -222,7 +299,10 @@ def merge(map_a: object, map_b: object, **options: object) -> MergeResult:
     """
     a, b = as_merge_input(map_a), as_merge_input(map_b)
     opt = _options([a, b], options)
-    return _merge_prepared(_Prepared(a, opt.icp_max_points), _Prepared(b, opt.icp_max_points), opt)
+    band = opt.verify.wall_band
+    return _merge_prepared(
+        _Prepared(a, opt.icp_max_points, band), _Prepared(b, opt.icp_max_points, band), opt
+    )
 
 
 @dataclass
@@ -252,7 +332,7 @@ def merge_all(maps: list, **options: object) -> MultiMergeResult:
     """Merge every pair of ``maps`` and join them into one frame per connected group."""
     inputs = [as_merge_input(m) for m in maps]
     opt = _options(inputs, options)
-    prepared = [_Prepared(m, opt.icp_max_points) for m in inputs]
+    prepared = [_Prepared(m, opt.icp_max_points, opt.verify.wall_band) for m in inputs]
     n = len(prepared)
     pairwise: dict[tuple[int, int], MergeResult] = {}
     graph = nx.Graph()

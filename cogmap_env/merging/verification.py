@@ -15,6 +15,9 @@ walls are compared, both ways: a map's walls inside the other's explored area (t
 of its walls; within ``known_radius`` of them if they have no hull) are in the overlap, and
 agree when within 1.5 cells of one of its walls. That check is weaker: give free cells.
 A merge that fails any threshold (``min_wall_agree``: agreeing wall cells) is refused.
+``fit`` = agreeing wall cells - ``clash_weight`` x disagreeing cells: how well a transform
+explains the maps, to compare rival transforms (a wall landing on the other map's floor costs
+more than a wall in its unknown space).
 """
 
 from __future__ import annotations
@@ -41,6 +44,8 @@ class VerifyOptions:
     min_overlap_cells: int = 100
     min_wall_agree: int = 0
     known_radius: float = 1.0
+    clash_weight: float = 2.0
+    wall_band: int = 1
 
 
 @dataclass
@@ -56,12 +61,14 @@ class Verification:
     agree: int
     disagree: int
     overlap_cells: int
+    fit: float = 0.0
 
 
 class Raster:
     """A map's cells on its own grid: UNKNOWN / FREE / OCCUPIED, plus walls grown by one cell."""
 
-    def __init__(self, m: MergeInput) -> None:
+    def __init__(self, m: MergeInput, band: int = 1) -> None:
+        self.band = band
         self.resolution = res = m.resolution
         pts = [m.occupied] + ([m.free] if m.free is not None else [])
         allp = np.vstack(pts) if sum(len(p) for p in pts) else np.zeros((1, 2))
@@ -74,7 +81,8 @@ class Raster:
         if len(m.occupied):
             iy, ix = self.cells(m.occupied)
             self.labels[iy, ix] = OCCUPIED
-        self.wall_band = binary_dilation(self.labels == OCCUPIED, np.ones((3, 3), bool))
+        grow = np.ones((2 * band + 1, 2 * band + 1), bool)
+        self.wall_band = binary_dilation(self.labels == OCCUPIED, grow)
         self.known = int((self.labels != UNKNOWN).sum())
         self.tree = cKDTree(m.occupied) if len(m.occupied) else None
         self.has_free = m.free is not None and len(m.free) > 0
@@ -124,8 +132,8 @@ def verify(
 ) -> Verification:
     """Accept or refuse ``transform`` (B -> A) from the maps' agreement on their overlap."""
     opt = options or VerifyOptions()
-    ra = raster_a or Raster(map_a)
-    rb = raster_b or Raster(map_b)
+    ra = raster_a or Raster(map_a, opt.wall_band)
+    rb = raster_b or Raster(map_b, opt.wall_band)
     occ_b = apply(transform, map_b.occupied)
     if ra.has_free and rb.has_free:
         lab_o, band_o = ra.lookup(occ_b)
@@ -139,7 +147,9 @@ def verify(
         smaller = min(ra.known, rb.known)
     else:
         if ra.tree is None or rb.tree is None:
-            return Verification(False, "no occupied cells to compare", 0.0, 0.0, 0.0, 0, 0, 0, 0)
+            return Verification(
+                False, "no occupied cells to compare", 0.0, 0.0, 0.0, 0, 0, 0, 0, 0.0
+            )
         # Each map's walls inside the other's explored area (hull) must lie on its walls.
         occ_a = apply(invert(transform), map_a.occupied)
         occ_agree = occ_dis = 0
@@ -175,4 +185,5 @@ def verify(
         agree,
         disagree,
         overlap_cells,
+        float(occ_agree - opt.clash_weight * disagree),
     )

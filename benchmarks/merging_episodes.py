@@ -1,0 +1,195 @@
+"""Robot maps from real env episodes for the merging benchmark, cached on disk (npz + json).
+
+Each episode runs the paper agent (2-3 robots, sampled start poses) and keeps per robot:
+its cognitive map as a merge input (corner graph, edge points, trail) and the env's grid
+rebuilt for merging (``robot_map_model.MergingConeModel``: occupied / free cell centres), with
+the true start poses. ``episode_specs()`` lists the worlds: built-in, generated rooms /
+obstacles / maze, bundled maps, and the hard worlds (symmetric rooms, shared outer walls).
+
+    .venv/bin/python benchmarks/merging_episodes.py [--cache DIR] [--workers 1]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import multiprocessing
+import time
+from pathlib import Path
+
+import networkx as nx
+import numpy as np
+
+import cogmap_env
+from cogmap_env.agents import make_policy
+from cogmap_env.merging.hard_worlds import same_outer_walls, symmetric_room
+from cogmap_env.merging.inputs import MergeInput, cognitive_map_merge_input
+from cogmap_env.robot_map_model import mapper_robot_maps
+
+CACHE = Path("/tmp/cogmap_merging_cache")
+#: The 8-robot episode of the merge_all timing.
+EIGHT_ROBOTS = ("generated:rooms", 7, 8, 2000)
+
+
+def episode_specs() -> list[tuple[str, int, int, int]]:
+    """(world spec, world seed, robots, steps) of the benchmark episodes."""
+    n = lambda s: 2 if s % 3 == 2 else 3  # noqa: E731
+    out = [("paper_two_robots", s, n(s), 3000) for s in range(4)]
+    out += [("paper_single", s, 2, 2000) for s in range(2)]
+    out += [("ros_turtlebot3_world", s, n(s), 2000) for s in range(2)]
+    for fam, seeds in (("rooms", 6), ("obstacles", 6), ("maze", 4)):
+        out += [(f"generated:{fam}", s, n(s), 3000) for s in range(seeds)]
+    out += [("aws_small_house", s, 3, 3000) for s in range(2)]
+    out += [("aws_bookstore", s, 3, 3000) for s in range(2)]
+    out += [(f"hard:sym2:{s}", s, n(s), 3000) for s in range(4)]
+    out += [(f"hard:sym4:{s}", s, n(s), 3000) for s in range(4)]
+    out += [(f"hard:outer:{v}", v, 3, 3000) for v in range(4)]
+    return out
+
+
+def make_world(spec: str):
+    """A world spec of the catalogue, or hard:sym2:S, hard:sym4:S, hard:outer:V."""
+    if spec.startswith("hard:"):
+        _, kind, k = spec.split(":")
+        if kind == "outer":
+            return same_outer_walls(int(k))
+        return symmetric_room(int(kind[-1]), int(k))
+    return spec
+
+
+def _graph_dict(g: nx.Graph) -> dict:
+    return {
+        "theta": g.graph.get("theta"),
+        "nodes": [[int(n), *d["pos"], d["kind"], d.get("obstacle")] for n, d in g.nodes(data=True)],
+        "edges": [[int(u), int(v), d.get("length")] for u, v, d in g.edges(data=True)],
+    }
+
+
+def _graph(d: dict) -> nx.Graph:
+    g = nx.Graph() if d["theta"] is None else nx.Graph(theta=d["theta"])
+    for n, x, y, kind, obstacle in d["nodes"]:
+        g.add_node(n, pos=(x, y), kind=kind, obstacle=obstacle)
+    for u, v, length in d["edges"]:
+        g.add_edge(u, v, length=length)
+    return g
+
+
+def _name(spec: tuple) -> str:
+    return "_".join(str(v) for v in spec).replace(":", "-")
+
+
+def run_episode(spec: tuple, cache: Path = CACHE) -> Path:
+    """Run one episode and write its maps to ``cache``; returns the json path."""
+    world, seed, n, steps = spec
+    path = cache / f"{_name(spec)}.json"
+    if path.exists():
+        return path
+    t0 = time.perf_counter()
+    env = cogmap_env.parallel_env(
+        world=make_world(world), world_seed=seed, n_robots=n, max_cycles=steps, random_starts=True
+    )
+    team = make_policy("paper")
+    obs, infos = env.reset(seed=100 + seed)
+    team.reset(seed)
+    u = env.unwrapped
+    arrays, snaps = {}, []
+    while env.agents:
+        obs, _, _, _, infos = env.step(team.act(obs, infos))
+        if u.num_cycles in (steps // 2, steps):
+            grids = mapper_robot_maps(u.mapper)
+            robots = []
+            for i, cmap in enumerate(team.maps().values()):
+                m, k = cognitive_map_merge_input(cmap), f"{len(snaps)}_{i}"
+                arrays[f"c{k}_occ"], arrays[f"c{k}_free"] = m.occupied, m.free
+                arrays[f"g{k}_occ"] = grids[i].occupied_points()
+                arrays[f"g{k}_free"] = grids[i].free_points()
+                robots.append({"graph": _graph_dict(m.corner_graph), "res": m.resolution,
+                               "grid_res": grids[i].resolution})  # fmt: skip
+            snaps.append({"step": u.num_cycles, "robots": robots})
+    np.savez_compressed(cache / f"{_name(spec)}.npz", **arrays)
+    meta = {
+        "spec": list(spec),
+        "starts": u.start_poses.tolist(),
+        "snapshots": snaps,
+        "coverage": float(u.mapper.coverage),
+        "seconds": time.perf_counter() - t0,
+    }
+    path.write_text(json.dumps(meta))
+    return path
+
+
+def load_episode(path: Path) -> list[dict]:
+    """An episode's snapshots: ``cmaps`` (MergeInput per robot), ``grids`` ((occupied, free,
+    resolution) per robot, corner graphs to be built), ``starts``, ``world``, ``step``."""
+    meta = json.loads(path.read_text())
+    arr = np.load(path.with_suffix(".npz"), allow_pickle=False)
+    out = []
+    for j, snap in enumerate(meta["snapshots"]):
+        cmaps, grids = [], []
+        for i, r in enumerate(snap["robots"]):
+            k = f"{j}_{i}"
+            g = _graph(r["graph"])
+            occ, free = arr[f"c{k}_occ"], arr[f"c{k}_free"]
+            cmaps.append(MergeInput(g, occ, free, r["res"], source="cognitive_map"))
+            grids.append((arr[f"g{k}_occ"], arr[f"g{k}_free"], r["grid_res"]))
+        out.append(
+            {
+                "spec": meta["spec"],
+                "world": meta["spec"][0],
+                "step": snap["step"],
+                "starts": np.array(meta["starts"]),
+                "cmaps": cmaps,
+                "grids": grids,
+            }
+        )
+    return out
+
+
+def _run(spec: tuple) -> str:
+    return str(run_episode(tuple(spec)))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--cache", type=Path, default=CACHE)
+    ap.add_argument("--workers", type=int, default=1)
+    args = ap.parse_args()
+    args.cache.mkdir(parents=True, exist_ok=True)
+    specs = episode_specs()
+    if args.workers > 1:
+        with multiprocessing.Pool(args.workers) as pool:
+            for p in pool.imap_unordered(_run, specs):
+                print(p, flush=True)
+    else:
+        for s in specs:
+            print(run_episode(s, args.cache), flush=True)
+
+
+if __name__ == "__main__":
+    main()
+
+
+def wall_points(world_spec: str, seed: int, step: float = 0.05) -> np.ndarray:
+    """Points every ``step`` m along the world's solid boundaries (world frame)."""
+    from cogmap_env.world_catalog import load_world
+
+    w = load_world(make_world(world_spec), seed)
+    out = []
+    for x0, y0, x1, y1 in w.segments:
+        n = max(2, int(np.ceil(np.hypot(x1 - x0, y1 - y0) / step)) + 1)
+        t = np.linspace(0.0, 1.0, n)[:, None]
+        out.append(np.column_stack([x0 + t[:, 0] * (x1 - x0), y0 + t[:, 0] * (y1 - y0)]))
+    return np.vstack(out)
+
+
+def map_in_world(occupied: np.ndarray, start_pose, walls: np.ndarray):
+    """Where a robot's map really lies in the world: its start pose refined by ICP of its
+    walls onto the true walls (odometry drift and the first heading estimate turn a map's
+    frame a few degrees off the start pose; merges are judged against this placement)."""
+    from cogmap_env.merging.icp import IcpTarget, icp
+
+    start = tuple(float(v) for v in start_pose)
+    if len(occupied) < 10:
+        return start
+    placed = icp(IcpTarget(walls), occupied[:: max(1, len(occupied) // 1500)], start, 0.8, 0.15)
+    return placed.transform

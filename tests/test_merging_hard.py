@@ -1,0 +1,118 @@
+"""Merges that must be refused (symmetric rooms, rooms sharing their outer walls) and the
+pieces behind issue 16: free-space evidence of the cognitive map, obstacle outlines in the
+partitions, the dominant orientation of a grid's walls."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from cogmap_env.mapping import CognitiveMap
+from cogmap_env.mapping.edge_points import EdgePointMap
+from cogmap_env.mapping.partitions import OBSTACLE, outline_rectangles
+from cogmap_env.merging import merge, true_relative_transform
+from cogmap_env.merging.geometry import dominant_orientation, rotation, transform_error, wrap
+from cogmap_env.merging.hard_worlds import same_outer_walls, symmetric_room, truth_map
+from cogmap_env.merging.inputs import MergeInput
+from cogmap_env.merging.merge import COGNITIVE_MAP_OPTIONS, MergeOptions, _options
+from cogmap_env.robot import SONAR_POSES
+
+POSE_A, POSE_B = (1.0, 1.0, 0.3), (9.0, 6.0, 2.0)
+
+
+def _pair(world_a, world_b, region_a, region_b):
+    return truth_map(world_a, region_a, POSE_A), truth_map(world_b, region_b, POSE_B)
+
+
+@pytest.mark.parametrize(("fold", "turns"), [(2, ("180 deg",)), (4, ("90 deg", "180 deg"))])
+def test_symmetric_rooms_are_refused_naming_the_twin(fold: int, turns: tuple[str, ...]) -> None:
+    room = symmetric_room(fold, seed=1)
+    whole = room.bounds
+    a, b = _pair(room, room, whole, whole)
+    res = merge(a, b)
+    assert not res.accepted
+    assert res.reason.startswith("ambiguous") and any(t in res.reason for t in turns), res.reason
+    # the twin ties with the right transform: the refusal is not for lack of evidence
+    assert res.acceptance_index > 0.99
+
+
+def test_partial_maps_of_a_symmetric_room_are_never_merged_wrongly() -> None:
+    room = symmetric_room(2, seed=0)
+    for region_b in ((3.0, 0.0, 12.0, 8.0), (0.0, 0.0, 12.0, 5.0)):
+        a, b = _pair(room, room, (0.0, 0.0, 8.0, 8.0), region_b)
+        res = merge(a, b)
+        if res.accepted:
+            truth = true_relative_transform(np.array(POSE_A), np.array(POSE_B))
+            dist, ang = transform_error(res.transform, truth, b.occupied.mean(axis=0))
+            assert dist < 0.5 and ang < np.deg2rad(5.0)
+
+
+def test_rooms_sharing_their_outer_walls_are_not_merged() -> None:
+    for i, j in ((0, 1), (1, 2), (2, 3), (1, 3)):
+        a, b = _pair(same_outer_walls(i), same_outer_walls(j), (0, 0, 12, 8), (0, 0, 12, 8))
+        assert not merge(a, b).accepted, (i, j)
+
+
+def test_partial_maps_of_an_asymmetric_room_merge_right() -> None:
+    room = same_outer_walls(1)
+    a, b = _pair(room, room, (0.0, 0.0, 8.0, 8.0), (4.0, 0.0, 12.0, 8.0))
+    res = merge(a, b)
+    assert res.accepted, res.reason
+    truth = true_relative_transform(np.array(POSE_A), np.array(POSE_B))
+    dist, ang = transform_error(res.transform, truth, b.occupied.mean(axis=0))
+    assert dist < 0.2 and ang < np.deg2rad(2.0)
+
+
+def test_cognitive_maps_use_their_calibrated_thresholds() -> None:
+    m = MergeInput(__import__("networkx").Graph(), np.zeros((3, 2)), source="cognitive_map")
+    opt = _options([m, m], {})
+    assert opt.verify.min_acceptance == COGNITIVE_MAP_OPTIONS["min_acceptance"]
+    assert opt.min_fit == COGNITIVE_MAP_OPTIONS["min_fit"] > MergeOptions().min_fit
+    assert _options([m, m], {"min_fit": 7.0}).min_fit == 7.0
+
+
+def test_edge_map_remembers_the_floor_its_sonar_axes_crossed() -> None:
+    edges = EdgePointMap(resolution=0.05, extent=2.0)
+    ranges = np.full(16, 2.0)
+    for _ in range(2):  # two crossings make a cell free
+        edges.clear_beams(np.array([0.0, 0.0, 0.0]), SONAR_POSES, ranges)
+    free = edges.free_points(0.1)
+    reach = np.hypot(free[:, 0], free[:, 1])
+    assert 1.6 < reach.max() < 2.15  # from the sensors to 0.2 m short of the 2 m echoes
+    assert edges.count.shape[0] > 40  # the grid grew to hold the rays
+    edges.add(np.array([1.0, 0.02]))  # an edge point: its cell is no longer free
+    assert not np.any(np.hypot(*(edges.free_points(0.1) - [1.05, 0.05]).T) < 0.01)
+
+
+def test_outline_rectangles_cover_boxes_and_l_shapes() -> None:
+    box = np.array([[0.0, 0.0], [1.5, 0.0], [1.5, 1.0], [0.0, 1.0]])
+    (r,) = outline_rectangles(box, margin=0.0)
+    assert r == pytest.approx((0.0, 0.0, 1.5, 1.0), abs=0.11)
+    ell = np.array([[0.0, 0.0], [2.0, 0.0], [2.0, 1.0], [1.0, 1.0], [1.0, 2.0], [0.0, 2.0]])
+    rects = outline_rectangles(ell, margin=0.0)
+    assert len(rects) == 2
+    assert sum((x1 - x0) * (y1 - y0) for x0, y0, x1, y1 in rects) == pytest.approx(3.0, rel=0.1)
+
+
+def test_an_obstacle_outline_becomes_obstacle_partitions() -> None:
+    cmap = CognitiveMap()
+    for k in range(60):  # a drive past the box, so that the map's bounds hold it
+        cmap.update(np.full(16, 3.0), np.array([-1.0 + 0.07 * k, -1.0, 0.0]))
+    cmap.add_obstacle_outline(np.array([[1.0, -0.5], [2.0, -0.5], [2.0, 0.5], [1.0, 0.5]]))
+    cmap.corner_map()
+    _, rects, kinds = cmap.partitions.rects()
+    obstacles = rects[[k == OBSTACLE for k in kinds]]
+    assert len(obstacles) >= 1 and len(rects) > 1
+    c, s = np.cos(cmap.theta), np.sin(cmap.theta)
+    centre = np.array([1.5 * c, -1.5 * s])  # the box centre (1.5, 0) in the rectified frame
+    assert any(x0 <= centre[0] <= x1 and y0 <= centre[1] <= y1 for x0, y0, x1, y1 in obstacles)
+    assert len(cmap.obstacle_outlines) == 1
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.3, -0.6, 1.2])
+def test_dominant_orientation_of_a_room(angle: float) -> None:
+    x = np.arange(0.0, 5.0, 0.1)
+    room = np.vstack([np.c_[x, 0 * x], np.c_[x, 0 * x + 3], np.c_[0 * x, x], np.c_[0 * x + 5, x]])
+    found = dominant_orientation(room @ rotation(angle).T)
+    assert abs(wrap(4 * (found - angle))) / 4 < np.deg2rad(1.0)
+    assert dominant_orientation(np.random.default_rng(0).uniform(0, 5, (500, 2))) is None
