@@ -28,10 +28,11 @@ class WallFollowerController:
     A boundary followed all the way round (the robot comes back within `loop_close` m of a
     point of its follow path at least `loop_length` m back, the loop enclosing 1 m^2 or
     more) is closed: a right-hand follower around a free-standing box, or two followers on
-    one box, would circle it for the rest of the episode. The robot then leaves it: it
-    turns away from the boundary by 45-135 deg (drawn) and drives straight for at least
-    `leave_length` m (or 200 steps), re-aiming at the most open direction when blocked,
-    before it takes up the next wall it meets.
+    one box, would circle it for the rest of the episode. After `leave_after` laps (more
+    laps map the boundary again; the box-mapping tests circle a box about three times) the
+    robot leaves it: it turns away from the boundary by 45-135 deg (drawn) and drives
+    straight for at least `leave_length` m (or 200 steps), re-aiming at the most open
+    direction when blocked, before it takes up the next wall it meets.
     """
 
     def __init__(
@@ -42,6 +43,7 @@ class WallFollowerController:
         loop_close: float = 0.4,
         loop_length: float = 3.0,
         leave_length: float = 2.0,
+        leave_after: int = 4,
     ) -> None:
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -56,6 +58,8 @@ class WallFollowerController:
         self._arc: list[float] = []
         self._leave: tuple[np.ndarray, float] | None = None  # (from where, heading)
         self._leave_steps = 0
+        self.leave_after = leave_after
+        self._laps = 0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         sonar, pose = obs[:16], np.asarray(obs[16:19], dtype=np.float64)
@@ -74,10 +78,14 @@ class WallFollowerController:
             self.found = near or front_distance(sonar) < self.distance + 0.3
             if not self.found:
                 return self.safety.filter(sonar, pose, np.array([0.8, 0.0]))
-            self._path, self._arc = [], []
+            self._path, self._arc, self._laps = [], [], 0
         action, event = self.follower.step(sonar, pose)
         self.found = event != "lost"
         if self._closed(pose):
+            self._laps += 1
+            self._path, self._arc = [], []
+        if self._laps >= self.leave_after:
+            self._laps = 0
             away = 1.0 if self.side == "right" else -1.0  # a turn away from the boundary
             heading = float(pose[2]) + away * self.rng.uniform(math.pi / 4, 3 * math.pi / 4)
             self._leave = (pose[:2].copy(), heading)
