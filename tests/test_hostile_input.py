@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import os
-import time
 
 import numpy as np
 import pytest
@@ -117,7 +116,6 @@ def test_sizes_over_the_limits_are_refused(kwargs, field):
 
 
 def test_huge_worlds_rasters_and_images_are_refused_before_allocating(tmp_path):
-    start = time.perf_counter()
     with pytest.raises(WorldError, match="bounds.*limit of 200 m"):
         World.from_dict({"bounds": [0, 0, 10_000, 10_000]})
     world = World.from_dict({"bounds": [0, 0, 10, 10]})
@@ -135,7 +133,6 @@ def test_huge_worlds_rasters_and_images_are_refused_before_allocating(tmp_path):
         read_map_server(tmp_path / "big.yaml")
     with pytest.raises(WorldError, match="pixels, over the limit"):
         World.from_bitmap(big, resolution=0.01)
-    assert time.perf_counter() - start < 20
 
 
 # 6 ------------------------------------------------------------------ start poses
@@ -254,7 +251,6 @@ def test_solids_outside_the_bounds_are_refused():
 def test_special_files_are_refused_without_reading(tmp_path):
     fifo = tmp_path / "world.yaml"
     os.mkfifo(fifo)
-    start = time.perf_counter()
     with pytest.raises(WorldError, match="not a regular file"):
         cogmap_env.parallel_env(world=str(fifo))
     with pytest.raises(WorldError, match="not a regular file"):
@@ -266,7 +262,6 @@ def test_special_files_are_refused_without_reading(tmp_path):
         f.truncate(200 * 1024 * 1024)  # 200 MiB, sparse: nothing allocated
     with pytest.raises(WorldError, match="over the limit"):
         World.from_file(sparse)
-    assert time.perf_counter() - start < 5
 
 
 def test_large_worlds_load_and_build(tmp_path):

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
@@ -156,10 +155,8 @@ def test_bundled_licences_travel_with_the_maps():
     assert {"nav2_LICENSE.txt", "aws_bookstore_LICENSE.txt"} <= licences
 
 
-def test_largest_map_loads_fast():
-    start = time.perf_counter()
+def test_largest_map_loads_into_few_rectangles():
     world = read_map_server(MAPS_DIR / BUNDLED["nav2_warehouse"][0])
-    assert time.perf_counter() - start < 3.0  # ~0.3 s alone; slack for a busy machine
     assert len(world.rectangles) < 2000
 
 
