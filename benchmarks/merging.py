@@ -196,10 +196,15 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
         key = tuple(e["spec"])
         if key not in walls:
             walls[key] = me.wall_points(e["world"], e["spec"][1])
-        placed[k] = [
-            me.map_in_world(m.occupied, e["starts"][i], walls[key])
-            for i, m in enumerate(e["cmaps"])
-        ]
+        placed[k] = {
+            "cognitive": [
+                me.map_in_world(m.occupied, e["starts"][i], walls[key])
+                for i, m in enumerate(e["cmaps"])
+            ],
+            "grid": [
+                me.map_in_world(g[0], e["starts"][i], walls[key]) for i, g in enumerate(e["grids"])
+            ],
+        }
     n_eps = len({tuple(e["spec"]) for e in eps})
     print(
         f"== env episodes: {n_eps} (paper agent, 2-3 robots, random starts), maps at half and "
@@ -232,7 +237,8 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
             for i in range(n):
                 for j in range(i + 1, n):
                     a, b = get(k, i), get(k, j)
-                    truth = true_relative_transform(np.array(placed[k][i]), np.array(placed[k][j]))
+                    pk = placed[k][kind]
+                    truth = true_relative_transform(np.array(pk[i]), np.array(pk[j]))
                     start = true_relative_transform(e["starts"][i], e["starts"][j])
                     ov = verify(a, b, truth, VerifyOptions(min_overlap_cells=0)).overlap
                     res, wall, cpu = _merge_timed(a, b)

@@ -3,7 +3,8 @@
 Per robot of each episode (built-in worlds, generated obstacles / rooms worlds): the world
 obstacles whose loop the robot closed (their centre inside a closed obstacle loop's boundary,
 placed in the world by the robot's true start pose), the share of each one's area that lies in
-the map's obstacle partitions (target >= 80 %), whether a robot that closed a loop ends with a
+the map's obstacle partitions (target >= 80 %; the map placed in the world by its start pose
+refined by ICP of its edge points on the true walls), whether a robot that closed a loop ends with a
 single partition (target: none), and the partitions' storage against a 0.1 m grid of the
 same area (4 float64 + a kind byte per partition, 1 byte per grid cell).
 
@@ -22,6 +23,7 @@ from cogmap_env.agents import make_policy
 from cogmap_env.mapping.corners import points_in_polygon
 from cogmap_env.mapping.partitions import OBSTACLE
 from cogmap_env.merging.geometry import apply, invert
+from cogmap_env.merging.icp import IcpTarget, icp
 
 PARTITION_BYTES = 4 * 8 + 1
 
@@ -32,6 +34,25 @@ def _obstacles(world) -> list[np.ndarray]:
         np.array([[x0, y0], [x1, y0], [x1, y1], [x0, y1]]) for x0, y0, x1, y1 in world.rectangles
     ]
     return out + [np.asarray(p, dtype=float) for p in world.polygons]
+
+
+def wall_points(world, step: float = 0.05) -> np.ndarray:
+    """Points every ``step`` m along the world's solid boundaries."""
+    out = []
+    for x0, y0, x1, y1 in world.segments:
+        t = np.linspace(0.0, 1.0, max(2, int(np.ceil(np.hypot(x1 - x0, y1 - y0) / step)) + 1))
+        out.append(np.column_stack([x0 + t * (x1 - x0), y0 + t * (y1 - y0)]))
+    return np.vstack(out)
+
+
+def map_in_world(occupied: np.ndarray, start_pose, walls: np.ndarray):
+    """The map's placement in the world: the start pose refined by ICP of its edge points on
+    the true walls (odometry drift turns a map's frame a few degrees off its start pose)."""
+    start = tuple(float(v) for v in start_pose)
+    if len(occupied) < 10:
+        return start
+    pts = occupied[:: max(1, len(occupied) // 1500)]
+    return icp(IcpTarget(walls), pts, start, 0.8, 0.15).transform
 
 
 def _samples(poly: np.ndarray, step: float = 0.05) -> np.ndarray:
@@ -53,21 +74,20 @@ def episode(spec: tuple) -> list[dict]:
         obs, _, _, _, infos = env.step(team.act(obs, infos))
     u = env.unwrapped
     obstacles = _obstacles(u.world)
+    walls = wall_points(u.world)
     rows = []
     for i, (agent, robot) in enumerate(team._controllers.items()):
         cmap = robot.cmap
         cmap.corner_map()
+        place = map_in_world(cmap.edges.points(cmap.min_hits)[0], u.start_poses[i], walls)
         ids, rects, kinds = cmap.partitions.rects()
         occ = rects[[k == OBSTACLE for k in kinds]]
-        to_odom = invert(tuple(u.start_poses[i]))
+        to_odom = invert(place)
         c, s = np.cos(cmap.theta), np.sin(cmap.theta)
         shares, loops = [], [lp for lp in robot.loops if lp.around_obstacle]
         for poly in obstacles:
             centre = poly.mean(axis=0)[None]
-            if not any(
-                points_in_polygon(apply(tuple(u.start_poses[i]), lp.boundary), centre)[0]
-                for lp in loops
-            ):
+            if not any(points_in_polygon(apply(place, lp.boundary), centre)[0] for lp in loops):
                 continue
             pts = apply(to_odom, _samples(poly))
             q = np.column_stack([c * pts[:, 0] + s * pts[:, 1], -s * pts[:, 0] + c * pts[:, 1]])

@@ -9,8 +9,9 @@ does not start (and ends) following a boundary where a teammate's trail runs, an
 shared obstacle boundaries as known.
 
 Frames are linked either by the topological merge of the robots' cognitive maps
-(`mode="merge"`: `cogmap_env.merging.merge_all` with the grid-correlation fallback, which
-finds transforms that two small corner graphs cannot; tried every `merge_every` steps until
+(`mode="merge"`: `cogmap_env.merging.merge_all` with the cognitive maps' calibrated
+thresholds, image correlation finding transforms that two small corner graphs cannot and
+symmetric twins refused as ambiguous; tried every `merge_every` steps until
 every robot is linked, a group is adopted when two successive attempts agree on it) or by
 the start poses that the env shares (`mode="start_poses"`: the env option
 ``share_start_poses=True``, infos ``start_pose``). Linked robots exchange every `every`
@@ -52,8 +53,10 @@ class MapSharing:
         cell: side (m) of the paper agent's visited cells.
     """
 
-    #: `merge_all` options used by mode "merge".
-    MERGE_OPTIONS: dict[str, Any] = {"correlation": "fallback"}
+    #: `merge_all` options used by mode "merge" (none: the cognitive maps' calibrated
+    #: thresholds, `merging.merge.COGNITIVE_MAP_OPTIONS`, image search at every quarter
+    #: turn, refusal of merges a symmetric twin explains nearly as well).
+    MERGE_OPTIONS: dict[str, Any] = {}
     #: Two attempts agree when their transforms differ by less than this (m, rad).
     AGREE = (0.3, math.radians(5.0))
 

@@ -6,14 +6,16 @@ Pipeline for two maps:
    ``rival_support_ratio`` of the best support, ``max_corner_candidates`` at most) and, unless
    ``correlation="never"``, image correlation (:mod:`cogmap_env.merging.grid_correlation`:
    the best shifts of every quarter turn between the maps' dominant orientations, so that a
-   symmetric twin is always among the proposals). "fallback" is kept as an alias of "always".
+   symmetric twin is always among the proposals): "always" with the corners, "fallback" (the
+   default for corner-rich maps) only when no corner proposal passes.
 2. Screening: each proposal's ``fit`` (agreeing wall cells less ``clash_weight`` x
    disagreeing cells, :mod:`verification`) on a sample of B's cells; the best of each quarter
    turn and the next best, ``max_verify`` distinct ones, go on.
 3. ICP on occupied cells, then verification on the overlap; the best fit is the pick.
 4. The pick is accepted only when it passes every check (acceptance index, wall agreement,
    overlap, ``min_wall_agree``), explains at least ``min_fit`` wall cells, and no clearly
-   different transform fits nearly as well: a rival with ``rival_fraction`` of its fit, an
+   different transform fits nearly as well: a rival with enough overlap to be checked at all,
+   ``rival_fraction`` of its fit, an
    acceptance index within ``rival_acceptance_drop`` and a wall agreement of at least
    ``rival_min_occupied`` makes the merge "ambiguous" (symmetric rooms: the reason names the
    twin), since a wrong merge is worse than none.
@@ -54,7 +56,7 @@ class MergeOptions:
     max_verify: int = 4
     rival_support_ratio: float = 0.5
     min_fit: float = 0.0
-    rival_fraction: float = 0.3
+    rival_fraction: float = 0.4
     rival_acceptance_drop: float = 0.02
     rival_min_occupied: float = 0.8
     distinct_trans: float = 0.5
@@ -62,9 +64,10 @@ class MergeOptions:
     use_icp: bool = True
     icp_max_points: int = 300
     icp_iterations: int = 10
+    early_refuse: int = 2
     icp_max_dist: float = 0.6
     icp_min_dist: float = 0.15
-    correlation: str = "always"
+    correlation: str = "fallback"
     growing: GrowingOptions = field(default_factory=GrowingOptions)
     verify: VerifyOptions = field(default_factory=VerifyOptions)
     image: CorrelationOptions = field(default_factory=CorrelationOptions)
@@ -141,9 +144,15 @@ def _screen(
 def _verify_candidates(
     pa: _Prepared, pb: _Prepared, cands: list[Candidate], opt: MergeOptions
 ) -> list[tuple[Transform, Candidate, object]]:
-    """Refine by ICP and verify candidates; distinct transforms only."""
+    """Refine by ICP and verify candidates; distinct transforms only. When none of the first
+    ``early_refuse`` (the best screened) passes, the rest are not tried: nothing would be
+    accepted, and rivals only matter for a pick that passes."""
     tried: list[tuple[Transform, Candidate, object]] = []
-    for cand in cands:
+    for k, cand in enumerate(cands):
+        if 0 < opt.early_refuse <= k and not any(
+            v.accepted and v.fit >= opt.min_fit for _, _, v in tried
+        ):
+            break
         t = cand.transform
         if opt.use_icp:
             t = icp(
@@ -169,22 +178,29 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
         floor = opt.rival_support_ratio * candidates[0].support
         candidates = [c for c in candidates if c.support >= floor][: opt.max_corner_candidates]
     n_corner = len(candidates)
-    if opt.correlation != "never":
-        theta_a, theta_b = (
-            pa.map.corner_graph.graph.get("theta"),
-            pb.map.corner_graph.graph.get("theta"),
-        )
-        candidates += [
-            Candidate(t, [], 0, 0, residual=score)
-            for t, score in correlation_candidates(pa.map, pb.map, theta_a, theta_b, opt.image)
-        ]
-    if not candidates:
+    theta_a = pa.map.corner_graph.graph.get("theta")
+    theta_b = pb.map.corner_graph.graph.get("theta")
+
+    def images() -> list[Candidate]:
+        found = correlation_candidates(pa.map, pb.map, theta_a, theta_b, opt.image)
+        return [Candidate(t, [], 0, 0, residual=score) for t, score in found]
+
+    if opt.correlation == "always":
+        candidates += images()
+    tried = _verify_candidates(pa, pb, _screen(pa, pb, candidates, opt), opt) if candidates else []
+    passed = any(v.accepted and v.fit >= opt.min_fit for _, _, v in tried)
+    if opt.correlation == "fallback" and not passed:
+        more = images()
+        candidates += more
+        if more:
+            new = _verify_candidates(pa, pb, _screen(pa, pb, more, opt), opt)
+            tried += [x for x in new if all(_distinct(x[0], u, opt) for u, _, _ in tried)]
+    if not tried:
         return MergeResult(
             None,
             reason=f"no corner hypothesis with >= {opt.min_matches} matches"
             + ("" if opt.correlation == "never" else " and no image match"),
         )
-    tried = _verify_candidates(pa, pb, _screen(pa, pb, candidates, opt), opt)
     key = lambda x: x[2].fit  # noqa: E731
     pick = max(tried, key=key)
     t, cand, ver = pick
@@ -196,6 +212,8 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
         x
         for x in others
         if key(x) >= opt.rival_fraction * best
+        and x[2].overlap_cells >= opt.verify.min_overlap_cells
+        and x[2].overlap >= opt.verify.min_overlap
         and x[2].acceptance_index >= ver.acceptance_index - opt.rival_acceptance_drop
         and x[2].occupied_index >= opt.rival_min_occupied
     ]
@@ -249,14 +267,17 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
 #: ones (other worlds, wrong poses, maps bent by odometry drift) reach acceptance 0.943 at
 #: wall agreement 0.72, or 1395 wall cells at acceptance 0.932, and in symmetric rooms the
 #: twin passes every check (acceptance 0.956-0.960) while the right transform scores within
-#: 0.005-0.02 of it at wall agreement 0.73-0.78: so all three checks must pass and a second
-#: transform within 0.04 of acceptance (wall agreement >= 0.65, 30 % of the fit) refuses the
-#: merge as ambiguous. The margins are a few thousandths of acceptance: refuse rather than
-#: loosen. ``merge(**options)`` overrides.
+#: 0.005-0.02 of it at wall agreement 0.73-0.78; in 4-fold rooms a twin the search finds
+#: alone passes at acceptance 0.943-0.945 with fits of 550-630. So acceptance >= 0.955, a fit
+#: of 600, all three checks, and a second transform within 0.04 of acceptance (wall
+#: agreement >= 0.65, 30 % of the fit) refuses the merge as ambiguous. The margins are a
+#: hundredth of acceptance: refuse rather than loosen. ``merge(**options)`` overrides.
 GRID_OPTIONS: dict[str, object] = {
-    "min_acceptance": 0.94,
+    "min_acceptance": 0.955,
     "min_occupied_index": 0.78,
     "min_wall_agree": 1000,
+    "min_fit": 600.0,
+    "correlation": "always",
     "rival_fraction": 0.3,
     "rival_acceptance_drop": 0.04,
     "rival_min_occupied": 0.65,
@@ -264,22 +285,26 @@ GRID_OPTIONS: dict[str, object] = {
 
 
 #: Thresholds for two of the paper agent's cognitive maps (``cognitive_map_merge_input``:
-#: edge points, the floor its local grid saw), calibrated on benchmarks/merging.py's env
-#: episodes (paper agent, 2-3 robots, random starts; built-in, generated, bundled, symmetric
-#: and shared-outer-wall worlds; 200 same-world and 200 cross-world pairs). Right transforms
-#: of well-explored pairs score acceptance 0.98-1.0 with fits of 400-1650 wall cells; the
-#: wrong ones that pass looser checks are symmetric twins (a 2- or 4-fold room whose twin
-#: fits within 0.01-0.03 of acceptance), small overlaps (fit < 400) and the 180 deg twin of a
-#: room's outer walls. So: acceptance >= 0.98, wall agreement >= 0.85, fit >= 400, and a
-#: merge is refused when another transform explains at least 30 % as much wall with an
-#: acceptance within 0.03 (wall agreement >= 0.85).
+#: edge points, and the floor its local grid and sonar axes saw), calibrated on
+#: benchmarks/merging.py's env episodes (paper agent, 2-3 robots, random starts; built-in,
+#: generated, bundled, symmetric and shared-outer-wall worlds; 200 same-world and 200
+#: cross-world pairs, every candidate's checks recorded). Wrong transforms that pass looser
+#: checks are symmetric twins, small overlaps and maps of rooms with the same outer walls:
+#: with fits of 400 or more they reach acceptance 0.955-0.970 (0.970 at a fit of 450); right
+#: ones of well-explored pairs score 0.97-1.0 with fits of 500-2000. So: acceptance >= 0.97,
+#: wall agreement >= 0.85, fit >= 500, and a merge is refused when another transform explains
+#: at least 30 % as much wall with an acceptance within 0.03 (wall agreement >= 0.85). The
+#: maps are rectified (their orientations known within a few degrees): the images are
+#: matched at the four quarter turns only and ICP takes the rest (same merges, 35 % faster).
 COGNITIVE_MAP_OPTIONS: dict[str, object] = {
-    "min_acceptance": 0.98,
+    "min_acceptance": 0.97,
     "min_occupied_index": 0.85,
-    "min_fit": 400.0,
+    "min_fit": 500.0,
     "rival_fraction": 0.3,
     "rival_acceptance_drop": 0.03,
     "rival_min_occupied": 0.85,
+    "fine_span": 0.0,
+    "correlation": "always",
 }
 
 
