@@ -498,13 +498,18 @@ class World:
         # the walls' inner faces back exactly on the bounds.
         xmin, ymin, xmax, ymax = (float(v) for v in np.round(self.bounds, decimals))
         eps = 1e-6
+        # clip to the bounds (a rectangle reaching past them keeps its inside faces), then
+        # keep the segments with length left inside
         inside = (
-            (np.minimum(segs[:, 0], segs[:, 2]) >= xmin - eps)
-            & (np.maximum(segs[:, 0], segs[:, 2]) <= xmax + eps)
-            & (np.minimum(segs[:, 1], segs[:, 3]) >= ymin - eps)
-            & (np.maximum(segs[:, 1], segs[:, 3]) <= ymax + eps)
+            (np.maximum(segs[:, 0], segs[:, 2]) >= xmin - eps)
+            & (np.minimum(segs[:, 0], segs[:, 2]) <= xmax + eps)
+            & (np.maximum(segs[:, 1], segs[:, 3]) >= ymin - eps)
+            & (np.minimum(segs[:, 1], segs[:, 3]) <= ymax + eps)
         )
-        segs = segs[inside]
+        segs = segs[inside].copy()
+        segs[:, [0, 2]] = np.clip(segs[:, [0, 2]], xmin, xmax)
+        segs[:, [1, 3]] = np.clip(segs[:, [1, 3]], ymin, ymax)
+        segs = segs[np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]) > eps]
         for axis, (rounded, exact) in enumerate(
             zip((xmin, ymin, xmax, ymax), self.bounds, strict=True)
         ):

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import cogmap_env
-from cogmap_env.world import FREE, SOLID, UNREACHABLE
+from cogmap_env.world import FREE, SOLID, UNREACHABLE, World
 
 
 def test_yaml_world_file_and_round_trip(tmp_path):
@@ -79,3 +79,19 @@ def test_segments_are_the_outline_of_touching_rectangles():
     env = cogmap_env.parallel_env(world=world, n_robots=1, sonar="ideal")
     obs, _ = env.reset(options={"start_poses": [(3.0, 0.5, np.pi / 2)]})
     assert obs["robot_0"][3] == pytest.approx(0.5 - 0.166, abs=0.02)
+
+
+def test_a_rectangle_past_the_bounds_keeps_its_inside_face() -> None:
+    """The outline of a rectangle reaching past the bounds is clipped, not dropped: its face
+    inside the world stays a wall the sonar sees."""
+    world = World.from_dict({"bounds": [0, 0, 12, 8], "rectangles": [[0.0, 0.0, 1.0, 9.0]]})
+    segs = world.segments.tolist()
+    assert [1.0, 0.0, 1.0, 8.0] in segs
+    assert all(0.0 <= v <= 12.0 for s in segs for v in s[::2])
+    assert all(0.0 <= v <= 8.0 for s in segs for v in s[1::2])
+    from cogmap_env.sonar import SONAR_PRESETS, SonarRing
+
+    ring = SonarRing(world.segments, SONAR_PRESETS["ideal"])
+    up = ring.echoes(np.array([[2.0, 4.0, 0.0]]))[0, 0]  # sonar 0 looks left: +y here...
+    at_face = ring.echoes(np.array([[2.0, 4.0, np.pi / 2]]))[0, 0]  # ...-x here, at x = 1
+    assert up > 3.5 and at_face < 1.0
