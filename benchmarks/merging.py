@@ -165,14 +165,21 @@ def speed_eight_robots(seed: int = 2) -> None:
 
 
 def _family(world: str) -> str:
-    if world.startswith("hard:"):
+    if world.startswith(("hard:", "generated:")):
         return ":".join(world.split(":")[:2])
     return world
 
 
 def _symmetric(world: str) -> bool:
     """Worlds whose layout (nearly) repeats under a rotation: their twins are expected."""
-    return world.startswith("hard:sym") or world in ("paper_two_robots", "ros_turtlebot3_world")
+    near = ("paper_two_robots", "ros_turtlebot3_world", "hard:outer:0")  # outer:0: 2-fold
+    return world.startswith("hard:sym") or world in near
+
+
+def _kin(world_a: str, world_b: str) -> bool:
+    """Different worlds of one family: the same outer walls (hard:outer, generated worlds of
+    one generator) or the same symmetry (hard:sym2, hard:sym4)."""
+    return world_a.split(":")[:2] == world_b.split(":")[:2] and world_a != world_b
 
 
 def _merge_timed(a, b):
@@ -218,8 +225,17 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
         if e["step"] == max(x["step"] for x in eps if x["spec"] == e["spec"])
     ]
     rng = np.random.default_rng(0)
+    for e in eps:  # generated worlds differ by their seed; the others by name
+        e["world"] = (
+            f"{e['world']}:{e['spec'][1]}" if e["world"].startswith("generated") else e["world"]
+        )
     cross = [(a, b) for a in last for b in last if a < b and eps[a]["world"] != eps[b]["world"]]
-    cross = [cross[i] for i in rng.choice(len(cross), min(cross_pairs, len(cross)), replace=False)]
+    # every pair of worlds of one family (same outer walls, same symmetry, same generator),
+    # then random pairs of other worlds
+    kin = [c for c in cross if _kin(eps[c[0]]["world"], eps[c[1]]["world"])]
+    rest = [c for c in cross if c not in kin]
+    more = max(0, cross_pairs - len(kin))
+    cross = kin + [rest[i] for i in rng.choice(len(rest), min(more, len(rest)), replace=False)]
     for kind in kinds:
         inputs = {}
 
@@ -286,15 +302,12 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
             res, wall, cpu = _merge_timed(get(a, 0), get(b, 1 % len(eps[b]["cmaps"])))
             times.append((wall, cpu))
             false += res.accepted
-        n_outer = sum(
-            _family(eps[a]["world"]) == _family(eps[b]["world"])
-            or eps[a]["world"].split(":")[:2] == eps[b]["world"].split(":")[:2]
-            for a, b in cross
-        )
+        n_outer = sum(_kin(eps[a]["world"], eps[b]["world"]) for a, b in cross)
         n_sym = sum(_symmetric(eps[a]["world"]) or _symmetric(eps[b]["world"]) for a, b in cross)
         print(
             f"    different worlds: {false} of {len(cross)} pairs accepted ({n_outer} pairs of "
-            f"worlds sharing their outer walls or family, {n_sym} with a symmetric world)"
+            f"one family: same outer walls, symmetry or generator; {n_sym} with a symmetric "
+            "world)"
         )
         wall_t, cpu_t = np.array(times).T
         med_cpu, med_wall = 1e3 * np.median(cpu_t), 1e3 * np.median(wall_t)

@@ -64,7 +64,10 @@ _INTERIORS = [
 
 
 def same_outer_walls(variant: int = 0) -> World:
-    """One of four 12 x 8 m rooms with identical outer walls and different boxes inside."""
+    """One of four 12 x 8 m rooms with identical outer walls and different boxes inside.
+
+    Variant 0 holds boxes of ``paper_two_robots`` that repeat under a half turn (that room
+    without its partition wall): 2-fold symmetric too."""
     rects = [list(r) for r in _INTERIORS[variant % len(_INTERIORS)]]
     return World.from_dict(
         {"name": f"outer12x8:{variant}", "bounds": [0.0, 0.0, 12.0, 8.0], "rectangles": rects}

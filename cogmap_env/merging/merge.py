@@ -290,14 +290,15 @@ GRID_OPTIONS: dict[str, object] = {
 #: generated, bundled, symmetric and shared-outer-wall worlds; 200 same-world and 200
 #: cross-world pairs, every candidate's checks recorded). Wrong transforms that pass looser
 #: checks are symmetric twins, small overlaps and maps of rooms with the same outer walls:
-#: with fits of 400 or more they reach acceptance 0.955-0.970 (0.970 at a fit of 450); right
-#: ones of well-explored pairs score 0.97-1.0 with fits of 500-2000. So: acceptance >= 0.97,
-#: wall agreement >= 0.85, fit >= 500, and a merge is refused when another transform explains
-#: at least 30 % as much wall with an acceptance within 0.03 (wall agreement >= 0.85). The
+#: with fits of 400 or more they reach acceptance 0.955-0.970 (0.970 at a fit of 876 for two
+#: generated obstacle worlds of one size); right ones of well-explored pairs score 0.97-1.0
+#: with fits of 500-2000. So: acceptance >= 0.98, wall agreement >= 0.85, fit >= 500, and a
+#: merge is refused when another transform explains at least 30 % as much wall with an
+#: acceptance within 0.03 (wall agreement >= 0.85). The
 #: maps are rectified (their orientations known within a few degrees): the images are
 #: matched at the four quarter turns only and ICP takes the rest (same merges, 35 % faster).
 COGNITIVE_MAP_OPTIONS: dict[str, object] = {
-    "min_acceptance": 0.97,
+    "min_acceptance": 0.98,
     "min_occupied_index": 0.85,
     "min_fit": 500.0,
     "rival_fraction": 0.3,
