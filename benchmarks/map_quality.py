@@ -8,8 +8,9 @@ world's fixed or sampled start poses; at its end, against the ground truth:
   sonar had in line of sight (faces of seen free cells) with an occupied label within 1 cell;
 - false-free share: SOLID cells labelled free / SOLID cells labelled at all (SOLID cells
   that also hold free space, `World.mixed_cells`, count only when labelled occupied);
-- coverage (the env's headline metric) and the raw share of reachable free cells labelled
-  free (which a map cleared through walls inflates).
+- coverage (the env's headline metric), the raw share of reachable free cells labelled
+  free (which a map cleared through walls inflates) and accuracy (labelled cells that match
+  the truth; false occupied cells on open floor lower it).
 
 Targets (the map-quality issue): recall >= 0.8 and false-free <= 0.05 with "pioneer",
 recall >= 0.95 and false-free <= 0.01 with "ideal"; "harsh" is reported.
@@ -79,6 +80,7 @@ def episode(job: tuple[str, int | None, str, str, int, int, dict, str]) -> dict:
         "recall": metrics.obstacle_recall(labels, truth, seen=raw.mapper.explored_bits),
         "false_free": metrics.false_free_share(labels, truth, raw.mapper.mixed),
         "coverage": float(result.metrics["coverage"]),
+        "accuracy": float(result.metrics["accuracy"]),
         "free_labelled": metrics.coverage(labels, truth),
         "seconds": time.perf_counter() - t0,
     }
@@ -122,8 +124,11 @@ def main() -> None:
         + f", odometry {args.odometry}"
         + (f", BeamModel overrides {overrides}" if overrides else "")
     )
-    print("| sonar | policy | family | episodes | recall | false-free | coverage | free labels |")
-    print("|---|---|---|---|---|---|---|---|")
+    print(
+        "| sonar | policy | family | episodes | recall | false-free | coverage | free labels"
+        " | accuracy |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|")
     keys = sorted({(r["sonar"], r["policy"]) for r in rows}, key=lambda k: jobs_order(k, jobs))
     for sonar, policy in keys:
         group = [r for r in rows if r["sonar"] == sonar and r["policy"] == policy]
@@ -133,7 +138,8 @@ def main() -> None:
                 f"| {sonar} | {policy} | {fam} | {len(sel)} | {mean(r['recall'] for r in sel):.3f}"
                 f" | {mean(r['false_free'] for r in sel):.3f}"
                 f" | {mean(r['coverage'] for r in sel):.3f}"
-                f" | {mean(r['free_labelled'] for r in sel):.3f} |"
+                f" | {mean(r['free_labelled'] for r in sel):.3f}"
+                f" | {mean(r['accuracy'] for r in sel):.3f} |"
             )
     for sonar, (recall, false_free) in TARGETS.items():
         sel = [r for r in rows if r["sonar"] == sonar]

@@ -75,7 +75,9 @@ from cogmap_env.robot import (
     _ARC_REFERENCE,
     _CHORD_WEIGHT,
     _BAND_PER_METRE,
-) = range(16)
+    _EXPLAIN_OCCUPIED,
+    _SPREAD_CELLS,
+) = range(18)
 
 #: Truth-raster labels (cogmap_env.world FREE, SOLID), numeric so the kernels need no import.
 _TRUTH_FREE = 0
@@ -189,11 +191,24 @@ def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, t
         if hi_in[j] <= lo_in[j]:
             lo_in[j] = hi_in[j] = hi_out[j]
     floor = -math.inf
+    cells = 0
+    explained = False
     if p[_ARC_FLOOR] > -math.inf:
         for j in range(iy1 - iy0):
             for ix in range(lo_out[j], hi_out[j]):
-                if not (lo_in[j] <= ix < hi_in[j]) and L[iy0 + j, ix] >= p[_ARC_FLOOR]:
-                    floor = p[_ARC_FLOOR]
+                if not (lo_in[j] <= ix < hi_in[j]):
+                    v = L[iy0 + j, ix]
+                    cells += 1
+                    if v >= p[_ARC_FLOOR]:
+                        floor = p[_ARC_FLOOR]
+                    if v > OCCUPIED_LOGODDS:
+                        explained = True
+    if explained and p[_EXPLAIN_OCCUPIED] > 0.0:
+        # a known obstacle on the arc explains the echo: only cells leaning occupied rise
+        floor = 0.0
+    elif p[_SPREAD_CELLS] > 0.0 and cells > 0:
+        # unexplained: the echo's source is one of the arc's cells (Elfes): spread the evidence
+        l_occ *= min(1.0, p[_SPREAD_CELLS] / cells)
     for j in range(iy1 - iy0):
         iy = iy0 + j
         for ix in range(lo_out[j], hi_out[j]):
@@ -348,6 +363,12 @@ class BeamModel:
             (wider) arc adds l_occ * arc_reference / r to each of its cells.
         chord_weight: scale a cell's free increment by the ray's chord through it (in
             cells, at most 1), so a ray clipping an obstacle's corner barely clears it.
+        explain_occupied: an arc holding a cell the map already has occupied raises only
+            its cells that lean occupied (the known obstacle explains the echo).
+        spread_cells: an unexplained arc of n cells adds l_occ * min(1, spread_cells / n)
+            to each (Elfes: the echo came from one of them); 0 adds the full l_occ. Measured
+            (pioneer, 5 worlds): 4 raises coverage 0.30 -> 0.41 and accuracy 0.53 -> 0.67,
+            but false-free 0.05 -> 0.09, so it is off by default.
         max_range, min_range: the sonar's range limits (m); readings >= max_range - 1 mm are
             no echo.
         sonar_poses: (S, 3) sonar poses in the robot frame (x, y, heading).
@@ -369,6 +390,8 @@ class BeamModel:
         arc_reference: float = SONAR_MAX_RANGE,
         chord_weight: bool = True,
         band_per_metre: float = 0.0,
+        explain_occupied: bool = False,
+        spread_cells: float = 0.0,
         max_range: float = SONAR_MAX_RANGE,
         min_range: float = SONAR_MIN_RANGE,
         sonar_poses: np.ndarray = SONAR_POSES,
@@ -397,6 +420,8 @@ class BeamModel:
                 arc_reference,
                 float(chord_weight),
                 band_per_metre,
+                float(explain_occupied),
+                spread_cells,
             ]
         )
         self.sonar_poses = np.ascontiguousarray(sonar_poses, dtype=np.float64)
