@@ -22,6 +22,9 @@ treats free space and conflicting evidence as the later sonar-mapping work does:
   some arc cell is not held free (log-odds >= `arc_floor`), the echo came from those and the
   arc leaves the held floor alone; when the map holds the whole arc free, the map is wrong
   somewhere on it and every arc cell is raised (a wall that rays wrongly cleared comes back);
+* **independent evidence only:** a scan is integrated once the robot has moved 5 cm or
+  turned 3 deg since the last one (gmapping's linear / angular update), so a parked robot's
+  repeated readings do not pile up, through an oblique wall, into a free label;
 * **teammates explain their echoes:** in the known-pose merged map an echo at the range of
   another robot's position estimate inside the cone marks no arc (a robot is not a wall).
 
@@ -77,7 +80,10 @@ from cogmap_env.robot import (
     _BAND_PER_METRE,
     _EXPLAIN_OCCUPIED,
     _SPREAD_CELLS,
-) = range(18)
+    _ERASE,
+    _GATE_LINEAR,
+    _GATE_ANGULAR,
+) = range(21)
 
 #: Truth-raster labels (cogmap_env.world FREE, SOLID), numeric so the kernels need no import.
 _TRUTH_FREE = 0
@@ -224,6 +230,28 @@ def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, t
 
 
 @numba.njit(cache=True, inline="always")
+def _erase_arcs(L, ox, oy, res, sx, sy, sth, length, p, lo, hi, tr):
+    """Wear down unconfirmed occupied evidence (0 < L <= confirmed) across the echo cone
+    nearer than `length` (m), to unknown at most."""
+    truth, seen, counts, track = tr
+    ny, nx = L.shape
+    edges = _edges(sth, p[_ECHO_HALF])
+    lines = _wedge_lines(edges)
+    iy0, iy1 = _sector_rows(sy, edges, length, oy, res, ny)
+    _row_spans(sx, sy, lines, length * length, iy0, iy1, oy, res, ox, 1.0 / res, nx, lo, hi)
+    dec, top = -p[_L_FREE] * p[_ERASE], p[_CONFIRMED]
+    for j in range(iy1 - iy0):
+        iy = iy0 + j
+        for ix in range(lo[j], hi[j]):
+            before = L[iy, ix]
+            if 0.0 < before <= top:
+                after = max(before - dec, 0.0)
+                L[iy, ix] = after
+                if track:
+                    track_label(truth, seen, counts, iy, ix, before, after)
+
+
+@numba.njit(cache=True, inline="always")
 def _echo_of_mate(sx, sy, sth, r, half, mates):
     """Whether a teammate's body (centre estimate in `mates`) lies in the cone at the echo's
     range r (m) from the transducer at (sx, sy) heading sth."""
@@ -296,6 +324,16 @@ def beam_update(
     rows = int(2.0 * (max_range + band + p[_BAND_PER_METRE] * max_range) / res) + 4
     lo_in, hi_in = np.empty(rows, np.int64), np.empty(rows, np.int64)
     lo_out, hi_out = np.empty(rows, np.int64), np.empty(rows, np.int64)
+    if p[_ERASE] > 0.0:
+        for k in range(sonar_poses.shape[0]):
+            r = ranges[k]
+            if math.isnan(r) or r >= max_range - MAX_RANGE_EPS:
+                continue
+            r = max(r, min_range)
+            length = r - band - p[_BAND_PER_METRE] * r
+            if length > 0.0:
+                sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
+                _erase_arcs(L, ox, oy, res, sx, sy, sth, length, p, lo_in, hi_in, tr)
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
         if math.isnan(r) or r >= max_range - MAX_RANGE_EPS:
@@ -307,6 +345,22 @@ def beam_update(
         _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, tr)
 
 
+@numba.njit(cache=True, inline="always")
+def gate_open(p, pose, last):
+    """Whether a scan at `pose` (x, y, theta) is integrated given the last integrated pose
+    `last` (NaN: none yet); updates `last` when it is."""
+    if not (p[_GATE_LINEAR] > 0.0 or p[_GATE_ANGULAR] > 0.0) or math.isnan(last[0]):
+        last[0], last[1], last[2] = pose[0], pose[1], pose[2]
+        return True
+    d = math.hypot(pose[0] - last[0], pose[1] - last[1])
+    a = pose[2] - last[2]
+    a = abs(a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi)))
+    if d >= p[_GATE_LINEAR] or a >= p[_GATE_ANGULAR]:
+        last[0], last[1], last[2] = pose[0], pose[1], pose[2]
+        return True
+    return False
+
+
 @numba.njit(cache=True)
 def beam_replay(L, ox, oy, res, poses, ranges, sonar_poses, p, stamp):
     """Apply a history of readings (T, S) taken at poses (T, 3) to one grid."""
@@ -315,7 +369,10 @@ def beam_replay(L, ox, oy, res, poses, ranges, sonar_poses, p, stamp):
     no_seen = np.zeros((0, 0), np.uint32)
     counts = np.zeros(N_COUNTS, np.int64)
     no_mates = np.zeros((0, 2))
+    last = np.full(3, np.nan)
     for t in range(poses.shape[0]):
+        if not gate_open(p, poses[t], last):
+            continue
         beam_update(
             L,
             ox,
@@ -369,6 +426,16 @@ class BeamModel:
             to each (Elfes: the echo came from one of them); 0 adds the full l_occ. Measured
             (pioneer, 5 worlds): 4 raises coverage 0.30 -> 0.41 and accuracy 0.53 -> 0.67,
             but false-free 0.05 -> 0.09, so it is off by default.
+        erase: across the whole echo cone nearer than r - band, cells leaning occupied but
+            not `confirmed` lose erase * |l_free|, down to unknown (0), never to free: a
+            reading that saw past an echo arc of an earlier reading wears it away without
+            clearing anything through an oblique wall.
+        gate_linear, gate_angular: a scan is integrated only once the robot has moved
+            gate_linear m or turned gate_angular rad since the last integrated one (as
+            gmapping's linearUpdate / angularUpdate): a parked or slowly turning robot's
+            repeated readings are not independent evidence. 0: every scan. Measured
+            (pioneer sonar and odometry, 5 worlds): 0.05 m / 0.05 rad takes false-free from
+            0.060 to 0.044 at the same recall, for 8 % less coverage.
         max_range, min_range: the sonar's range limits (m); readings >= max_range - 1 mm are
             no echo.
         sonar_poses: (S, 3) sonar poses in the robot frame (x, y, heading).
@@ -392,6 +459,9 @@ class BeamModel:
         band_per_metre: float = 0.0,
         explain_occupied: bool = False,
         spread_cells: float = 0.0,
+        erase: float = 0.0,
+        gate_linear: float = 0.05,
+        gate_angular: float = 0.05,
         max_range: float = SONAR_MAX_RANGE,
         min_range: float = SONAR_MIN_RANGE,
         sonar_poses: np.ndarray = SONAR_POSES,
@@ -422,6 +492,9 @@ class BeamModel:
                 band_per_metre,
                 float(explain_occupied),
                 spread_cells,
+                erase,
+                gate_linear,
+                gate_angular,
             ]
         )
         self.sonar_poses = np.ascontiguousarray(sonar_poses, dtype=np.float64)
@@ -573,11 +646,14 @@ def step_beams(
     hist_pose,
     hist_ranges,
     t,
+    last_used,
 ):
     """One metric-mapper step for all robots: mark what each robot's sonars had in line of
     sight (true pose), then apply its readings at its estimated pose (true start pose o
-    odometry) to the world-frame merged map. Returns the reachable free cells seen first;
-    `gains_out` (N,) gets each robot's change in the net correctly-free count."""
+    odometry) to the world-frame merged map, when the scan passes the gate (`gate_open`,
+    `last_used` (N, 3): each robot's last integrated odometry pose). Returns the reachable
+    free cells seen first; `gains_out` (N,) gets each robot's change in the net
+    correctly-free count."""
     first = 0
     max_range = p[_MAX_RANGE]
     for i in range(starts.shape[0]):
@@ -607,6 +683,9 @@ def step_beams(
             bit,
             counts,
         )
+        if not gate_open(p, o, last_used[i]):
+            gains_out[i] = counts[SEEN_FREE] - counts[SOLID_FREE] - counts[OTHER_FREE] - net0
+            continue
         n = starts.shape[0]
         mates = np.empty((n - 1, 2))
         for j in range(n - 1):  # the others' estimates (this step's for j < i, else last)

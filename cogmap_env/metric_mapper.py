@@ -123,6 +123,7 @@ class MetricMapper:
         #: Label counts of the merged map (`beam_model` SEEN_FREE ... SOLID_OCCUPIED).
         self._counts = np.zeros(N_COUNTS, dtype=np.int64)
         self._stamp_ids = np.zeros(1, dtype=np.int64)
+        self._last_used = np.full((self.n_robots, 3), np.nan)
         self._explored_free = 0
         self.steps = 0
         self.estimated_world_poses = starts.copy()
@@ -193,6 +194,7 @@ class MetricMapper:
                 self._hist_pose,
                 self._hist_ranges,
                 t,
+                self._last_used,
             )
         else:
             self._generic_step(odom, rng, true, sight, t)

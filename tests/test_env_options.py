@@ -99,8 +99,8 @@ def test_coverage_goal_terminates():
     env = cogmap_env.parallel_env(world="paper_single", n_robots=1, coverage_goal=0.02)
     env.reset(seed=0)
     steps = 0
-    while env.agents and steps < 10:  # a parked robot's repeated scans label its beams free
-        _, _, term, trunc, infos = env.step({"robot_0": np.zeros(2)})
+    while env.agents and steps < 20:  # a robot turning in place sweeps its beams
+        _, _, term, trunc, infos = env.step({"robot_0": np.array([0.0, 1.0])})
         steps += 1
     assert steps > 1  # one scan alone labels nothing free
     assert term["robot_0"] and not trunc["robot_0"]

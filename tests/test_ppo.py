@@ -87,8 +87,9 @@ def test_termination_is_not_flagged_as_truncation():
     try:
         env.seed(0)
         env.reset()
-        for _ in range(10):  # parked robots label their beams free after a few scans
-            _, _, dones, infos = env.step(_zeros(env))
+        turn = np.tile(np.array([0.0, 1.0], np.float32), (env.num_envs, 1))
+        for _ in range(20):  # robots turning in place sweep their beams over the floor
+            _, _, dones, infos = env.step(turn)
             if dones.any():
                 break
         assert dones.all()

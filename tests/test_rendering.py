@@ -7,6 +7,7 @@ import math
 import numpy as np
 from PIL import Image
 
+from cogmap_env.beam_model import BeamModel
 from cogmap_env.metric_mapper import MetricMapper
 from cogmap_env.recording import map_image, save_gif, save_map_png
 from cogmap_env.rendering import HumanWindow, Renderer
@@ -27,7 +28,8 @@ def mapped_state() -> tuple[np.ndarray, np.ndarray, MetricMapper]:
     poses = WORLD.starts.copy()
     ranges = SonarRing(WORLD.segments, SONAR_PRESETS["ideal"]).echoes(poses)
     ranges = np.minimum(ranges, 5.0)
-    mapper = MetricMapper(2, WORLD.raster(0.1))
+    # every scan integrated (no motion gate): the robots stand still here
+    mapper = MetricMapper(2, WORLD.raster(0.1), BeamModel(gate_linear=0.0, gate_angular=0.0))
     mapper.reset(poses)
     for _ in range(3):  # one scan labels nothing free; three label the beams
         mapper.update(np.zeros((2, 3)), ranges, poses)
