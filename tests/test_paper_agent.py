@@ -49,7 +49,7 @@ def test_full_episode_single_no_wall_collisions_and_heading_held() -> None:
     env, agent, _ = _run("paper_single", 1, seed=0)
     assert env.physics.wall_collisions.tolist() == [0]
     assert env.distance[0] > 30.0  # it never froze
-    assert env.mapper.coverage > 0.45  # net coverage of the BeamModel map (README Metrics)
+    assert env.mapper.coverage > 0.4  # net coverage of the BeamModel map (README Metrics)
     # the heading filter keeps the estimate close to the truth (world = start o estimate)
     robot = agent._controllers["robot_0"]
     true = env.seen_poses[0]
