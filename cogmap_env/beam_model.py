@@ -97,6 +97,13 @@ N_COUNTS = 4
 
 
 @numba.njit(cache=True, inline="always")
+def net_count(counts):
+    """The coverage numerator of label counts: seen reachable-free cells labelled free less
+    the non-free cells labelled free (cells, may be negative)."""
+    return counts[SEEN_FREE] - counts[SOLID_FREE] - counts[OTHER_FREE]
+
+
+@numba.njit(cache=True, inline="always")
 def track_label(truth, seen, counts, j, i, before, after):
     """Update the label counts for cell [j, i] whose log-odds went from before to after."""
     fb = before < FREE_LOGODDS
@@ -545,7 +552,7 @@ class BeamModel:
         if self._stamp.shape != self.new_stamp(res).shape:
             self._stamp = self.new_stamp(res)
         c = np.zeros(N_COUNTS, np.int64) if counts is None else counts
-        before = c[SEEN_FREE] - c[SOLID_FREE] - c[OTHER_FREE]
+        before = int(net_count(c))
         beam_update(
             L,
             origin[0],
@@ -562,7 +569,7 @@ class BeamModel:
             c,
             _NO_MATES,
         )
-        return int(c[SEEN_FREE] - c[SOLID_FREE] - c[OTHER_FREE] - before)
+        return int(net_count(c)) - before
 
     def replay(
         self,
@@ -666,7 +673,7 @@ def step_beams(
         est_out[i, 2] = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
         hist_pose[i, t] = o
         hist_ranges[i, t] = ranges[i]
-        net0 = counts[SEEN_FREE] - counts[SOLID_FREE] - counts[OTHER_FREE]
+        net0 = net_count(counts)
         bit = np.uint32(1 << min(i, 31))
         first += mark_seen(
             explored,
@@ -684,7 +691,7 @@ def step_beams(
             counts,
         )
         if not gate_open(p, o, last_used[i]):
-            gains_out[i] = counts[SEEN_FREE] - counts[SOLID_FREE] - counts[OTHER_FREE] - net0
+            gains_out[i] = net_count(counts) - net0
             continue
         n = starts.shape[0]
         mates = np.empty((n - 1, 2))
@@ -708,5 +715,5 @@ def step_beams(
             counts,
             mates,
         )
-        gains_out[i] = counts[SEEN_FREE] - counts[SOLID_FREE] - counts[OTHER_FREE] - net0
+        gains_out[i] = net_count(counts) - net0
     return first

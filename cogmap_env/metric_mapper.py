@@ -38,6 +38,7 @@ from cogmap_env.beam_model import (
     SOLID_OCCUPIED,
     BeamModel,
     mark_seen,
+    net_count,
     step_beams,
 )
 from cogmap_env.occupancy import (
@@ -266,8 +267,7 @@ class MetricMapper:
         return out
 
     def _net(self) -> int:
-        c = self._counts
-        return int(c[SEEN_FREE] - c[SOLID_FREE] - c[OTHER_FREE])
+        return int(net_count(self._counts))
 
     # ------------------------------------------------------------------ maps
     def robot_maps(self) -> list[OccupancyGrid]:
