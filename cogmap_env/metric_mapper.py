@@ -48,7 +48,7 @@ from cogmap_env.occupancy import (
     SensorModel,
     replay_readings,
 )
-from cogmap_env.robot import N_SONARS
+from cogmap_env.robot import N_SONARS, SONAR_POSES
 from cogmap_env.world import FREE, SOLID, GroundTruth
 
 #: Tracking label of SOLID cells that hold free space too (`beam_model` knows it by number).
@@ -208,7 +208,6 @@ class MetricMapper:
         """`update` for sensor models other than BeamModel: per-robot Python calls, label
         counts from the cells around the robot before and after its update."""
         g = self._merged
-        sonar_poses = BeamModel().sonar_poses
         for i in range(self.n_robots):
             s = self.starts[i]
             c, sn = math.cos(s[2]), math.sin(s[2])
@@ -231,7 +230,7 @@ class MetricMapper:
                 g.resolution,
                 true[i],
                 sight[i],
-                sonar_poses,
+                SONAR_POSES,
                 self._sight_half,
                 self._max_range,
                 np.uint32(1 << min(i, 31)),

@@ -534,32 +534,6 @@ def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explore
 
 
 @numba.njit(cache=True)
-def _mark_free_region(explored, ox, oy, res, pose, ranges, sonar_poses, cone, truth, bit):
-    """OR `bit` into the cones' free regions in `explored` (uint32); return how many
-    truth-FREE cells were marked for the first time."""
-    ny, nx = explored.shape
-    inv_res = 1.0 / res
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    count = 0
-    rows = _max_rows(cone, res)
-    lo, hi = np.empty(rows, np.int64), np.empty(rows, np.int64)
-    for k in range(sonar_poses.shape[0]):
-        r = ranges[k]
-        if math.isnan(r):
-            continue
-        sx, sy, sth, _, _, free_lim = _cone_limits(pose, c, s, sonar_poses[k], r, cone)
-        if free_lim <= 0.0:
-            continue
-        edges = _edges(sth, cone[_HALF])
-        lines = _wedge_lines(edges)
-        iy0, iy1 = _sector_rows(sy, edges, free_lim, oy, res, ny)
-        _row_spans(sx, sy, lines, free_lim * free_lim, iy0, iy1, oy, res, ox, inv_res, nx, lo, hi)
-        for j in range(iy1 - iy0):
-            count += _mark_run(explored, truth, iy0 + j, lo[j], hi[j], bit)
-    return count
-
-
-@numba.njit(cache=True)
 def _apply_increments(L, iy, ix, dl, clamp, truth):
     """L[iy, ix] += dl (clamped); returns how many truth-FREE cells became labelled free for
     the first time (relabelled COVERED in `truth`)."""
@@ -577,81 +551,6 @@ def _apply_increments(L, iy, ix, dl, clamp, truth):
             gain += 1
             truth[j, i] = COVERED
     return gain
-
-
-# Kernels of the metric mapper live here too: numba caches a kernel by its own file only,
-# so callers of _cone_update in another module would keep stale inlined copies.
-@numba.njit(cache=True, inline="always")
-def _wrap(a):
-    """Angle a (rad) wrapped to [-pi, pi)."""
-    return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
-
-
-@numba.njit(cache=True)
-def _step_cones(
-    L,
-    ox,
-    oy,
-    res,
-    starts,
-    odom,
-    true_poses,
-    ranges,
-    sonar_poses,
-    cone,
-    truth,
-    explored,
-    est_out,
-    gains_out,
-    hist_pose,
-    hist_ranges,
-    t,
-):
-    """One mapper step for all robots with the cone model; returns (new explored cells,
-    net gain of correctly free cells over all robots)."""
-    new_explored = 0
-    total_gain = 0
-    for i in range(starts.shape[0]):
-        s = starts[i]
-        c, sn = math.cos(s[2]), math.sin(s[2])
-        o = odom[i]
-        est_out[i, 0] = s[0] + c * o[0] - sn * o[1]
-        est_out[i, 1] = s[1] + sn * o[0] + c * o[1]
-        est_out[i, 2] = _wrap(s[2] + o[2])
-        hist_pose[i, t] = o
-        hist_ranges[i, t] = ranges[i]
-        bit = np.uint32(1 << min(i, 31))
-        tp = true_poses[i]
-        same = (
-            abs(est_out[i, 0] - tp[0]) < 1e-9
-            and abs(est_out[i, 1] - tp[1]) < 1e-9
-            and abs(_wrap(est_out[i, 2] - tp[2])) < 1e-9
-        )
-        if same:
-            g, e = _cone_update(
-                L, ox, oy, res, est_out[i], ranges[i], sonar_poses, cone, truth, explored, bit
-            )
-        else:
-            g, e = _cone_update(
-                L,
-                ox,
-                oy,
-                res,
-                est_out[i],
-                ranges[i],
-                sonar_poses,
-                cone,
-                truth,
-                explored[:0, :0],
-                bit,
-            )
-            e = _mark_free_region(
-                explored, ox, oy, res, tp, ranges[i], sonar_poses, cone, truth, bit
-            )
-        gains_out[i] = g
-        total_gain += g
-        new_explored += e
-    return new_explored, total_gain
 
 
 @numba.njit(cache=True)

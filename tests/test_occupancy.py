@@ -200,12 +200,12 @@ def test_mark_run_windows_match_a_plain_loop(nx):
 
 def test_cone_rows_cover_exactly_the_cells_inside_the_sector():
     """The row spans of a cone (branch-free `_row_spans`) hold exactly the cells whose
-    centres lie inside the sector, also where the cone leaves the grid."""
-    from cogmap_env.occupancy import _mark_free_region
+    centres lie inside the sector, also where the cone leaves the grid (here through the
+    metric mapper's line-of-sight marking, `beam_model.mark_seen`)."""
+    from cogmap_env.beam_model import N_COUNTS, mark_seen
 
-    model = ConeModel()
     one_sonar = np.array([[0.0, 0.0, 0.0]])
-    half, band = model.half, model.band
+    half = np.deg2rad(15.0)
     rng = np.random.default_rng(7)
     ny, nx, res, ox, oy = 40, 50, 0.1, -1.0, -0.5
     yc, xc = np.mgrid[0:ny, 0:nx]
@@ -215,12 +215,26 @@ def test_cone_rows_cover_exactly_the_cells_inside_the_sector():
         r = rng.uniform(0.2, 3.0)
         explored = np.zeros((ny, nx), np.uint32)
         truth = np.zeros((ny, nx), np.uint8)
-        _mark_free_region(
-            explored, ox, oy, res, pose, np.array([r]), one_sonar, model.params, truth, np.uint32(1)
+        L = np.zeros((ny, nx), np.float32)
+        counts = np.zeros(N_COUNTS, np.int64)
+        mark_seen(
+            explored,
+            truth,
+            L,
+            ox,
+            oy,
+            res,
+            pose,
+            np.array([r]),
+            one_sonar,
+            half,
+            5.0,
+            np.uint32(1),
+            counts,
         )
         dist = np.hypot(cx - pose[0], cy - pose[1])
         off_axis = np.abs(np.angle(np.exp(1j * (np.arctan2(cy - pose[1], cx - pose[0]) - pose[2]))))
-        radius = r - band
+        radius = r - 0.1  # mark_seen stops 0.1 m short of the nearest surface
         inside = (dist < radius - 1e-9) & (off_axis < half - 1e-9)
         outside = (dist > radius + 1e-9) | (off_axis > half + 1e-9)
         marked = explored != 0
