@@ -30,6 +30,8 @@ from cogmap_env.agents.wall_follower import WallFollower
 PPO_PREFIX = "ppo:"
 #: Options of a PPO spec (after ``?``): 0 or 1 each.
 PPO_OPTIONS = {"sample": False, "shield": None}
+#: Prefix of an exported RLlib policy's spec, "rllib:DIR" (`cogmap_env.agents.mlp_policy`).
+RLLIB_PREFIX = "rllib:"
 
 
 def _frontier_config() -> type:
@@ -160,7 +162,8 @@ def policy_label(spec: str) -> str:
 
 
 def make_policy(spec: str | Policy, **kwargs: Any) -> Policy:
-    """A policy from its name (see `POLICIES`), "ppo:path.zip", or a policy object.
+    """A policy from its name (see `POLICIES`), "ppo:path.zip", "rllib:DIR" (an exported
+    RLlib policy), or a policy object.
 
     Options (see `policy_options`) come as keyword arguments, after ``?`` in the spec
     (``"frontier?coordinate=1&replan_every=5"``, ``"ppo:runs/ppo/policy.zip?sample=1"``), or
@@ -171,6 +174,12 @@ def make_policy(spec: str | Policy, **kwargs: Any) -> Policy:
         if kwargs:
             raise ValueError("options need a policy name, not a policy object")
         return spec
+    if spec.startswith(RLLIB_PREFIX):
+        from cogmap_env.agents.mlp_policy import load_policy_spec as load_mlp
+
+        if kwargs:
+            raise ValueError(f"rllib: takes no options, got {sorted(kwargs)}")
+        return load_mlp(spec)
     if spec.startswith(PPO_PREFIX):
         from cogmap_env.agents.ppo import load_policy_spec
 
