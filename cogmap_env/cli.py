@@ -15,7 +15,8 @@ POLICY_HELP = (
     "policies: random | wall[?side=left|right&distance=M] | frontier[?coordinate=1&...] "
     "(coordinate: share goals across robots; any FrontierConfig field) | "
     "paper[?share_maps=off|merge|start_poses&...] (any PaperConfig field) | "
-    "ppo:PATH[?sample=1&shield=0|1]; several options join with '&' "
+    "ppo:PATH[?sample=1&shield=0|1] | rllib:DIR (an exported RLlib policy); "
+    "several options join with '&' "
     "(quote the spec in a shell)"
 )
 
@@ -119,18 +120,27 @@ def _eval(args: argparse.Namespace) -> None:
         )
         make_merger(args.merge)
         check_policies(policies)
+        if args.backend == "ray":
+            from cogmap_env.harness.ray_evaluation import import_ray
+
+            import_ray()
+        elif args.address:
+            raise ValueError("--address goes with --backend ray")
     except (*INPUT_ERRORS, argparse.ArgumentTypeError) as exc:
         fail("eval", exc)
     import multiprocessing
 
     workers = args.workers or multiprocessing.cpu_count()
+    where = f"{min(workers, len(jobs))} worker(s)"
+    if args.backend == "ray":
+        where = f"Ray ({args.address or f'a local instance of {workers} CPUs'})"
     n_scenarios = len({j.scenario for j in jobs})
     source = f"--world {args.world}" if args.world else f"suite {args.suite!r}"
     print(
         f"cogmap eval: {len(policies)} policies x {n_scenarios} scenarios ({source}) x "
         f"{args.episodes} episodes = {len(jobs):,} episodes of {args.steps:,} steps "
-        f"({args.steps / 10:,.0f} s of robot time each) on {min(workers, len(jobs))} "
-        f"worker(s); rows go to {args.out}/results.csv as episodes finish (Ctrl-C keeps them)",
+        f"({args.steps / 10:,.0f} s of robot time each) on {where}; "
+        f"rows go to {args.out}/results.csv as episodes finish (Ctrl-C keeps them)",
         file=sys.stderr,
         flush=True,
     )
@@ -144,6 +154,8 @@ def _eval(args: argparse.Namespace) -> None:
             out_dir=args.out,
             merge=args.merge,
             scenarios=scenarios,
+            backend=args.backend,
+            address=args.address,
         )
     except KeyboardInterrupt:
         print(f"interrupted: finished episodes are in {args.out}/results.csv", file=sys.stderr)
@@ -251,6 +263,17 @@ def build_parser() -> Parser:
     )
     ev.add_argument(
         "--workers", type=positive_int, default=None, help="parallel processes (default: CPUs)"
+    )
+    ev.add_argument(
+        "--backend",
+        default="local",
+        choices=["local", "ray"],
+        help="local: worker processes here; ray: one Ray task per episode (ray extra)",
+    )
+    ev.add_argument(
+        "--address",
+        default=None,
+        help="with --backend ray: the cluster ('auto' or HOST:PORT); none: a local instance",
     )
     ev.add_argument(
         "--merge",

@@ -286,6 +286,10 @@ class EvalReport:
     files: list[Path]
 
 
+#: Where `run_evaluation` runs episodes: local worker processes, or Ray tasks.
+BACKENDS = ("local", "ray")
+
+
 def plan(
     policies: list[str],
     suite_name: str = "default",
@@ -321,13 +325,23 @@ def run_evaluation(
     merge: str = "known_poses",
     progress: bool = True,
     scenarios: list[Scenario] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> EvalReport:
     """Run every policy on every scenario; write CSV, table and plots (see `evaluate`).
 
     Every policy and the suite are checked before the first episode. ``results.csv`` gets
     each row as its episode finishes, so an interrupted run (Ctrl-C) keeps what it did; its
     ``results.md`` then tables those rows. At the end the CSV is rewritten in job order.
+    `backend` "local" runs `workers` processes here; "ray" runs one Ray task per episode on
+    the cluster at `address` (None: a local Ray instance of `workers` CPUs), with the same rows.
     """
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; backends are {list(BACKENDS)}")
+    if backend == "ray":
+        from cogmap_env.harness.ray_evaluation import import_ray
+
+        import_ray()
     jobs = plan(policies, suite_name, episodes, max_cycles, sonar, odometry, merge, scenarios)
     check_policies(policies)
     out = Path(out_dir)
@@ -350,7 +364,12 @@ def run_evaluation(
                 f.flush()
                 bar.update()
 
-            if workers > 1 and len(jobs) > 1:
+            if backend == "ray":
+                from cogmap_env.harness.ray_evaluation import ray_map
+
+                for index, result in ray_map(run_job, jobs, address, workers):
+                    finish(index, result)
+            elif workers > 1 and len(jobs) > 1:
                 ctx = multiprocessing.get_context("spawn")
                 with ctx.Pool(min(workers, len(jobs))) as pool:
                     for index, result in pool.imap_unordered(_run_indexed, enumerate(jobs)):
@@ -400,6 +419,8 @@ def evaluate(
     merge: str = "known_poses",
     progress: bool = True,
     scenarios: list[Scenario] | None = None,
+    backend: str = "local",
+    address: str | None = None,
 ) -> list[dict[str, Any]]:
     """Run every policy on every scenario of the suite; write CSV, table and plots.
 
@@ -410,7 +431,7 @@ def evaluate(
     """
     return run_evaluation(
         policies, suite_name, episodes, max_cycles, workers, out_dir, sonar, odometry, merge,
-        progress, scenarios,
+        progress, scenarios, backend, address,
     ).rows  # fmt: skip
 
 
