@@ -1,4 +1,4 @@
-"""PPO explorer for cogmap_env: a thin script over `cogmap_env.training` (= `cogmap train`).
+"""PPO explorer for cogmap_env: a thin script over `cogmap_env.harness.training` (= `cogmap train`).
 
     python baselines/train_ppo.py --total-timesteps 2000000 --n-envs 4 --seed 0 --out runs/ppo0
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import sys
 
-from cogmap_env.training import main
+from cogmap_env.harness.training import main
 
 if __name__ == "__main__":
     sys.exit(main())

@@ -2,7 +2,7 @@
 5, item 1) on data the env generates (one file).
 
 A random-walking robot records, every few steps, the (s1, s2, theta, d) inputs and the true
-occupancy of its 14 x 14 local-grid cells in many worlds (`cogmap_env.mapping.sensor_data`).
+occupancy of its 14 x 14 local-grid cells in many worlds (`cogmap_env.harness.sensor_data`).
 The worlds are split: the held-out worlds are never seen in training. The network is trained
 with the paper's settings (logistic units, initial weights +/-0.001, learning rate 0.01,
 momentum 0.01, weight decay 0.001, weights capped at 1.75, cross-entropy) and compared with
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from cogmap_env.mapping.sensor_data import generate_samples
+from cogmap_env.harness.sensor_data import generate_samples
 from cogmap_env.mapping.sensor_models import cone_model
 from cogmap_env.mapping.sensor_network import INPUT_HIGH, INPUT_LOW, cross_entropy, roc_auc, train
 

@@ -27,11 +27,11 @@ from statistics import mean
 import numpy as np
 
 import cogmap_env
-from cogmap_env import metrics
 from cogmap_env.agents import make_policy, run_episode
-from cogmap_env.beam_model import BeamModel
-from cogmap_env.bundled_maps import BUNDLED
-from cogmap_env.sonar import sonar_model
+from cogmap_env.metric import scores as metrics
+from cogmap_env.metric.beam_model import BeamModel
+from cogmap_env.sim.sonar import sonar_model
+from cogmap_env.worlds.bundled import BUNDLED
 
 TARGETS = {"pioneer": (0.8, 0.05), "ideal": (0.95, 0.01)}
 

@@ -24,7 +24,7 @@ import cogmap_env
 from cogmap_env.agents import make_policy
 from cogmap_env.merging.hard_worlds import same_outer_walls, symmetric_room
 from cogmap_env.merging.inputs import MergeInput, cognitive_map_merge_input
-from cogmap_env.robot_map_model import mapper_robot_maps
+from cogmap_env.metric.robot_map_model import mapper_robot_maps
 
 CACHE = Path("/tmp/cogmap_merging_cache")
 #: The 8-robot episode of the merge_all timing.
@@ -171,7 +171,7 @@ if __name__ == "__main__":
 
 def wall_points(world_spec: str, seed: int, step: float = 0.05) -> np.ndarray:
     """Points every ``step`` m along the world's solid boundaries (world frame)."""
-    from cogmap_env.world_catalog import load_world
+    from cogmap_env.worlds.catalog import load_world
 
     w = load_world(make_world(world_spec), seed)
     out = []

@@ -12,12 +12,12 @@ import time
 
 import numpy as np
 
-from cogmap_env.metric_mapper import MetricMapper
-from cogmap_env.sonar import SONAR_PRESETS, SonarRing
-from cogmap_env.world_catalog import load_world
+from cogmap_env.metric.mapper import MetricMapper
+from cogmap_env.sim.sonar import SONAR_PRESETS, SonarRing
+from cogmap_env.worlds.catalog import load_world
 
 
-def drive(world, n: int, steps: int, rng: np.random.Generator) -> np.ndarray:  # noqa: ANN001
+def drive(world, n: int, steps: int, rng: np.random.Generator) -> np.ndarray:
     """(steps, n, 3) poses: 5 cm steps, turning away when the next step leaves free space."""
     poses = world.sample_poses(n, rng, separation=0.8)
     out = np.empty((steps, n, 3))
@@ -35,7 +35,7 @@ def drive(world, n: int, steps: int, rng: np.random.Generator) -> np.ndarray:  #
     return out
 
 
-def bench(world, n: int, steps: int, sonar: str, drift: bool) -> tuple[float, float, float]:  # noqa: ANN001
+def bench(world, n: int, steps: int, sonar: str, drift: bool) -> tuple[float, float, float]:
     rng = np.random.default_rng(0)
     true = drive(world, n, steps, rng)
     ring = SonarRing(world.segments, SONAR_PRESETS[sonar])

@@ -21,7 +21,7 @@ import numpy as np
 import cogmap_env
 from cogmap_env.agents.paper import PaperAgent
 from cogmap_env.merging.geometry import apply
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 #: (x0, y0, width, height, start heading rad) of each room's box.
 BOXES = [

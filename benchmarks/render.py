@@ -11,10 +11,10 @@ import time
 import numpy as np
 from PIL import Image
 
-from cogmap_env.metric_mapper import MetricMapper
+from cogmap_env.metric.mapper import MetricMapper
 from cogmap_env.rendering import Renderer
-from cogmap_env.sonar import SONAR_PRESETS, SonarRing
-from cogmap_env.world_catalog import load_world
+from cogmap_env.sim.sonar import SONAR_PRESETS, SonarRing
+from cogmap_env.worlds.catalog import load_world
 
 
 def main() -> None:

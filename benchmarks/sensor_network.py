@@ -1,7 +1,7 @@
 """The shipped neural sonar model vs the cone model: held-out quality and inference cost.
 
 Quality: cross-entropy (nats) and ROC-AUC on balanced local-grid cells freshly generated
-(`cogmap_env.mapping.sensor_data`) in generated worlds not used in training. Cost: one
+(`cogmap_env.harness.sensor_data`) in generated worlds not used in training. Cost: one
 LocalGrid update (196 cells: inputs, model, Bayes step) and one metric-map update through
 `network_sensor_model()` (best of several repeats, one core).
 Run: .venv/bin/python benchmarks/sensor_network.py [--steps 1500] [--seed 987]
@@ -14,21 +14,21 @@ import time
 
 import numpy as np
 
+from cogmap_env.harness.sensor_data import generate_samples
 from cogmap_env.mapping.local_grid import LocalGrid
-from cogmap_env.mapping.sensor_data import generate_samples
 from cogmap_env.mapping.sensor_models import cone_model
 from cogmap_env.mapping.sensor_network import (
     cross_entropy,
     load_default,
-    network_sensor_model,
     roc_auc,
 )
-from cogmap_env.occupancy import ConeModel, OccupancyGrid, update_grid
+from cogmap_env.metric.network_model import network_sensor_model
+from cogmap_env.metric.occupancy import ConeModel, OccupancyGrid, update_grid
 
 WORLDS = ["generated:rooms", "generated:obstacles", "generated:maze"]
 
 
-def best_time(fn, repeats: int = 5, number: int = 200) -> float:  # noqa: ANN001
+def best_time(fn, repeats: int = 5, number: int = 200) -> float:
     """Best mean seconds per call of ``fn()``."""
     fn()
     best = np.inf

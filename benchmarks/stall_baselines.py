@@ -1,6 +1,6 @@
 """Do the baselines stall? Coverage, collisions, distance and the longest stall per episode.
 
-Worlds: the issue-17 worlds (`tests/stall_worlds.py`: open hall, pillar hall, two rooms, ring
+Worlds: the issue-17 worlds (`tests/agents/stall_worlds.py`: open hall, pillar hall, two rooms, ring
 corridor, cluttered room), generated worlds of each family and, with ``--bundled``, the
 bundled maps. Per policy and world family: mean net coverage at the end, wall collisions,
 distance (m), the longest stretch of steps without a new coverage maximum (``stall``) and
@@ -23,9 +23,9 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-import cogmap_env  # noqa: E402
-from cogmap_env.agents import make_policy  # noqa: E402
-from tests.stall_worlds import WORLDS  # noqa: E402
+import cogmap_env
+from cogmap_env.agents import make_policy
+from tests.agents.stall_worlds import WORLDS
 
 FAMILIES = ("rooms", "obstacles", "maze")
 
@@ -98,7 +98,7 @@ def main() -> None:
     worlds = [(w, w) for w in args.worlds.split(",") if w]
     worlds += [(f"generated:{f}#{s}", f) for f in FAMILIES for s in range(args.world_seeds)]
     if args.bundled:
-        from cogmap_env.bundled_maps import BUNDLED
+        from cogmap_env.worlds.bundled import BUNDLED
 
         worlds += [(name, "bundled") for name in sorted(BUNDLED)]
     jobs = [

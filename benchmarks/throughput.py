@@ -23,7 +23,7 @@ import time
 import numpy as np
 
 import cogmap_env
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 #: Targets (env steps/s, N = 2, paper_two_robots): without and with the metric mapper.
 TARGET_NO_MAPPER = 8000.0

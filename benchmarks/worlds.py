@@ -13,9 +13,9 @@ import numpy as np
 
 def load_times() -> None:
     """Cold (parse) and cached load time, rectangles and segments of every bundled map."""
-    from cogmap_env.bundled_maps import BUNDLED, MAPS_DIR
-    from cogmap_env.map_loader import read_map_server
-    from cogmap_env.world_catalog import load_world
+    from cogmap_env.worlds.bundled import BUNDLED, MAPS_DIR
+    from cogmap_env.worlds.catalog import load_world
+    from cogmap_env.worlds.map_server import read_map_server
 
     read_map_server(MAPS_DIR / BUNDLED["aws_small_house"][0])  # JIT and imports warm
     print(f"{'map':<22} {'cold s':>7} {'cached s':>9} {'raster s':>9} {'rects':>6} {'segments':>8}")
@@ -39,7 +39,7 @@ def env_speed(steps: int, repeats: int = 3) -> None:
     """Env steps/s (2 robots, random full-speed actions drawn in advance, best of `repeats`)
     on each bundled map and the baseline, and the ratio to the baseline (paper_two_robots)."""
     import cogmap_env
-    from cogmap_env.bundled_maps import BUNDLED
+    from cogmap_env.worlds.bundled import BUNDLED
 
     print(
         f"\n{'world':<22} {'build s':>8} {'steps/s':>8} {'vs paper':>8}  (2 robots, {steps} steps)"

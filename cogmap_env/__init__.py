@@ -14,8 +14,8 @@ from cogmap_env.cogmap_v0 import env, parallel_env, raw_env
 from cogmap_env.compiling import install_notice
 from cogmap_env.env import CogMapEnv
 from cogmap_env.info_keys import EPISODE_INFO
-from cogmap_env.world import World, WorldError
-from cogmap_env.world_catalog import load_world, world_names
+from cogmap_env.worlds.catalog import load_world, world_names
+from cogmap_env.worlds.world import World, WorldError
 
 __all__ = [
     "EPISODE_INFO",

@@ -13,15 +13,16 @@ from gymnasium import spaces
 from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
-from cogmap_env import metrics, robot
-from cogmap_env.metric_mapper import MetricMapper
-from cogmap_env.occupancy import OccupancyGrid, egocentric_crop
-from cogmap_env.odometry import Odometry, OdometryModel, odometry_model
-from cogmap_env.physics import DEFAULT_SUBSTEPS, Physics
-from cogmap_env.rewards import RewardConfig, reward_config
-from cogmap_env.sonar import SonarModel, SonarRing, sonar_model
-from cogmap_env.world import START_CLEARANCE, World, WorldError
-from cogmap_env.world_catalog import is_family, load_world
+from cogmap_env import robot
+from cogmap_env.metric import scores
+from cogmap_env.metric.mapper import MetricMapper
+from cogmap_env.metric.occupancy import OccupancyGrid, egocentric_crop
+from cogmap_env.metric.rewards import RewardConfig, reward_config
+from cogmap_env.sim.odometry import Odometry, OdometryModel, odometry_model
+from cogmap_env.sim.physics import DEFAULT_SUBSTEPS, Physics
+from cogmap_env.sim.sonar import SonarModel, SonarRing, sonar_model
+from cogmap_env.worlds.catalog import is_family, load_world
+from cogmap_env.worlds.world import START_CLEARANCE, World, WorldError
 
 #: Cell size of the metric maps and the ground-truth raster (m).
 MAP_RESOLUTION = 0.1
@@ -123,7 +124,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
     within the Pioneer's acceleration limits.
 
     Infos (per robot, every step): coverage (net correctly known share of the reachable
-    free cells, see `cogmap_env.metric_mapper`), coverage_area (m^2), explored, false_free
+    free cells, see `cogmap_env.metric.mapper`), coverage_area (m^2), explored, false_free
     (SOLID cells labelled free / SOLID cells labelled), step, collisions, wall_collisions,
     distance (m), team_collisions, team_distance, and
     ``start_pose`` with ``share_start_poses``. The last step of an episode adds
@@ -133,7 +134,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
     key of Gymnasium's and SB3's episode-statistics wrappers.
 
     Args:
-        world: a world name (see ``cogmap_env.world_catalog.world_names()`` or
+        world: a world name (see ``cogmap_env.worlds.catalog.world_names()`` or
             ``cogmap worlds``), a family member such as ``"generated:rooms"``, a YAML/JSON
             world file or map_server YAML path, ``"bitmap:plan.png?resolution=0.05"``, or a
             ``World``.
@@ -156,7 +157,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
             "map": uint8 (1, map_size, map_size)}``, an egocentric heading-up crop of the
             robot's own occupancy grid (0 occupied, 127 unknown, 255 free).
         map_size: side of the "dict" map crop in cells of 0.1 m.
-        reward: a dict of `cogmap_env.rewards.RewardConfig` fields or a config:
+        reward: a dict of `cogmap_env.metric.rewards.RewardConfig` fields or a config:
             ``coverage`` (per m^2 of newly known free space, 1.0), ``collision`` (penalty per
             contact begun, 0.5), ``time`` (cost per step, 0.01), ``shared`` (team reward to
             every robot, True; False: each robot its own gain and collisions).
@@ -168,9 +169,9 @@ class CogMapEnv(ParallelEnv, EzPickle):
             ``evaluate(robot_maps, true_start_poses, truth) -> dict``.
         merge_every: with a merger, also merge every this many steps (0: at the end only).
         sensor_model: inverse sensor model of the metric maps (default:
-            ``cogmap_env.beam_model.BeamModel.for_sonar(sonar)``), e.g.
-            ``cogmap_env.occupancy.ConeModel()`` (the Elfes cone, which clears through walls)
-            or ``cogmap_env.mapping.sensor_network.network_sensor_model()``.
+            ``cogmap_env.metric.beam_model.BeamModel.for_sonar(sonar)``), e.g.
+            ``cogmap_env.metric.occupancy.ConeModel()`` (the Elfes cone, which clears through walls)
+            or ``cogmap_env.metric.network_model.network_sensor_model()``.
         share_start_poses: put each robot's start pose in robot 0's start frame into its
             infos (``start_pose``: x, y, theta), for agents that coordinate; off by default,
             since it is knowledge a real team would need to measure.
@@ -258,7 +259,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         ):
             raise ValueError(
                 "sensor_model must be None or an inverse sensor model with update() and "
-                f"reach() (e.g. cogmap_env.occupancy.ConeModel()), got {sensor_model!r:.60}"
+                f"reach() (e.g. cogmap_env.metric.occupancy.ConeModel()), got {sensor_model!r:.60}"
             )
         if resample_world and not (isinstance(world, str) and is_family(world)):
             raise ValueError(
@@ -552,7 +553,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         """The metrics of the episode so far (the ``episode`` info of its last step).
 
         Keys: coverage (net correctly known share of the reachable free cells, see
-        `cogmap_env.metric_mapper`), coverage_area (m^2), obstacle_recall (share of the
+        `cogmap_env.metric.mapper`), coverage_area (m^2), obstacle_recall (share of the
         obstacle faces next to seen free cells that the map marks occupied within one cell),
         false_free (SOLID cells labelled free / SOLID cells labelled), wrong_free_area (m^2
         of walls, obstacles and unreachable space labelled free), map_coverage (share of
@@ -563,7 +564,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         """
         m = self.mapper
         labels = m.merged_map().labels()
-        summary = metrics.episode_summary(
+        summary = scores.episode_summary(
             self._coverage_series, labels, self.truth, explored=m.explored
         )
         summary["map_coverage"] = summary["coverage"]  # labels of the final merged map
@@ -592,8 +593,8 @@ class CogMapEnv(ParallelEnv, EzPickle):
         second transform explains nearly as well (a symmetric room's twin) are refused
         (`merge.GRID_OPTIONS`): neither accepted a wrong merge in `benchmarks/merging.py`.
         """
-        from cogmap_env.occupancy import ConeModel
-        from cogmap_env.robot_map_model import mapper_robot_maps
+        from cogmap_env.metric.occupancy import ConeModel
+        from cogmap_env.metric.robot_map_model import mapper_robot_maps
 
         report = self.merger.evaluate(mapper_robot_maps(self.mapper), self.start_poses, self.truth)
         if report.get("merge_accepted", 1.0) < 1.0:
@@ -649,13 +650,14 @@ class CogMapEnv(ParallelEnv, EzPickle):
 def make_merger(merge: Any) -> Any:
     """The merger for the env's `merge` option: None for "known_poses".
 
-    "topological" gives `cogmap_env.merging.TopologicalMerger()`; any other object must have
-    ``evaluate(robot_maps, true_start_poses, truth) -> dict`` (the ``merge_*`` report).
+    "topological" gives `cogmap_env.metric.topological_merger.TopologicalMerger()`; any other
+    object must have ``evaluate(robot_maps, true_start_poses, truth) -> dict`` (the ``merge_*``
+    report).
     """
     if merge == "known_poses" or merge is None:
         return None
     if merge == "topological":
-        from cogmap_env.merging import TopologicalMerger
+        from cogmap_env.metric.topological_merger import TopologicalMerger
 
         return TopologicalMerger()
     if isinstance(merge, str) or not hasattr(merge, "evaluate"):

@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 
 from cogmap_env.env import CogMapEnv
-from cogmap_env.occupancy import OccupancyGrid
+from cogmap_env.metric.occupancy import OccupancyGrid
 
 
 class _GroundTruth:

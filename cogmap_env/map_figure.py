@@ -25,7 +25,7 @@ import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
 from cogmap_env.robot import FOOTPRINT
-from cogmap_env.world import SOLID
+from cogmap_env.worlds.world import SOLID
 
 #: Cell colours (RGB) of the figure.
 FIG_FREE = (255, 255, 255)

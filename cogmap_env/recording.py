@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 from PIL import Image
 
-from cogmap_env.occupancy import FREE_LOGODDS, OCCUPIED_LOGODDS, OccupancyGrid
+from cogmap_env.metric.occupancy import FREE_LOGODDS, OCCUPIED_LOGODDS, OccupancyGrid
 
 
-def _imageio():  # noqa: ANN202 - module
+def _imageio():
     try:
         import imageio.v2 as imageio
     except ImportError as exc:

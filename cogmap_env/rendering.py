@@ -19,9 +19,9 @@ import numpy as np
 from PIL import Image, ImageDraw
 
 from cogmap_env.map_figure import FIG_WALL_LINE, PATH_COLOURS, font, text_size
-from cogmap_env.occupancy import FREE_LOGODDS, OCCUPIED_LOGODDS, OccupancyGrid
+from cogmap_env.metric.occupancy import FREE_LOGODDS, OCCUPIED_LOGODDS, OccupancyGrid
 from cogmap_env.robot import FOOTPRINT, SONAR_CONE, SONAR_MAX_RANGE, SONAR_POSES
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 #: Robot colours (RGB), cycled (the map figure's path colours).
 ROBOT_COLOURS = PATH_COLOURS
@@ -195,7 +195,7 @@ class Renderer:
             self._draw_robot(draw, pose, ROBOT_COLOURS[i % len(ROBOT_COLOURS)], filled=True)
         return img
 
-    def _cones(self, pose: np.ndarray, ranges: np.ndarray):  # noqa: ANN202 - generator
+    def _cones(self, pose: np.ndarray, ranges: np.ndarray):
         c, s = math.cos(pose[2]), math.sin(pose[2])
         origins = pose[:2] + SONAR_POSES[:, :2] @ np.array([[c, s], [-s, c]])
         angles = self._cone_angles + pose[2]

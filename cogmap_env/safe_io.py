@@ -19,7 +19,7 @@ from typing import Any
 import yaml
 
 #: Largest world file (YAML/JSON) read (bytes): 64 MiB, some 4 million rectangles' worth of
-#: text, far above `cogmap_env.world.MAX_RECTANGLES`.
+#: text, far above `cogmap_env.worlds.world.MAX_RECTANGLES`.
 MAX_WORLD_FILE_BYTES = 64 * 1024 * 1024
 #: Largest map_server YAML read (bytes).
 MAX_MAP_YAML_BYTES = 1024 * 1024

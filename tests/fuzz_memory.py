@@ -17,14 +17,14 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-import numpy as np  # noqa: E402
-from fuzz_support import classify, write_report  # noqa: E402
-from hypothesis import HealthCheck, given, settings  # noqa: E402
-from hypothesis import strategies as st  # noqa: E402
+import numpy as np
+from fuzz_support import classify, write_report
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
-import cogmap_env  # noqa: E402
-from cogmap_env import World  # noqa: E402
-from cogmap_env.map_loader import read_map_server  # noqa: E402
+import cogmap_env
+from cogmap_env import World
+from cogmap_env.worlds.map_server import read_map_server
 
 #: Address space allowed beyond what the process has mapped after its imports (bytes).
 HEADROOM = 1536 * 1024 * 1024

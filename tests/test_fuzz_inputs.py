@@ -27,13 +27,13 @@ from PIL import Image
 
 import cogmap_env
 from cogmap_env import World
-from cogmap_env.map_loader import read_map_server
-from cogmap_env.physics import Physics
-from cogmap_env.world import POSE_CLEARANCE, POSE_SEPARATION
+from cogmap_env.sim.physics import Physics
+from cogmap_env.worlds.map_server import read_map_server
+from cogmap_env.worlds.world import POSE_CLEARANCE, POSE_SEPARATION
 
 sys.path.insert(0, str(Path(__file__).parent))
-import fuzz_support  # noqa: E402
-from fuzz_support import classify  # noqa: E402
+import fuzz_support
+from fuzz_support import classify
 
 HERE = Path(__file__).parent
 

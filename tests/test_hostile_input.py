@@ -13,9 +13,9 @@ from PIL import Image
 
 import cogmap_env
 from cogmap_env import World, WorldError
-from cogmap_env.map_loader import read_map_server
 from cogmap_env.robot import BODY_RADIUS
-from cogmap_env.world import POSE_CLEARANCE
+from cogmap_env.worlds.map_server import read_map_server
+from cogmap_env.worlds.world import POSE_CLEARANCE
 
 
 def _env(world, **kw):

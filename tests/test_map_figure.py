@@ -9,8 +9,8 @@ from PIL import Image
 
 import cogmap_env
 from cogmap_env.agents import make_policy, run_episode
-from cogmap_env.cli import main
-from cogmap_env.evaluation import Scenario, run_evaluation
+from cogmap_env.harness.cli import main
+from cogmap_env.harness.evaluation import Scenario, run_evaluation
 from cogmap_env.map_figure import (
     FIG_FALSE_FREE,
     FIG_FREE,
@@ -24,7 +24,7 @@ from cogmap_env.map_figure import (
     merged_map_figure,
 )
 from cogmap_env.rendering import BAND, Renderer, stamp_status, status_text
-from cogmap_env.world import FREE, SOLID, World
+from cogmap_env.worlds.world import FREE, SOLID, World
 
 WORLD = World.from_dict(
     {
@@ -53,7 +53,7 @@ def has(img: np.ndarray, colour: tuple[int, int, int]) -> np.ndarray:
     return np.all(img == np.array(colour, np.uint8), axis=-1)
 
 
-def map_box(img: np.ndarray, lay) -> np.ndarray:  # noqa: ANN001
+def map_box(img: np.ndarray, lay) -> np.ndarray:
     t, left = lay.map_top, lay.map_left
     return img[t : t + lay.map_height, left : left + lay.map_width]
 

@@ -77,7 +77,7 @@ def test_paper_agent_and_demo_run_without_the_extras(tmp_path):
         "import sys\n"
         "for m in ('matplotlib', 'imageio', 'pygame', 'torch', 'stable_baselines3'):\n"
         "    sys.modules[m] = None\n"
-        "from cogmap_env.cli import main\n"
+        "from cogmap_env.harness.cli import main\n"
         f"main(['demo', '--steps', '40', '--frame-every', '20', '--out', {str(tmp_path)!r}])\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
@@ -138,7 +138,7 @@ def test_bad_policy_options_are_named(spec, message):
 
 # ------------------------------------------------------------------ cogmap eval and the CLI
 def _cli(*argv: str) -> int:
-    from cogmap_env.cli import main
+    from cogmap_env.harness.cli import main
 
     try:
         main(list(argv))
@@ -195,7 +195,7 @@ def test_eval_prints_its_plan_and_leaves_columns_past_the_episode_empty(tmp_path
 def test_eval_without_matplotlib_does_not_claim_a_plot(tmp_path):
     code = (
         "import sys\nsys.modules['matplotlib'] = None\n"
-        "from cogmap_env.cli import main\n"
+        "from cogmap_env.harness.cli import main\n"
         f"main(['eval', '--policy', 'random', '--suite', 'quick', '--episodes', '1', "
         f"'--steps', '5', '--workers', '1', '--out', {str(tmp_path)!r}])\n"
     )
@@ -212,7 +212,7 @@ def test_interrupted_eval_keeps_finished_episodes(tmp_path):
     out = tmp_path / "eval"
     argv = ["eval", "--policy", "random", "--suite", "quick", "--episodes", "200"]
     argv += ["--steps", "50", "--workers", "1", "--out", str(out)]
-    code = f"from cogmap_env.cli import main\nmain({argv!r})\n"
+    code = f"from cogmap_env.harness.cli import main\nmain({argv!r})\n"
     proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True)
     csv_path = out / "results.csv"
     deadline = time.monotonic() + 120
@@ -230,7 +230,7 @@ def test_interrupted_eval_keeps_finished_episodes(tmp_path):
 
 
 def test_cli_help_lists_suites_policies_and_defaults(capsys):
-    from cogmap_env.cli import build_parser
+    from cogmap_env.harness.cli import build_parser
 
     assert _cli("eval", "--help") == 0
     text = " ".join(capsys.readouterr().out.split())
@@ -246,8 +246,8 @@ def test_cli_help_lists_suites_policies_and_defaults(capsys):
 def test_image_worlds_and_user_world_labels(tmp_path):
     from PIL import Image
 
-    from cogmap_env.world import WorldError
-    from cogmap_env.world_catalog import describe_worlds
+    from cogmap_env.worlds.catalog import describe_worlds
+    from cogmap_env.worlds.world import WorldError
 
     img = np.full((40, 60), 255, dtype=np.uint8)
     img[15:25, 25:35] = 0
@@ -305,7 +305,7 @@ def test_compile_notice_only_when_a_kernel_compiles(tmp_path):
 
 # ------------------------------------------------------------------ small things
 def test_rewards_carry_no_float_noise():
-    from cogmap_env.rewards import RewardConfig
+    from cogmap_env.metric.rewards import RewardConfig
 
     assert RewardConfig(time=0.0).rewards([1.7e-18, 0.0], [0, 0]) == [0.0, 0.0]
     own = RewardConfig(time=0.0, shared=False).rewards([0.1 + 0.2 - 0.3, 0.01], [0, 0])
@@ -333,7 +333,7 @@ def test_env_docstring_documents_every_argument():
 
 def test_coordinated_policies_get_the_start_poses_they_read():
     from cogmap_env.agents import needs_start_poses
-    from cogmap_env.evaluation import Job, Scenario, run_job
+    from cogmap_env.harness.evaluation import Job, Scenario, run_job
 
     assert needs_start_poses(make_policy("frontier?coordinate=1"))
     assert needs_start_poses(make_policy("paper?share_maps=start_poses"))

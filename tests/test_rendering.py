@@ -7,12 +7,12 @@ import math
 import numpy as np
 from PIL import Image
 
-from cogmap_env.beam_model import BeamModel
-from cogmap_env.metric_mapper import MetricMapper
+from cogmap_env.metric.beam_model import BeamModel
+from cogmap_env.metric.mapper import MetricMapper
 from cogmap_env.recording import map_image, save_gif, save_map_png
 from cogmap_env.rendering import HumanWindow, Renderer
-from cogmap_env.sonar import SONAR_PRESETS, SonarRing
-from cogmap_env.world import World
+from cogmap_env.sim.sonar import SONAR_PRESETS, SonarRing
+from cogmap_env.worlds.world import World
 
 WORLD = World.from_dict(
     {

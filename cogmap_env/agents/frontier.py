@@ -54,8 +54,9 @@ from cogmap_env.agents.grid_planning import (
     traversal_cost,
 )
 from cogmap_env.agents.reactive import SafetyFilter, avoid, heading_error, keep_off_flanks
-from cogmap_env.beam_model import BeamModel
-from cogmap_env.occupancy import OccupancyGrid, SensorModel, update_grid
+from cogmap_env.metric.beam_model import BeamModel
+from cogmap_env.metric.occupancy import OccupancyGrid, SensorModel, update_grid
+from cogmap_env.observation import POSE, SONAR
 
 Pose = tuple[float, float, float]
 
@@ -94,7 +95,7 @@ def _clear_no_echo(L, ox, oy, res, pose, ranges, sonar_poses, no_echo, reach, l_
 
 
 class FrontierSonarModel:
-    """The frontier agent's inverse sonar model (a `cogmap_env.occupancy.SensorModel`):
+    """The frontier agent's inverse sonar model (a `cogmap_env.metric.occupancy.SensorModel`):
     echoes through `BeamModel` (rays across the cone's middle `clear_cone`, occluded by
     cells held occupied), no-echo readings through an occluded clearing of their own.
 
@@ -285,7 +286,7 @@ class Frontier:
         for a, obs in observations.items():
             r = self._robots[a]
             wanted = self._drive(r, obs)
-            out[a] = r.safety.filter(obs[:16], r.pose, wanted).astype(np.float32)
+            out[a] = r.safety.filter(obs[SONAR], r.pose, wanted).astype(np.float32)
         return out
 
     def maps(self) -> dict[str, OccupancyGrid]:
@@ -313,8 +314,8 @@ class Frontier:
         if r is None:
             grid = OccupancyGrid.centred((0.0, 0.0), 4.0, self.resolution, frame=f"odom:{agent}")
             r = self._robots[agent] = _Robot(grid)
-        r.pose = np.asarray(obs[16:19], dtype=np.float64)
-        update_grid(r.grid, r.pose, np.asarray(obs[:16], dtype=np.float64), self.model)
+        r.pose = np.asarray(obs[POSE], dtype=np.float64)
+        update_grid(r.grid, r.pose, np.asarray(obs[SONAR], dtype=np.float64), self.model)
         self._clear_footprint(r.grid, r.pose)
         r.since_plan += 1
         r.history.append(r.pose[:2].copy())
@@ -457,7 +458,7 @@ class Frontier:
     # ------------------------------------------------------------------ control
     def _drive(self, r: _Robot, obs: np.ndarray) -> np.ndarray:
         cfg = self.config
-        sonar = obs[:16]
+        sonar = obs[SONAR]
         if r.recover > 0:
             r.recover -= 1
             return self._back_off(sonar)

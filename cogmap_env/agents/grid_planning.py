@@ -1,6 +1,6 @@
 """Grid planning helpers for the frontier agent: cropping, traversal costs, Dijkstra, frontiers.
 
-All arrays are [iy, ix] like `cogmap_env.occupancy`; cells are given as (ix, iy) pairs.
+All arrays are [iy, ix] like `cogmap_env.metric.occupancy`; cells are given as (ix, iy) pairs.
 Distances from `distance_field` are in cells weighted by the traversal cost (multiply by the
 resolution for metres).
 """
@@ -12,7 +12,7 @@ import math
 import numba
 import numpy as np
 
-from cogmap_env.occupancy import FREE_LABEL, OCCUPIED_LABEL, UNKNOWN_LABEL, OccupancyGrid
+from cogmap_env.metric.occupancy import FREE_LABEL, OCCUPIED_LABEL, UNKNOWN_LABEL, OccupancyGrid
 
 _DY = np.array([-1, -1, -1, 0, 0, 1, 1, 1], dtype=np.int64)
 _DX = np.array([-1, 0, 1, -1, 1, -1, 0, 1], dtype=np.int64)

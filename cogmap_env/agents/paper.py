@@ -51,6 +51,7 @@ from cogmap_env.agents.reactive import (
 from cogmap_env.mapping.cognitive_map import CognitiveMap
 from cogmap_env.mapping.corners import extract_corner_map
 from cogmap_env.mapping.topological_graph import shortest_path, waypoints
+from cogmap_env.observation import POSE, SONAR, TURN_RATE
 from cogmap_env.robot import SONAR_POSES
 
 EXPLORE, FOLLOW, PLAN, GOTO, ESCAPE = "explore", "follow", "plan", "goto", "escape"
@@ -293,9 +294,9 @@ class PaperRobot:
 
     # ------------------------------------------------------------------ step
     def act(self, obs: np.ndarray) -> np.ndarray:
-        sonar = np.asarray(obs[:16], dtype=np.float64)
-        odom = np.asarray(obs[16:19], dtype=np.float64)
-        pose = self.estimate.update(sonar, odom, float(obs[20]), self.cmap)
+        sonar = np.asarray(obs[SONAR], dtype=np.float64)
+        odom = np.asarray(obs[POSE], dtype=np.float64)
+        pose = self.estimate.update(sonar, odom, float(obs[TURN_RATE]), self.cmap)
         self.cmap.update(sonar, pose)
         self._visit(pose)
         self.timer += 1

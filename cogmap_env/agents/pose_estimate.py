@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING
+from typing import Protocol
 
 import numpy as np
 
@@ -21,8 +21,16 @@ from cogmap_env.agents.reactive import PAIR_BASELINE, SIDE_OFFSET, SIDE_PAIRS, h
 from cogmap_env.mapping.cognitive_map import CognitiveMap
 from cogmap_env.mapping.line_fitting import quarter_mean
 
-if TYPE_CHECKING:
-    from cogmap_env.agents.paper import PaperConfig
+
+class PoseTuning(Protocol):
+    """The tuning `PoseEstimate` reads (the agent's `PaperConfig` has these fields)."""
+
+    heading_range: float
+    axis_samples: int
+    axis_heading_sd: float
+    position_gain: float
+    position_window: float
+    position_range: float
 
 
 def side_pair_walls(sonar: np.ndarray, reach: float) -> Iterator[tuple[float, float, float]]:
@@ -41,12 +49,12 @@ class PoseEstimate:
     """One robot's pose estimate (x, y m, theta rad; the frame of its start pose).
 
     `update` takes each step's sonar ranges (m), odometry pose and measured turn rate
-    (rad/s) and returns the corrected pose; the tuning comes from the agent's `PaperConfig`
-    (heading_range, axis_samples, axis_heading_sd, position_gain, position_window,
+    (rad/s) and returns the corrected pose; the tuning (`PoseTuning`) comes from the agent's
+    `PaperConfig` (heading_range, axis_samples, axis_heading_sd, position_gain, position_window,
     position_range).
     """
 
-    config: PaperConfig
+    config: PoseTuning
     pose: np.ndarray = field(default_factory=lambda: np.zeros(3))
     heading_filter: HeadingFilter = field(default_factory=HeadingFilter)
     _odom: np.ndarray | None = None

@@ -18,14 +18,10 @@ from typing import Any
 
 import numpy as np
 
+from cogmap_env.agents.ppo_format import REPEAT_ATTRIBUTE, SHIELD_ATTRIBUTE
 from cogmap_env.agents.shield import Shield
 
 SPEC_PREFIX = "ppo:"
-#: Model attributes (saved in the .zip by SB3) set by ``train_ppo.py --shield`` and
-#: ``--action-repeat``.
-SHIELD_ATTRIBUTE = "cogmap_shield"
-REPEAT_ATTRIBUTE = "cogmap_action_repeat"
-_INSTALL_HINT = "PPO policies need stable-baselines3 and torch: pip install cogmap-env[train]"
 
 
 class PPOPolicy:

@@ -39,6 +39,12 @@ import numpy as np
 
 from cogmap_env import safe_io
 
+#: Model attributes (saved in the .zip by SB3) set by ``train_ppo.py --shield`` and
+#: ``--action-repeat``.
+SHIELD_ATTRIBUTE = "cogmap_shield"
+REPEAT_ATTRIBUTE = "cogmap_action_repeat"
+_INSTALL_HINT = "PPO policies need stable-baselines3 and torch: pip install cogmap-env[train]"
+
 FORMAT = "cogmap-ppo-policy"
 VERSION = 1
 #: Largest settings JSON, SB3 ``data`` member and weights file read (bytes).
@@ -170,8 +176,6 @@ def _import_sb3() -> Any:
         import torch
         from stable_baselines3.common import policies
     except ImportError as exc:
-        from cogmap_env.agents.ppo import _INSTALL_HINT
-
         raise ImportError(_INSTALL_HINT) from exc
     return torch, policies
 
@@ -251,7 +255,7 @@ def _npz_arrays(data: bytes, src: str) -> dict[str, np.ndarray]:
             return {key: npz[key] for key in npz.files}
     except PolicyFileError:
         raise
-    except Exception as exc:  # noqa: BLE001 - any failure of a malformed file is refused
+    except Exception as exc:
         raise PolicyFileError(f"{src}: not a valid .npz of arrays: {exc}") from None
 
 
@@ -311,9 +315,7 @@ def save_policy(
 ) -> Path:
     """Write `model` (an SB3 PPO, or its ``.policy``) as ``<stem>.json`` + ``<stem>.npz``;
     returns the .json path. `shield`/`action_repeat` default to the model's attributes
-    set by ``train_ppo.py`` (`cogmap_env.agents.ppo.SHIELD_ATTRIBUTE`, `REPEAT_ATTRIBUTE`)."""
-    from cogmap_env.agents.ppo import REPEAT_ATTRIBUTE, SHIELD_ATTRIBUTE
-
+    set by ``train_ppo.py`` (`SHIELD_ATTRIBUTE`, `REPEAT_ATTRIBUTE`)."""
     network = getattr(model, "policy", model)
     if shield is None:
         shield = bool(getattr(model, SHIELD_ATTRIBUTE, False))
@@ -386,7 +388,7 @@ def read_zip(path: str | Path) -> tuple[dict[str, Any], dict[str, np.ndarray]]:
         raise PolicyFileError(f"{src}: 'data' must be a JSON object")
     try:
         state = torch.load(io.BytesIO(pth), map_location="cpu", weights_only=True)
-    except Exception as exc:  # noqa: BLE001 - weights_only refuses any non-tensor object
+    except Exception as exc:
         raise PolicyFileError(
             f"{src}: policy.pth is not plain tensors (refused, nothing unpickled): {exc}"
         ) from None

@@ -8,6 +8,7 @@ import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
 from cogmap_env.agents.reactive import SafetyFilter, avoid, heading_error, keep_off_flanks
+from cogmap_env.observation import HEADING, POSE, SONAR
 
 
 class RandomWalkController:
@@ -23,7 +24,7 @@ class RandomWalkController:
         self.safety = SafetyFilter()
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        sonar, heading = obs[:16], float(obs[18])
+        sonar, heading = obs[SONAR], float(obs[HEADING])
         self.hold -= 1
         if self.hold <= 0:
             self.target = heading + self.rng.uniform(-math.pi, math.pi)
@@ -31,11 +32,11 @@ class RandomWalkController:
         escape = avoid(sonar)
         if escape is not None:
             self.hold = 0
-            return self.safety.filter(sonar, obs[16:19], escape)
+            return self.safety.filter(sonar, obs[POSE], escape)
         err = heading_error(self.target, heading)
         turn = float(np.clip(2.0 * err + keep_off_flanks(sonar), -1.0, 1.0))
         speed = max(0.0, math.cos(err)) * min(1.0, (float(np.min(sonar[2:6])) - 0.3) / 1.0)
-        return self.safety.filter(sonar, obs[16:19], np.array([max(speed, 0.0), turn]))
+        return self.safety.filter(sonar, obs[POSE], np.array([max(speed, 0.0), turn]))
 
 
 class RandomWalk(ControllerTeam):

@@ -12,9 +12,7 @@ from typing import Any
 import numpy as np
 
 from cogmap_env.agents.reactive import SafetyFilter
-
-#: Slices of the vector observation: sonar ranges (m) and odometry pose (x, y m, theta rad).
-SONAR, POSE = slice(0, 16), slice(16, 19)
+from cogmap_env.observation import POSE, SONAR
 
 
 def vector_of(observation: Any) -> np.ndarray:

@@ -16,6 +16,7 @@ from cogmap_env.agents.reactive import (
     keep_off_flanks,
     side_wall,
 )
+from cogmap_env.observation import POSE, SONAR
 from cogmap_env.robot import SONAR_POSES
 
 
@@ -62,7 +63,7 @@ class WallFollowerController:
         self._laps = 0
 
     def act(self, obs: np.ndarray) -> np.ndarray:
-        sonar, pose = obs[:16], np.asarray(obs[16:19], dtype=np.float64)
+        sonar, pose = obs[SONAR], np.asarray(obs[POSE], dtype=np.float64)
         if self._leave is not None:
             start, heading = self._leave
             self._leave_steps += 1

@@ -8,6 +8,8 @@ import sys
 from pathlib import Path
 from typing import Any, NoReturn
 
+from cogmap_env.harness.arguments import Parser
+
 #: Errors of bad input (names, options, files): one line on stderr and exit status 2.
 INPUT_ERRORS = (ValueError, FileNotFoundError, ImportError, OSError)
 
@@ -18,14 +20,6 @@ POLICY_HELP = (
     "ppo:PATH[?sample=1&shield=0|1]; several options join with '&' "
     "(quote the spec in a shell)"
 )
-
-
-class Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line on stderr and exit status 2."""
-
-    def error(self, message: str) -> NoReturn:
-        """Print ``PROG: error: MESSAGE (see PROG --help)`` and exit with status 2."""
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
 def fail(command: str, exc: BaseException) -> NoReturn:
@@ -98,7 +92,7 @@ def _demo(args: argparse.Namespace) -> None:
 
 def _eval(args: argparse.Namespace) -> None:
     from cogmap_env.env import make_merger
-    from cogmap_env.evaluation import (
+    from cogmap_env.harness.evaluation import (
         check_policies,
         markdown_table,
         plan,
@@ -173,7 +167,7 @@ def _render(args: argparse.Namespace) -> None:
 def _compile(args: argparse.Namespace) -> None:
     import time
 
-    from cogmap_env.compiling import warm_up
+    from cogmap_env.harness.warm_up import warm_up
 
     start = time.perf_counter()
     print("compiling (or loading) the numba kernels of the env and the agents...", flush=True)
@@ -182,14 +176,14 @@ def _compile(args: argparse.Namespace) -> None:
 
 
 def _train(argv: list[str]) -> int:
-    from cogmap_env.training import main as train_main
+    from cogmap_env.harness.training import main as train_main
 
     return train_main(argv)
 
 
 def build_parser() -> Parser:
     """The `cogmap` argument parser (`train` and `worlds` parse their own arguments)."""
-    from cogmap_env.evaluation import SUITES
+    from cogmap_env.harness.evaluation import SUITES
 
     formatter = argparse.ArgumentDefaultsHelpFormatter
     parser = Parser(prog="cogmap", description=__doc__)
@@ -282,7 +276,7 @@ def main(argv: list[str] | None = None) -> None:
     if argv and argv[0] == "train":
         sys.exit(_train(argv[1:]))
     if argv and argv[0] == "worlds":
-        from cogmap_env.world_catalog import worlds_command
+        from cogmap_env.worlds.catalog import worlds_command
 
         sys.exit(worlds_command(argv[1:]))
     args = build_parser().parse_args(argv)

@@ -76,7 +76,7 @@ class Scenario:
 
 
 def _bundled_names() -> list[str]:
-    from cogmap_env.bundled_maps import BUNDLED
+    from cogmap_env.worlds.bundled import BUNDLED
 
     return sorted(BUNDLED)
 
@@ -122,7 +122,7 @@ def world_scenarios(worlds: list[str], robots: list[int]) -> list[Scenario]:
     A "#k" suffix on a family spec is its world seed. Every world is loaded once here, so a
     bad name or file fails before any episode runs (``WorldError``).
     """
-    from cogmap_env.world_catalog import load_world
+    from cogmap_env.worlds.catalog import load_world
 
     scenarios = []
     for spec in worlds:

@@ -36,7 +36,7 @@ from pettingzoo import ParallelEnv
 
 from cogmap_env.env import CogMapEnv
 from cogmap_env.info_keys import EPISODE_INFO  # noqa: F401 - re-exported
-from cogmap_env.world_catalog import is_family
+from cogmap_env.worlds.catalog import is_family
 from cogmap_env.wrappers import ActionRepeat, SafetyShield
 
 try:
@@ -45,7 +45,7 @@ try:
     from supersuit.vector.multiproc_vec import ProcConcatVec
 except ImportError as exc:  # pragma: no cover - depends on the installed extras
     raise ImportError(
-        "cogmap_env.sb3_vec_env needs stable-baselines3 and supersuit: "
+        "cogmap_env.harness.sb3_vec_env needs stable-baselines3 and supersuit: "
         "pip install cogmap-env[train]"
     ) from exc
 

@@ -23,8 +23,9 @@ from cogmap_env.agents.random_walk import RandomWalk
 from cogmap_env.mapping.local_grid import LocalGrid
 from cogmap_env.mapping.sensor_models import sensor_inputs
 from cogmap_env.mapping.sensor_network import _inside
+from cogmap_env.observation import SONAR
 from cogmap_env.robot import FOOTPRINT
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 #: (N, 2) robot-frame centres of the local-grid cells outside the robot body (m).
 CELLS = LocalGrid().cell_xy[~_inside(LocalGrid().cell_xy, FOOTPRINT)]
@@ -70,7 +71,7 @@ def world_samples(
         c, s = np.cos(th), np.sin(th)
         wx = x + c * CELLS[:, 0] - s * CELLS[:, 1]
         wy = y + s * CELLS[:, 0] + c * CELLS[:, 1]
-        xs.append(sensor_inputs(obs["robot_0"][:16], CELLS))
+        xs.append(sensor_inputs(obs["robot_0"][SONAR], CELLS))
         ys.append(truth_world.solid_at(wx, wy))
     env.close()
     if not xs:

@@ -3,7 +3,7 @@
 Every robot of every env copy is one stable-baselines3 env index (SuperSuit
 ``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``, one copy per worker process), so
 the robots share the policy's parameters. The reward is the env's: merged-map coverage gain
-(m^2) minus collision penalty and time cost. `cogmap_env.sb3_vec_env.SuperSuitFix` makes the
+(m^2) minus collision penalty and time cost. `cogmap_env.harness.sb3_vec_env.SuperSuitFix` makes the
 run reproducible from ``--seed`` and lets SB3 bootstrap ``max_cycles`` truncations.
 
 Unit of ``--total-timesteps`` and ``--checkpoint-freq``: decisions (SB3 timesteps), one
@@ -48,7 +48,7 @@ def _positive(text: str) -> int:
 
 def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     """The arguments of `cogmap train` (exit status 2 with one line for bad input)."""
-    from cogmap_env.cli import Parser
+    from cogmap_env.harness.arguments import Parser
 
     p = Parser(
         prog="cogmap train",
@@ -136,8 +136,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
 
 def resolve_worlds(spec: str) -> list[str]:
     """World specs from ``--worlds``; 'auto' falls back to built-in worlds without generators."""
-    from cogmap_env.world import WorldError
-    from cogmap_env.world_catalog import load_world
+    from cogmap_env.worlds.catalog import load_world
+    from cogmap_env.worlds.world import WorldError
 
     if spec != "auto":
         worlds = [w.strip() for w in spec.split(",") if w.strip()]
@@ -182,7 +182,7 @@ def make_env(args: argparse.Namespace, worlds: list[str]) -> Any:
     """SB3 vec env: copies x robots, episode stats (VecMonitor), optional reward scaling."""
     from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 
-    from cogmap_env.sb3_vec_env import make_sb3_vec_env
+    from cogmap_env.harness.sb3_vec_env import make_sb3_vec_env
 
     venv = make_sb3_vec_env(
         args.n_envs,
@@ -212,7 +212,7 @@ def train(args: argparse.Namespace) -> Path:
     import cogmap_env
     from cogmap_env.agents.ppo import REPEAT_ATTRIBUTE, SHIELD_ATTRIBUTE
     from cogmap_env.agents.ppo_features import MapAndVector, ScaledObservation
-    from cogmap_env.training_callbacks import EpisodeMetrics, ProgressBar, StopAt
+    from cogmap_env.harness.training_callbacks import EpisodeMetrics, ProgressBar, StopAt
 
     torch.set_num_threads(args.torch_threads)
     worlds = resolve_worlds(args.worlds)

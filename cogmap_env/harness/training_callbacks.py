@@ -1,4 +1,4 @@
-"""Stable-Baselines3 callbacks of `cogmap_env.training` (needs the ``train`` extra).
+"""Stable-Baselines3 callbacks of `cogmap_env.harness.training` (needs the ``train`` extra).
 
 Every count here is in decisions (SB3 timesteps): one action of one robot, which the env
 holds for ``--action-repeat`` steps of 100 ms.

@@ -8,7 +8,6 @@ from cogmap_env.mapping.sensor_models import cone_model, sensor_inputs
 from cogmap_env.mapping.sensor_network import (
     SensorNetwork,
     load_default,
-    network_sensor_model,
     train,
 )
 
@@ -19,7 +18,6 @@ __all__ = [
     "bayes_update",
     "cone_model",
     "load_default",
-    "network_sensor_model",
     "corner_graph_from_points",
     "sensor_inputs",
     "train",

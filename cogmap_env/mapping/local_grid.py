@@ -19,7 +19,7 @@ import math
 import numba
 import numpy as np
 
-from cogmap_env.mapping.sensor_models import SONAR_GEOMETRY, SensorModel, _sensor_inputs, cone_model
+from cogmap_env.mapping.sensor_models import SONAR_GEOMETRY, CellModel, _sensor_inputs, cone_model
 
 
 def bayes_update(l_prev: np.ndarray | float, p: np.ndarray | float, l0: float = 0.0) -> np.ndarray:
@@ -100,7 +100,7 @@ class LocalGrid:
 
     def __init__(
         self,
-        sensor_model: SensorModel = cone_model,
+        sensor_model: CellModel = cone_model,
         size: int = 14,
         resolution: float = 0.1,
         clamp: float = 4.0,

@@ -17,7 +17,7 @@ import numpy as np
 from cogmap_env.robot import SONAR_CONE, SONAR_MAX_RANGE, SONAR_POSES
 
 
-class SensorModel(Protocol):
+class CellModel(Protocol):
     """Callable (s1, s2, theta, d) arrays -> P(occupied) array of the same shape."""
 
     def __call__(

@@ -17,8 +17,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from cogmap_env.mapping.sensor_models import sensor_inputs
-from cogmap_env.robot import FOOTPRINT, SONAR_MIN_RANGE, SONAR_POSES
+from cogmap_env.robot import SONAR_MIN_RANGE
 
 #: Fixed input bounds (s1 m, s2 m, theta rad, d m) for the [0, 1] scaling of a network trained
 #: on local-grid cells: every cell centre lies within 0.76 m and 0.76 rad of its nearest sonar,
@@ -195,50 +194,6 @@ def load_default() -> SensorNetwork:
         return SensorNetwork.load(p)
 
 
-def centre_features_to_inputs(feats: np.ndarray) -> np.ndarray:
-    """Network inputs (K, 4) from the features (K, 4) of one ``occupancy.FunctionModel`` call.
-
-    FunctionModel gives (s1, s2, bearing, distance) of each cell from the robot centre, s1 and
-    s2 being the readings of the two sonars whose headings are closest to the bearing. The
-    network wants ``sensor_models.sensor_inputs``: the two sonars nearest the cell as seen from
-    the sonars' own positions, theta and d from the nearest one. FunctionModel evaluates one
-    scan per call, so the 16 readings are recovered from the batch (same sonar rule as
-    FunctionModel) and the exact inputs recomputed. If some sonar never appears (too few
-    cells), each cell falls back to the sonar FunctionModel chose for s1.
-    """
-    feats = np.asarray(feats, dtype=np.float64)
-    s1, s2, bearing, dist = feats.T
-    headings = np.asarray(SONAR_POSES, np.float64)[:, 2]
-    diff = np.abs((bearing[:, None] - headings[None, :] + np.pi) % (2 * np.pi) - np.pi)
-    order = np.argsort(diff, axis=1)[:, :2]
-    xy = dist[:, None] * np.column_stack([np.cos(bearing), np.sin(bearing)])
-    ranges = np.full(len(headings), np.nan)
-    ranges[order[:, 1]] = s2
-    ranges[order[:, 0]] = s1
-    if not np.isnan(ranges).any():
-        return sensor_inputs(ranges, xy)
-    sx, sy, sh = SONAR_POSES[order[:, 0]].T
-    vx, vy = xy[:, 0] - sx, xy[:, 1] - sy
-    c, s = np.cos(sh), np.sin(sh)
-    theta = np.arctan2(-vx * s + vy * c, vx * c + vy * s)
-    return np.column_stack([s1, s2, theta, np.hypot(vx, vy)])
-
-
-class _CentrePredictor:
-    """``predict`` for FunctionModel: the network on converted features; cells under the
-    robot body (which the network never saw) get 0.5, no information."""
-
-    def __init__(self, net: SensorNetwork) -> None:
-        self.net = net
-
-    def __call__(self, feats: np.ndarray) -> np.ndarray:
-        feats = np.asarray(feats, dtype=np.float64)
-        p = self.net.predict(centre_features_to_inputs(feats))
-        xy = feats[:, 3:4] * np.column_stack([np.cos(feats[:, 2]), np.sin(feats[:, 2])])
-        p[_inside(xy, FOOTPRINT)] = 0.5
-        return p
-
-
 def _inside(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
     """Whether points (N, 2) lie inside the convex polygon ``poly`` (M, 2)."""
     a, b = poly, np.roll(poly, -1, axis=0)
@@ -246,18 +201,3 @@ def _inside(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
         xy[:, None, 0] - a[:, 0]
     )
     return np.all(cross >= 0, axis=1) | np.all(cross <= 0, axis=1)
-
-
-def network_sensor_model(
-    net: SensorNetwork | None = None, radius: float = 0.7, weight: float = 1.0, clamp: float = 5.0
-):  # -> occupancy.FunctionModel (imported lazily: occupancy is not part of the mapping library)
-    """An ``occupancy.FunctionModel`` from ``net`` (default: :func:`load_default`) for the
-    env's metric maps: ``cogmap_env.parallel_env(sensor_model=network_sensor_model())``.
-
-    ``radius`` (m): the cells updated around the robot; the network was trained on the
-    local grid (cells within 0.7 m along each axis), so the default stays inside it.
-    """
-    from cogmap_env.occupancy import FunctionModel
-
-    net = load_default() if net is None else net
-    return FunctionModel(_CentrePredictor(net), radius=radius, weight=weight, clamp=clamp)

@@ -2,12 +2,13 @@
 
 Public API: :func:`merge` two maps, :func:`merge_all` N robots into one frame, :func:`fuse` maps
 through transforms, :func:`as_merge_input` to adapt map objects (robot grids, cognitive maps),
-:class:`TopologicalMerger` for the env, :func:`save_merge_figure` to draw; transforms are
+:func:`save_merge_figure` to draw (the env's merger is
+`cogmap_env.metric.topological_merger.TopologicalMerger`); transforms are
 (x, y, theta) taking the second map's frame into the first's (m, rad).
 """
 
 from cogmap_env.merging.drawing import draw_fused, draw_match, save_merge_figure
-from cogmap_env.merging.env_merger import TopologicalMerger, true_relative_transform
+from cogmap_env.merging.geometry import true_relative_transform
 from cogmap_env.merging.inputs import (
     MergeInput,
     MergeResult,
@@ -33,7 +34,6 @@ __all__ = [
     "MergeOptions",
     "MergeResult",
     "MultiMergeResult",
-    "TopologicalMerger",
     "as_merge_input",
     "cognitive_map_merge_input",
     "draw_fused",

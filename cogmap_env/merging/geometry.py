@@ -132,3 +132,8 @@ def dominant_orientation(
     denom = lo - 2.0 * mid + hi
     offset = 0.5 * (lo - hi) / denom if denom < 0 else 0.0
     return float(wrap((angles[k] + offset * step) * 4.0) / 4.0)
+
+
+def true_relative_transform(start_a: np.ndarray, start_b: np.ndarray) -> Transform:
+    """The transform taking robot B's start (odometry) frame into robot A's, from world poses."""
+    return compose(invert(tuple(float(v) for v in start_a)), tuple(float(v) for v in start_b))

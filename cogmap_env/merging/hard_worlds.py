@@ -13,7 +13,7 @@ import networkx as nx
 import numpy as np
 
 from cogmap_env.merging.inputs import MergeInput
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 
 def _rotated(rect: tuple, centre: tuple[float, float], quarter_turns: int) -> list[float]:
@@ -87,7 +87,7 @@ def truth_map(
     from scipy.ndimage import binary_dilation
 
     from cogmap_env.merging.geometry import apply, dominant_orientation, invert
-    from cogmap_env.world import SOLID
+    from cogmap_env.worlds.world import SOLID
 
     truth = world.raster(resolution)
     solid = np.pad(truth.labels == SOLID, 1, constant_values=True)  # the enclosing walls

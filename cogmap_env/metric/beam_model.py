@@ -42,7 +42,7 @@ import math
 import numba
 import numpy as np
 
-from cogmap_env.occupancy import (
+from cogmap_env.metric.occupancy import (
     FREE_LOGODDS,
     MAX_RANGE_EPS,
     OCCUPIED_LOGODDS,

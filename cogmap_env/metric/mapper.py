@@ -6,7 +6,7 @@ the grids by log-odds addition. Because log-odds updates add, the mapper gets th
 (up to cell discretisation and clamping of the sum) by applying each robot's readings
 directly to one world-frame grid aligned with the truth raster at the pose
 true_start o odometry_estimate, and it keeps the label counts of that grid inside the same
-compiled call (`cogmap_env.beam_model.step_beams`), so a step costs one call. The per-robot
+compiled call (`cogmap_env.metric.beam_model.step_beams`), so a step costs one call. The per-robot
 grids (odometry frame, drift included) are built lazily from a history of (estimate,
 ranges) when `robot_maps()` asks for them.
 
@@ -29,8 +29,8 @@ import math
 
 import numpy as np
 
-from cogmap_env import metrics
-from cogmap_env.beam_model import (
+from cogmap_env.metric import scores
+from cogmap_env.metric.beam_model import (
     N_COUNTS,
     OTHER_FREE,
     SEEN_FREE,
@@ -41,7 +41,7 @@ from cogmap_env.beam_model import (
     net_count,
     step_beams,
 )
-from cogmap_env.occupancy import (
+from cogmap_env.metric.occupancy import (
     FREE_LOGODDS,
     OCCUPIED_LOGODDS,
     OccupancyGrid,
@@ -49,7 +49,7 @@ from cogmap_env.occupancy import (
     replay_readings,
 )
 from cogmap_env.robot import N_SONARS, SONAR_POSES
-from cogmap_env.world import FREE, SOLID, GroundTruth
+from cogmap_env.worlds.world import FREE, SOLID, GroundTruth
 
 #: Tracking label of SOLID cells that hold free space too (`beam_model` knows it by number).
 MIXED = 3
@@ -69,7 +69,7 @@ class MetricMapper:
         sensor_model: inverse sensor model (default `BeamModel.for_sonar(sonar)`); any
             `occupancy.SensorModel` works (slower: per-robot Python calls).
         resolution: cell size (m); must equal the truth raster's.
-        sonar: the robots' `cogmap_env.sonar.SonarModel` (default the Pioneer preset): the
+        sonar: the robots' `cogmap_env.sim.sonar.SonarModel` (default the Pioneer preset): the
             default inverse model and the line-of-sight cones are matched to it.
         mixed: bool [iy, ix] of the truth's shape: SOLID cells that also hold free space
             (`World.mixed_cells`); a free label there is neither right nor wrong (a ray
@@ -91,7 +91,7 @@ class MetricMapper:
                 f"{truth.resolution}; rasterise the world at the mapper's resolution"
             )
         if sonar is None:
-            from cogmap_env.sonar import SONAR_PRESETS
+            from cogmap_env.sim.sonar import SONAR_PRESETS
 
             sonar = SONAR_PRESETS["pioneer"]
         self.n_robots = n_robots
@@ -106,7 +106,7 @@ class MetricMapper:
         if mixed is not None:
             self._truth[mixed & (self._truth == SOLID)] = MIXED
         self._n_free = int(np.count_nonzero(self._truth == FREE))
-        self._near_solid = metrics.near_solid(truth)
+        self._near_solid = scores.near_solid(truth)
         self.mixed = self._truth == MIXED
         if isinstance(self.model, BeamModel):
             self._stamp = self.model.new_stamp(self.resolution)
@@ -327,17 +327,17 @@ class MetricMapper:
         return self._explored
 
     def obstacle_recall(self) -> float:
-        """`metrics.obstacle_recall` of the merged map over the faces of seen free cells."""
-        return metrics.obstacle_recall(self._merged.labels(), self.truth, seen=self._explored)
+        """`scores.obstacle_recall` of the merged map over the faces of seen free cells."""
+        return scores.obstacle_recall(self._merged.labels(), self.truth, seen=self._explored)
 
     def accuracy(self) -> float:
-        """`metrics.accuracy` of the merged map against the truth."""
-        return metrics.accuracy(self._merged.labels(), self.truth, near=self._near_solid)
+        """`scores.accuracy` of the merged map against the truth."""
+        return scores.accuracy(self._merged.labels(), self.truth, near=self._near_solid)
 
     def acceptance_index(self) -> float:
-        """`metrics.acceptance_index` of the merged map against the truth."""
-        return metrics.acceptance_index(self._merged.labels(), self.truth)
+        """`scores.acceptance_index` of the merged map against the truth."""
+        return scores.acceptance_index(self._merged.labels(), self.truth)
 
     def overlap(self) -> float:
-        """`metrics.overlap_ratio` of the robots' sensed regions."""
-        return metrics.overlap_ratio(self._explored)
+        """`scores.overlap_ratio` of the robots' sensed regions."""
+        return scores.overlap_ratio(self._explored)

@@ -9,23 +9,28 @@ their positions in the frame.
 Labels (`labels()`): FREE_LABEL (0) where L < FREE_LOGODDS (p < 0.3), OCCUPIED_LABEL (1)
 where L > OCCUPIED_LOGODDS (p > 0.7), UNKNOWN_LABEL (-1) otherwise.
 
-The default inverse sensor model `ConeModel` is the Moravec & Elfes sonar cone: for a reading
+`ConeModel` is the Moravec & Elfes sonar cone (the env's default inverse sensor model is
+`cogmap_env.metric.beam_model.BeamModel`): for a reading
 r, cells inside the 30 deg cone nearer than r - band get `l_free`, cells within +/- band of r
 get `l_occ` (unless the reading is at maximum range: then the cone up to r is only cleared),
 and log-odds stay within +/- `clamp`. All 16 sonars of a robot are applied in one compiled
-call. Other models (the paper's network) plug in through `SensorModel.increments`.
+call. Other models (`BeamModel`, the paper's network through `FunctionModel`) plug in
+through the `SensorModel` protocol (`reach`, `update`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from typing import Protocol
+from typing import TYPE_CHECKING, Protocol
 
 import numba
 import numpy as np
 
 from cogmap_env.robot import SONAR_CONE, SONAR_MAX_RANGE, SONAR_MIN_RANGE, SONAR_POSES
+
+if TYPE_CHECKING:
+    from cogmap_env.worlds.world import GroundTruth
 
 UNKNOWN_LABEL = -1
 FREE_LABEL = 0
@@ -38,7 +43,7 @@ MAX_RANGE_EPS = 1e-3
 #: Cells added on a side when a growable grid grows: at least this many, or half its size.
 GROW_CHUNK = 64
 
-# Truth-raster label of reachable free cells (cogmap_env.world.FREE); kept numeric here so the
+# Truth-raster label of reachable free cells (worlds.world.FREE); kept numeric here so the
 # kernels need no import. Tracking kernels relabel a FREE cell COVERED the first time a map
 # labels it free, so each cell counts once (coverage never decreases).
 _TRUTH_FREE = 0
@@ -85,7 +90,7 @@ class OccupancyGrid:
         return cls((2 * n + 1, 2 * n + 1), origin, resolution, True, frame)
 
     @classmethod
-    def like(cls, truth) -> OccupancyGrid:  # noqa: ANN001 - GroundTruth, avoids an import cycle
+    def like(cls, truth: GroundTruth) -> OccupancyGrid:
         """An empty fixed grid aligned cell for cell with a ground-truth raster."""
         return cls(truth.labels.shape, truth.origin, truth.resolution, False, "world")
 

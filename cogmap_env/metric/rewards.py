@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, fields
 
-from cogmap_env.presets import bool_field, real_field
+from cogmap_env.sim.presets import bool_field, real_field
 
 #: Largest |weight| of a reward term.
 MAX_WEIGHT = 1e6

@@ -1,6 +1,6 @@
 """Inverse sonar model for the per-robot grids that map merging consumes.
 
-The env's default :class:`~cogmap_env.occupancy.ConeModel` clears the whole 30 deg cone up to
+The env's default :class:`~cogmap_env.metric.occupancy.ConeModel` clears the whole 30 deg cone up to
 each reading and marks the whole echo arc. With the Pioneer sonar (5 rays per cone, no echo
 above 22.5 deg incidence) that paints free space through walls seen at grazing incidence (a
 reading is the nearest *echo*, often from a wall behind the grazing one) and draws walls as
@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from cogmap_env.occupancy import ConeModel, OccupancyGrid, replay_readings
+from cogmap_env.metric.occupancy import ConeModel, OccupancyGrid, replay_readings
 from cogmap_env.robot import SONAR_CONE, SONAR_POSES
 
 

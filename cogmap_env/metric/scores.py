@@ -1,8 +1,8 @@
 """Map-quality metrics (DESIGN.md section 4): pure functions of label grids and rasters.
 
 Map labels are int8 arrays [iy, ix] aligned cell for cell with the ground-truth raster:
--1 unknown, 0 free, 1 occupied (`cogmap_env.occupancy.labels_of`). Truth labels are the
-raster's uint8 FREE (reachable free) / SOLID / UNREACHABLE (`cogmap_env.world`).
+-1 unknown, 0 free, 1 occupied (`cogmap_env.metric.occupancy.labels_of`). Truth labels are the
+raster's uint8 FREE (reachable free) / SOLID / UNREACHABLE (`cogmap_env.worlds.world`).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from collections.abc import Sequence
 import numpy as np
 from scipy import ndimage
 
-from cogmap_env.world import FREE, SOLID, UNREACHABLE, GroundTruth
+from cogmap_env.worlds.world import FREE, SOLID, UNREACHABLE, GroundTruth
 
 
 def _truth_labels(truth: GroundTruth | np.ndarray) -> np.ndarray:

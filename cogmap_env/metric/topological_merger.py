@@ -18,15 +18,10 @@ from typing import Any
 
 import numpy as np
 
-from cogmap_env import metrics
-from cogmap_env.merging.geometry import Transform, compose, invert, transform_error
+from cogmap_env.merging.geometry import Transform, compose, transform_error, true_relative_transform
 from cogmap_env.merging.merge import MultiMergeResult, merge_all
-from cogmap_env.occupancy import OccupancyGrid
-
-
-def true_relative_transform(start_a: np.ndarray, start_b: np.ndarray) -> Transform:
-    """The transform taking robot B's start (odometry) frame into robot A's, from world poses."""
-    return compose(invert(tuple(float(v) for v in start_a)), tuple(float(v) for v in start_b))
+from cogmap_env.metric import scores
+from cogmap_env.metric.occupancy import OccupancyGrid
 
 
 class TopologicalMerger:
@@ -79,7 +74,7 @@ class TopologicalMerger:
             dist, ang = transform_error(t, true_relative_transform(starts[0], starts[i]), at)
             errors[i] = (dist, float(np.rad2deg(ang)))
         return {
-            "merge_coverage": metrics.coverage(world.labels(), truth),
+            "merge_coverage": scores.coverage(world.labels(), truth),
             "merge_accepted": len(into0) / n if n else 0.0,
             "merge_accepted_robots": sorted(into0),
             "merge_unmerged": unmerged,

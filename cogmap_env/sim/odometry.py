@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
-from cogmap_env.presets import real_field, resolve_preset
+from cogmap_env.sim.presets import real_field, resolve_preset
 
 #: Largest odometry noise coefficient (the "harsh" preset uses 0.01).
 MAX_ALPHA = 1.0

@@ -19,7 +19,7 @@ import pymunk.autogeometry
 from pymunk._chipmunk_cffi import lib as _cp
 
 from cogmap_env import robot
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 WALL_TYPE = 1
 ROBOT_TYPE = 2
@@ -40,7 +40,7 @@ def _ramp(current: float, target: float, up: float, down: float) -> float:
 # The per-step loop talks to Chipmunk through Pymunk's cffi `lib` on the bodies' `_body`
 # pointers: the Body property wrappers and Space.step's Python bookkeeping (deferred
 # add/remove, post-step callbacks: unused here, the collision callbacks only count) cost
-# about half of a 2-robot step. Pinned to pymunk 7.4's internals; tests/test_physics.py
+# about half of a 2-robot step. Pinned to pymunk 7.4's internals; tests/sim/test_physics.py
 # covers the behaviour.
 
 

@@ -16,8 +16,8 @@ import numba
 import numpy as np
 
 from cogmap_env import robot
-from cogmap_env.presets import int_field, real_field, resolve_preset
-from cogmap_env.raycast import SegmentGrid, cast_ray, cast_ray_robots, robot_corners
+from cogmap_env.sim.presets import int_field, real_field, resolve_preset
+from cogmap_env.sim.raycast import SegmentGrid, cast_ray, cast_ray_robots, robot_corners
 
 
 @dataclass(frozen=True)
@@ -50,7 +50,7 @@ class SonarModel:
         max_range <= robot.SONAR_MAX_RANGE, its observation bound).
         """
         k = "sonar"
-        MAX_RAYS, MAX_RANGE_NOISE, MAX_SONAR_RANGE = 64, 10.0, 100.0  # noqa: N806
+        MAX_RAYS, MAX_RANGE_NOISE, MAX_SONAR_RANGE = 64, 10.0, 100.0
         values = {
             "rays": int_field(k, "rays", self.rays, 1, MAX_RAYS),
             "cone": real_field(k, "cone", self.cone, 0.0, math.pi, high_open=True),

@@ -1,7 +1,6 @@
-"""Registration of the bundled real maps and of the "generated" and "map_server" families.
-
-The six maps in `cogmap_env/maps/` (ROS map_server format, licences in maps/LICENSES, see
-maps/README.md) load by name, e.g. `load_world("nav2_warehouse")`. Each is parsed once per
+"""The bundled real maps: the six maps in `cogmap_env/maps/` (ROS map_server format, licences
+in maps/LICENSES, see maps/README.md), registered by name in `cogmap_env.worlds.catalog`, e.g.
+`load_world("nav2_warehouse")`. Each is parsed once per
 process (`load_bundled`, cached); its four default starts (World.starts; n robots take the
 first n) are found automatically: the first where the robot has most room, each next one
 farthest from those before, all in the largest region a robot can drive around in.
@@ -12,12 +11,10 @@ from __future__ import annotations
 from functools import cache
 from pathlib import Path
 
-from cogmap_env.map_loader import read_map_server
-from cogmap_env.world import World, WorldError
-from cogmap_env.world_catalog import register_family, register_world
-from cogmap_env.world_generators import FAMILIES, generate
+from cogmap_env.worlds.map_server import read_map_server
+from cogmap_env.worlds.world import World, WorldError
 
-MAPS_DIR = Path(__file__).parent / "maps"
+MAPS_DIR = Path(__file__).parent.parent / "maps"
 
 #: name -> (YAML path inside maps/, description).
 BUNDLED: dict[str, tuple[str, str]] = {
@@ -57,44 +54,3 @@ def load_bundled(name: str) -> World:
     for arr in (world.rectangles, world.starts):
         arr.flags.writeable = False
     return world
-
-
-def _generated(kind: str, seed: int | None) -> World:
-    return generate(kind, seed)
-
-
-def _map_server(path: str, seed: int | None) -> World:
-    return read_map_server(path)
-
-
-def _bitmap(spec: str, seed: int | None) -> World:
-    """ "bitmap:PATH?resolution=M" (or ``size=W,H`` in metres): `World.from_bitmap`."""
-    path, _, query = spec.partition("?")
-    options: dict[str, float | tuple[float, ...]] = {}
-    for item in filter(None, query.split("&")):
-        key, _, value = item.partition("=")
-        try:
-            if key == "resolution":
-                options["resolution"] = float(value)
-            elif key == "size":
-                options["size"] = tuple(float(v) for v in value.split(","))
-            else:
-                raise ValueError
-        except ValueError:
-            raise WorldError(
-                f"bad option {item!r} in 'bitmap:{spec}': use resolution=M (metres per "
-                "pixel) or size=W,H (metres)"
-            ) from None
-    if not options:
-        raise WorldError(f"'bitmap:{spec}' needs ?resolution=M (metres per pixel) or ?size=W,H")
-    if not Path(path).is_file():
-        raise WorldError(f"bitmap world {path!r}: no such file")
-    return World.from_bitmap(path, **options)  # type: ignore[arg-type]
-
-
-for _name, (_path, _description) in BUNDLED.items():
-    register_world(_name, lambda seed, n=_name: load_bundled(n), _description)
-register_family("generated", _generated)
-register_family("map_server", _map_server)
-register_family("bitmap", _bitmap)
-GENERATED_NAMES = [f"generated:{kind}" for kind in FAMILIES]

@@ -1,6 +1,8 @@
 """Catalogue of named worlds and `load_world`, which accepts a name, a path or a World.
 
-Other modules add families (generators, bundled maps) with `register_world`.
+This module registers the built-in worlds, the bundled maps and the "generated",
+"map_server" and "bitmap" families explicitly (at the end); other code may add worlds and
+families with `register_world` and `register_family`.
 """
 
 from __future__ import annotations
@@ -9,7 +11,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
-from cogmap_env.world import World, WorldError
+from cogmap_env.worlds.bundled import BUNDLED, load_bundled
+from cogmap_env.worlds.generators import FAMILIES, generate
+from cogmap_env.worlds.map_server import read_map_server
+from cogmap_env.worlds.world import World, WorldError, read_world_data
 
 
 @dataclass(frozen=True)
@@ -84,9 +89,7 @@ def load_world(spec: str | Path | World, seed: int | None = None) -> World:
 
 def _load_file(path: Path) -> World:
     """A world file, or a ROS map_server YAML (it has an 'image' key); the file is read
-    once, through `cogmap_env.world.read_world_data` (regular files, size limit)."""
-    from cogmap_env.world import read_world_data
-
+    once, through `cogmap_env.worlds.world.read_world_data` (regular files, size limit)."""
     data = read_world_data(path)
     if (
         path.suffix.lower() in {".yaml", ".yml"}
@@ -133,10 +136,37 @@ def _paper_two_robots(seed: int | None = None) -> World:
     )
 
 
-register_world("paper_single", _paper_single, "one robot, 8 x 6 m room, 3 boxes (paper fig. 4)")
-register_world(
-    "paper_two_robots", _paper_two_robots, "two robots, 12 x 8 m, 6 obstacles (paper figs. 6-10)"
-)
+def _generated(kind: str, seed: int | None) -> World:
+    return generate(kind, seed)
+
+
+def _map_server(path: str, seed: int | None) -> World:
+    return read_map_server(path)
+
+
+def _bitmap(spec: str, seed: int | None) -> World:
+    """ "bitmap:PATH?resolution=M" (or ``size=W,H`` in metres): `World.from_bitmap`."""
+    path, _, query = spec.partition("?")
+    options: dict[str, float | tuple[float, ...]] = {}
+    for item in filter(None, query.split("&")):
+        key, _, value = item.partition("=")
+        try:
+            if key == "resolution":
+                options["resolution"] = float(value)
+            elif key == "size":
+                options["size"] = tuple(float(v) for v in value.split(","))
+            else:
+                raise ValueError
+        except ValueError:
+            raise WorldError(
+                f"bad option {item!r} in 'bitmap:{spec}': use resolution=M (metres per "
+                "pixel) or size=W,H (metres)"
+            ) from None
+    if not options:
+        raise WorldError(f"'bitmap:{spec}' needs ?resolution=M (metres per pixel) or ?size=W,H")
+    if not Path(path).is_file():
+        raise WorldError(f"bitmap world {path!r}: no such file")
+    return World.from_bitmap(path, **options)  # type: ignore[arg-type]
 
 
 def describe_worlds(names: list[str] | None = None) -> list[dict]:
@@ -145,8 +175,6 @@ def describe_worlds(names: list[str] | None = None) -> list[dict]:
     Keys: name, description, width and height (m), free_area (m^2, reachable, 0.1 m
     raster), segments (wall segments), rectangles, starts.
     """
-    from cogmap_env.bundled_maps import GENERATED_NAMES
-
     rows = []
     for name in names if names is not None else world_names() + GENERATED_NAMES:
         world = load_world(name, seed=0)
@@ -200,5 +228,14 @@ def worlds_command(argv: list[str] | None = None) -> int:
     return 0
 
 
-# The bundled maps and the "generated" / "map_server" families register themselves.
-import cogmap_env.bundled_maps  # noqa: E402, F401
+# ---------------------------------------------------------------------- registration
+register_world("paper_single", _paper_single, "one robot, 8 x 6 m room, 3 boxes (paper fig. 4)")
+register_world(
+    "paper_two_robots", _paper_two_robots, "two robots, 12 x 8 m, 6 obstacles (paper figs. 6-10)"
+)
+for _name, (_path, _description) in BUNDLED.items():
+    register_world(_name, lambda seed, n=_name: load_bundled(n), _description)
+register_family("generated", _generated)
+register_family("map_server", _map_server)
+register_family("bitmap", _bitmap)
+GENERATED_NAMES = [f"generated:{kind}" for kind in FAMILIES]

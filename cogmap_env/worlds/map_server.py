@@ -4,7 +4,7 @@ An image map is turned into a solid mask [iy, ix] (row 0 at the bottom, y up), t
 are thickened (`thicken`), and the solid pixels are merged greedily into a small set of
 axis-aligned rectangles (`merge_rectangles`), never one body per pixel. The world's bounds
 are the image extent; default start poses are found in the largest free region
-(`cogmap_env.starts.find_starts`).
+(`cogmap_env.worlds.starts.find_starts`).
 
 map_server semantics (trinary and scale): p = (255 - v) / 255 (or v / 255 with negate),
 occupied if p > occupied_thresh, free if p < free_thresh, otherwise unknown; raw mode reads
@@ -31,7 +31,8 @@ from PIL import Image, UnidentifiedImageError
 from scipy import ndimage
 
 from cogmap_env import safe_io
-from cogmap_env.world import MAX_WORLD_SIDE, START_CLEARANCE, World, WorldError
+from cogmap_env.worlds.starts import N_STARTS, find_starts
+from cogmap_env.worlds.world import MAX_WORLD_SIDE, START_CLEARANCE, World, WorldError
 
 #: Solid structures thinner than this (m) are thickened, so that no wall can vanish between
 #: the 0.1 m ground-truth raster's cell centres and nothing tunnels through it.
@@ -146,8 +147,6 @@ def world_from_mask(
     `starts` None, four default starts are found in the largest free region, with 0.3 m
     clearance from the robot body (relaxed to 0.15, then 0.05 m in cramped maps).
     """
-    from cogmap_env.world_generators import N_STARTS, find_starts
-
     ny, nx = solid.shape
     if solid.all():
         raise WorldError(f"{source}: the map has no free space")

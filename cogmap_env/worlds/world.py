@@ -2,7 +2,7 @@
 
 A `World` is a closed rectangular area (`bounds`, metres) with solid axis-aligned rectangles
 and solid polygons inside it. The enclosing walls' inner faces lie exactly on `bounds`.
-Worlds come from dicts, YAML/JSON files, the built-in catalogue (`cogmap_env.world_catalog`),
+Worlds come from dicts, YAML/JSON files, the built-in catalogue (`cogmap_env.worlds.catalog`),
 generators and map loaders; all of them build this one class.
 """
 
@@ -415,15 +415,15 @@ class World:
 
     @classmethod
     def generate(cls, family: str, seed: int | None = None, **params: Any) -> World:
-        """A generated world: "rooms", "obstacles" or "maze" (`cogmap_env.world_generators`)."""
-        from cogmap_env.world_generators import generate
+        """A generated world: "rooms", "obstacles" or "maze" (`cogmap_env.worlds.generators`)."""
+        from cogmap_env.worlds.generators import generate
 
         return generate(family, seed, **params)
 
     @classmethod
     def from_map_server(cls, path: str | Path, starts: Any = None) -> World:
-        """A world from a ROS map_server YAML + image (`cogmap_env.map_loader`)."""
-        from cogmap_env.map_loader import read_map_server
+        """A world from a ROS map_server YAML + image (`cogmap_env.worlds.map_server`)."""
+        from cogmap_env.worlds.map_server import read_map_server
 
         return read_map_server(path, starts=starts)
 
@@ -435,14 +435,14 @@ class World:
         size: tuple[float, float] | None = None,
         **options: Any,
     ) -> World:
-        """A world from a Stage-style bitmap, dark pixels solid (`cogmap_env.map_loader`)."""
-        from cogmap_env.map_loader import read_bitmap
+        """A world from a Stage-style bitmap, dark pixels solid (`cogmap_env.worlds.map_server`)."""
+        from cogmap_env.worlds.map_server import read_bitmap
 
         return read_bitmap(path, resolution=resolution, size=size, **options)
 
     def to_map_server(self, path: str | Path, resolution: float = 0.05) -> Path:
         """Write this world as a map_server YAML + PGM; returns the YAML path."""
-        from cogmap_env.map_loader import write_map_server
+        from cogmap_env.worlds.map_server import write_map_server
 
         return write_map_server(self, path, resolution)
 

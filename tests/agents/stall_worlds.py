@@ -1,14 +1,14 @@
 """Worlds written for issue 17 (baselines that stall): open halls, shared obstacles, clutter.
 
 Each builder returns a `World` with default starts for up to 3 robots (n robots take the
-first n). Used by `tests/test_stall_baselines.py` and `benchmarks/stall_baselines.py`.
+first n). Used by `tests/agents/test_stall_baselines.py` and `benchmarks/stall_baselines.py`.
 """
 
 from __future__ import annotations
 
 import math
 
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 
 def open_hall() -> World:

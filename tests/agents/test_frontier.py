@@ -10,8 +10,8 @@ import pytest
 import cogmap_env
 from cogmap_env.agents.frontier import Frontier, _from_frame, _to_frame
 from cogmap_env.agents.grid_planning import distance_field, frontier_clusters, traversal_cost
-from cogmap_env.occupancy import FREE_LABEL, OccupancyGrid
-from cogmap_env.world import FREE
+from cogmap_env.metric.occupancy import FREE_LABEL, OccupancyGrid
+from cogmap_env.worlds.world import FREE
 
 BOX = {
     "name": "box",

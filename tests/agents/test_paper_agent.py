@@ -12,7 +12,7 @@ from cogmap_env.agents.heading_filter import HeadingFilter
 from cogmap_env.agents.paper import Loop, PaperAgent, PaperConfig, PaperRobot
 from cogmap_env.merging import merge, true_relative_transform
 from cogmap_env.merging.geometry import apply, transform_error
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 
 def _run(world: str, n: int, seed: int, steps: int = 3000):

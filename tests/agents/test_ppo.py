@@ -13,16 +13,16 @@ import pytest
 pytest.importorskip("stable_baselines3")
 pytest.importorskip("supersuit")
 
-import supersuit  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
-from stable_baselines3.common.callbacks import BaseCallback  # noqa: E402
+import supersuit
+from stable_baselines3 import PPO
+from stable_baselines3.common.callbacks import BaseCallback
 
-import cogmap_env  # noqa: E402
-from cogmap_env import training as train_ppo  # noqa: E402
-from cogmap_env.agents import make_policy  # noqa: E402
-from cogmap_env.agents.ppo import PPOPolicy, load_policy_spec  # noqa: E402
-from cogmap_env.agents.shield import Shield  # noqa: E402
-from cogmap_env.sb3_vec_env import (  # noqa: E402
+import cogmap_env
+from cogmap_env.agents import make_policy
+from cogmap_env.agents.ppo import PPOPolicy, load_policy_spec
+from cogmap_env.agents.shield import Shield
+from cogmap_env.harness import training as train_ppo
+from cogmap_env.harness.sb3_vec_env import (
     EPISODE_INFO,
     SuperSuitFix,
     WorldFamilyEnv,
@@ -30,7 +30,7 @@ from cogmap_env.sb3_vec_env import (  # noqa: E402
 )
 
 WORLD = "paper_two_robots"
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _tiny_args(out: Path, *extra: str) -> list[str]:
@@ -216,7 +216,7 @@ def test_smoke_train_save_reload_act(tmp_path):
     assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
     assert (tmp_path / "config.json").is_file()
 
-    from cogmap_env.evaluation import evaluate  # the harness evaluates the saved policy
+    from cogmap_env.harness.evaluation import evaluate  # the harness evaluates the saved policy
 
     rows = evaluate(
         [f"ppo:{path}"],
@@ -287,7 +287,7 @@ def test_map_observation_policy_trains_and_evaluates(tmp_path):
 
     assert isinstance(policy.model.policy.features_extractor, MapAndVector)
 
-    from cogmap_env.evaluation import evaluate  # the harness builds a dict-observation env
+    from cogmap_env.harness.evaluation import evaluate  # the harness builds a dict-observation env
 
     rows = evaluate(
         [f"ppo:{path}"], "quick", episodes=1, max_cycles=10, workers=1,
@@ -333,14 +333,14 @@ def test_action_repeat_is_trained_saved_and_held(tmp_path):
 
 
 def test_cli_entry_point_trains(tmp_path):
-    from cogmap_env.training import main
+    from cogmap_env.harness.training import main
 
     assert main(_tiny_args(tmp_path, "--total-timesteps", "64")) == 0
     assert (tmp_path / "policy.zip").is_file()
 
 
 def test_training_stops_at_exactly_the_decisions_asked_for(tmp_path, capsys):
-    from cogmap_env.cli import main as cli_main
+    from cogmap_env.harness.cli import main as cli_main
 
     # 1 copy x 2 robots, rollouts of 32 x 2 = 64 decisions: 100 is not a whole rollout
     with pytest.raises(SystemExit) as done:
@@ -387,7 +387,7 @@ def test_baselines_script_is_a_thin_wrapper_over_the_package():
         [sys.executable, str(script), "--help"], capture_output=True, text=True, check=True
     )
     assert "decisions" in out.stdout and "--total-timesteps" in out.stdout
-    source = (ROOT / "cogmap_env" / "training.py").read_text()
+    source = (ROOT / "cogmap_env" / "harness" / "training.py").read_text()
     assert "baselines/" not in source and "parents[1]" not in source  # works from a wheel
 
 

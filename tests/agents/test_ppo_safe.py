@@ -16,21 +16,21 @@ import pytest
 
 pytest.importorskip("stable_baselines3")
 
-import torch  # noqa: E402
-from stable_baselines3 import PPO  # noqa: E402
+import torch
+from stable_baselines3 import PPO
 
-import cogmap_env  # noqa: E402
-from cogmap_env.agents import make_policy  # noqa: E402
-from cogmap_env.agents.ppo import REPEAT_ATTRIBUTE, SHIELD_ATTRIBUTE, PPOPolicy  # noqa: E402
-from cogmap_env.agents.ppo_features import MapAndVector, ScaledObservation  # noqa: E402
-from cogmap_env.agents.ppo_format import (  # noqa: E402
+import cogmap_env
+from cogmap_env.agents import make_policy
+from cogmap_env.agents.ppo import REPEAT_ATTRIBUTE, SHIELD_ATTRIBUTE, PPOPolicy
+from cogmap_env.agents.ppo_features import MapAndVector, ScaledObservation
+from cogmap_env.agents.ppo_format import (
     PolicyFileError,
     PolicyNotFoundError,
     convert_zip,
     load_any,
     save_policy,
 )
-from cogmap_env.gym_env import CogMapGymEnv  # noqa: E402
+from cogmap_env.gym_env import CogMapGymEnv
 
 
 class Payload:

@@ -17,7 +17,13 @@ from cogmap_env.agents.frontier import Frontier
 from cogmap_env.agents.reactive import SafetyFilter
 from cogmap_env.agents.shield import Shield
 from cogmap_env.agents.wall_follower import WallFollowerController
-from tests.stall_worlds import cluttered_room, open_hall, pillar_hall, ring_corridor, two_rooms
+from tests.agents.stall_worlds import (
+    cluttered_room,
+    open_hall,
+    pillar_hall,
+    ring_corridor,
+    two_rooms,
+)
 
 
 def _episode(world, policy, robots=2, steps=1500, seed=0, **env_kwargs):

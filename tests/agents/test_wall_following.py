@@ -6,7 +6,7 @@ import numpy as np
 
 import cogmap_env
 from cogmap_env.agents.reactive import CRUISE_AFTER, WallFollowing
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 
 def _follow(rectangles: list, start: tuple[float, float, float], steps: int):

@@ -6,8 +6,8 @@ import csv
 
 import pytest
 
-from cogmap_env.cli import main as cli_main
-from cogmap_env.evaluation import COLUMNS, Job, Scenario, markdown_table, run_job, suite
+from cogmap_env.harness.cli import main as cli_main
+from cogmap_env.harness.evaluation import COLUMNS, Job, Scenario, markdown_table, run_job, suite
 
 
 def test_eval_command_writes_csv_and_table(tmp_path, capsys):

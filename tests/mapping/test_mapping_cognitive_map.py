@@ -6,15 +6,15 @@ import matplotlib
 
 matplotlib.use("Agg")
 
-import matplotlib.pyplot as plt  # noqa: E402
-import networkx as nx  # noqa: E402
-import numpy as np  # noqa: E402
-import pytest  # noqa: E402
+import matplotlib.pyplot as plt
+import networkx as nx
+import numpy as np
+import pytest
 
-from cogmap_env.mapping import CognitiveMap  # noqa: E402
-from cogmap_env.mapping.line_fitting import wrap_quarter  # noqa: E402
-from cogmap_env.mapping.partitions import OBSTACLE  # noqa: E402
-from tests.test_mapping_sonar_sim import (  # noqa: E402
+from cogmap_env.mapping import CognitiveMap
+from cogmap_env.mapping.line_fitting import wrap_quarter
+from cogmap_env.mapping.partitions import OBSTACLE
+from tests.mapping.test_mapping_sonar_sim import (
     box_loop,
     ideal_sonar,
     points_to_frame,

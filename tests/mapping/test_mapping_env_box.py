@@ -9,7 +9,7 @@ import pytest
 import cogmap_env
 from cogmap_env.agents.wall_follower import WallFollower
 from cogmap_env.mapping.cognitive_map import CognitiveMap
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 WORLD = {"bounds": [0, 0, 8, 8], "rectangles": [[3, 3, 5, 5]]}
 BOX_CORNERS = np.array([[3.0, 3.0], [5.0, 3.0], [5.0, 5.0], [3.0, 5.0]])

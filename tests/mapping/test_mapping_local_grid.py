@@ -7,7 +7,7 @@ import numpy as np
 from cogmap_env.mapping.local_grid import LocalGrid, bayes_update, probability
 from cogmap_env.mapping.sensor_models import cone_model, sensor_inputs
 from cogmap_env.robot import SONAR_MAX_RANGE, SONAR_POSES
-from tests.test_mapping_sonar_sim import ideal_sonar
+from tests.mapping.test_mapping_sonar_sim import ideal_sonar
 
 
 def test_bayes_update_is_eq1_in_log_odds():

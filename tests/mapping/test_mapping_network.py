@@ -7,7 +7,7 @@ import numpy as np
 from cogmap_env.mapping.local_grid import LocalGrid
 from cogmap_env.mapping.sensor_models import cone_model, sensor_inputs
 from cogmap_env.mapping.sensor_network import SensorNetwork, cross_entropy, train
-from tests.test_mapping_sonar_sim import ideal_sonar
+from tests.mapping.test_mapping_sonar_sim import ideal_sonar
 
 # a 5 x 4 m room (walls 0.2 m thick) with two boxes: the known wall geometry
 BOXES = np.array(

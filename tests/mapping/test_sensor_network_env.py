@@ -10,17 +10,17 @@ import pytest
 
 import cogmap_env
 from cogmap_env.agents.random_walk import RandomWalk
+from cogmap_env.harness.sensor_data import CELLS, generate_samples
 from cogmap_env.mapping import CognitiveMap
-from cogmap_env.mapping.sensor_data import CELLS, generate_samples
 from cogmap_env.mapping.sensor_models import cone_model
 from cogmap_env.mapping.sensor_network import (
     SensorNetwork,
     cross_entropy,
     load_default,
-    network_sensor_model,
     roc_auc,
     train,
 )
+from cogmap_env.metric.network_model import network_sensor_model
 
 
 @pytest.fixture(scope="module")

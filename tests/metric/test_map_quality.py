@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 
 import cogmap_env
-from cogmap_env import metrics
 from cogmap_env.agents import make_policy
-from cogmap_env.world import FREE, SOLID, UNREACHABLE, World
+from cogmap_env.metric import scores as metrics
+from cogmap_env.worlds.world import FREE, SOLID, UNREACHABLE, World
 
 #: Two closed 4 x 4 m rooms sharing a 0.2 m wall at x = 4; the robot starts in the left one.
 TWO_ROOMS = World.from_dict(

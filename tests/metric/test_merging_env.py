@@ -15,15 +15,15 @@ import pytest
 import cogmap_env
 from cogmap_env.agents import make_policy
 from cogmap_env.merging import (
-    TopologicalMerger,
     as_merge_input,
     merge,
     save_merge_figure,
     true_relative_transform,
 )
 from cogmap_env.merging.geometry import transform_error
-from cogmap_env.occupancy import ConeModel, OccupancyGrid
-from cogmap_env.robot_map_model import mapper_robot_maps
+from cogmap_env.metric.occupancy import ConeModel, OccupancyGrid
+from cogmap_env.metric.robot_map_model import mapper_robot_maps
+from cogmap_env.metric.topological_merger import TopologicalMerger
 
 
 def run(world: str, policy: str, n_robots: int, cycles: int, **kwargs):

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 import cogmap_env
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 #: An empty 4 x 3 m box with one robot in a corner.
 BOX = World.from_dict({"name": "box4x3", "bounds": [0, 0, 4, 3], "starts": [[0.5, 0.5, 0.0]]})
@@ -21,7 +21,7 @@ def random_drive(steps: int, seed: int, n: int = 2) -> np.ndarray:
     return draws
 
 
-def drive(env, actions: np.ndarray) -> list[float]:  # noqa: ANN001 - the PettingZoo env
+def drive(env, actions: np.ndarray) -> list[float]:
     """Step `env` through `actions`; returns the team coverage after each step."""
     coverage = []
     for a in actions:

@@ -7,13 +7,13 @@ import math
 import numpy as np
 import pytest
 
-from cogmap_env import metrics
-from cogmap_env.metric_mapper import MetricMapper
-from cogmap_env.occupancy import ConeModel, OccupancyGrid
-from cogmap_env.odometry import Odometry, OdometryModel
+from cogmap_env.metric import scores as metrics
+from cogmap_env.metric.mapper import MetricMapper
+from cogmap_env.metric.occupancy import ConeModel, OccupancyGrid
 from cogmap_env.robot import CONTROL_PERIOD
-from cogmap_env.sonar import SONAR_PRESETS, SonarRing
-from cogmap_env.world import FREE, SOLID, UNREACHABLE, GroundTruth, World
+from cogmap_env.sim.odometry import Odometry, OdometryModel
+from cogmap_env.sim.sonar import SONAR_PRESETS, SonarRing
+from cogmap_env.worlds.world import FREE, SOLID, UNREACHABLE, GroundTruth, World
 
 #: A 4 x 3 m box with two obstacles; two robots.
 BOX = World.from_dict(

@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from cogmap_env.metric_mapper import MetricMapper
-from cogmap_env.occupancy import (
+from cogmap_env.metric.mapper import MetricMapper
+from cogmap_env.metric.occupancy import (
     FREE_LOGODDS,
     OCCUPIED_LOGODDS,
     ConeModel,
@@ -18,8 +18,8 @@ from cogmap_env.occupancy import (
     update_grid,
 )
 from cogmap_env.robot import N_SONARS, SONAR_MAX_RANGE
-from cogmap_env.sonar import SONAR_PRESETS, SonarRing
-from cogmap_env.world import WALL_THICKNESS, World
+from cogmap_env.sim.sonar import SONAR_PRESETS, SonarRing
+from cogmap_env.worlds.world import WALL_THICKNESS, World
 
 #: A 6 x 4 m room; a robot at x = 5 facing +x has the east wall 1 m ahead.
 ROOM = World.from_dict({"bounds": [0, 0, 6, 4], "starts": [[5.0, 2.0, 0.0]]})
@@ -150,7 +150,7 @@ def test_function_model_plugs_in() -> None:
     gain = 0.0
     for _ in range(3):
         gain += mapper.update(np.zeros((1, 3)), ring.echoes(pose), pose)[0]
-    from cogmap_env import metrics
+    from cogmap_env.metric import scores as metrics
 
     labels = mapper.merged_map().labels()
     assert mapper.coverage > 0.05
@@ -180,7 +180,7 @@ def test_egocentric_crop_is_heading_up() -> None:
 
 @pytest.mark.parametrize("nx", [1, 5, 31, 32, 33, 64, 120])
 def test_mark_run_windows_match_a_plain_loop(nx):
-    from cogmap_env.occupancy import COVERED, _mark_run
+    from cogmap_env.metric.occupancy import COVERED, _mark_run
 
     rng = np.random.default_rng(nx)
     explored = rng.integers(0, 4, size=(3, nx)).astype(np.uint32) * (rng.random((3, nx)) < 0.5)
@@ -202,7 +202,7 @@ def test_cone_rows_cover_exactly_the_cells_inside_the_sector():
     """The row spans of a cone (branch-free `_row_spans`) hold exactly the cells whose
     centres lie inside the sector, also where the cone leaves the grid (here through the
     metric mapper's line-of-sight marking, `beam_model.mark_seen`)."""
-    from cogmap_env.beam_model import N_COUNTS, mark_seen
+    from cogmap_env.metric.beam_model import N_COUNTS, mark_seen
 
     one_sonar = np.array([[0.0, 0.0, 0.0]])
     half = np.deg2rad(15.0)

@@ -6,8 +6,7 @@ import numpy as np
 import pytest
 
 import cogmap_env
-
-from .conftest import footprint_world, random_actions
+from tests.conftest import footprint_world, random_actions
 
 
 def assert_clear(env):

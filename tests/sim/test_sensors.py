@@ -10,8 +10,7 @@ import pytest
 
 import cogmap_env
 from cogmap_env import robot
-
-from .conftest import random_actions
+from tests.conftest import random_actions
 
 
 def pymunk_ranges(env) -> np.ndarray:
@@ -114,7 +113,7 @@ def test_sideways_slides_add_no_bearing_noise_to_odometry():
     """A robot pressed against a wall slides sideways a little each step; the wheels see
     no bearing in that, so the heading estimate must not pick up rotation noise from it (it
     used to, about 4 deg per step: +/-90 deg bearings)."""
-    from cogmap_env.odometry import ODOMETRY_PRESETS, Odometry
+    from cogmap_env.sim.odometry import ODOMETRY_PRESETS, Odometry
 
     rng = np.random.default_rng(0)
     odo = Odometry(1, ODOMETRY_PRESETS["pioneer"])

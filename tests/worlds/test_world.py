@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import cogmap_env
-from cogmap_env.world import FREE, SOLID, UNREACHABLE, World
+from cogmap_env.worlds.world import FREE, SOLID, UNREACHABLE, World
 
 
 def test_yaml_world_file_and_round_trip(tmp_path):
@@ -89,7 +89,7 @@ def test_a_rectangle_past_the_bounds_keeps_its_inside_face() -> None:
     assert [1.0, 0.0, 1.0, 8.0] in segs
     assert all(0.0 <= v <= 12.0 for s in segs for v in s[::2])
     assert all(0.0 <= v <= 8.0 for s in segs for v in s[1::2])
-    from cogmap_env.sonar import SONAR_PRESETS, SonarRing
+    from cogmap_env.sim.sonar import SONAR_PRESETS, SonarRing
 
     ring = SonarRing(world.segments, SONAR_PRESETS["ideal"])
     up = ring.echoes(np.array([[2.0, 4.0, 0.0]]))[0, 0]  # sonar 0 looks left: +y here...

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import cogmap_env
-from cogmap_env.bundled_maps import BUNDLED
+from cogmap_env.worlds.bundled import BUNDLED
 from tests.conftest import footprint_world, random_actions
 
 

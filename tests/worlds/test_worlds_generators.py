@@ -9,9 +9,10 @@ from hypothesis import strategies as st
 from scipy import ndimage
 
 from cogmap_env.robot import BODY_RADIUS
-from cogmap_env.world import FREE, SOLID, START_CLEARANCE, UNREACHABLE, World, WorldError
-from cogmap_env.world_catalog import load_world
-from cogmap_env.world_generators import N_STARTS, generate
+from cogmap_env.worlds.catalog import load_world
+from cogmap_env.worlds.generators import generate
+from cogmap_env.worlds.starts import N_STARTS
+from cogmap_env.worlds.world import FREE, SOLID, START_CLEARANCE, UNREACHABLE, World, WorldError
 
 
 def assert_connected_with_starts(world: World) -> None:

@@ -10,11 +10,11 @@ import yaml
 from PIL import Image
 from scipy import ndimage
 
-from cogmap_env.bundled_maps import BUNDLED, MAPS_DIR, load_bundled
-from cogmap_env.map_loader import merge_rectangles, read_map_server
-from cogmap_env.world import FREE, SOLID, World, WorldError
-from cogmap_env.world_catalog import describe_worlds, load_world, worlds_command
-from cogmap_env.world_generators import generate
+from cogmap_env.worlds.bundled import BUNDLED, MAPS_DIR, load_bundled
+from cogmap_env.worlds.catalog import describe_worlds, load_world, worlds_command
+from cogmap_env.worlds.generators import generate
+from cogmap_env.worlds.map_server import merge_rectangles, read_map_server
+from cogmap_env.worlds.world import FREE, SOLID, World, WorldError
 
 
 def write_map(tmp_path, pixels, name="map", suffix=".pgm", **meta):

@@ -1,0 +1,78 @@
+"""Default start poses of a world: spread over the largest region a robot can drive around in.
+
+Generated worlds (`cogmap_env.worlds.generators`) and image maps (`cogmap_env.worlds.map_server`)
+get their default starts (World.starts; n robots use the first n) from `find_starts`.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy import ndimage
+
+from cogmap_env.robot import BODY_RADIUS
+from cogmap_env.worlds.world import SOLID, START_CLEARANCE, World, WorldError
+
+#: Number of default starts each generated or loaded world carries.
+N_STARTS = 4
+
+
+def find_starts(
+    world: World,
+    n: int = N_STARTS,
+    clearance: float = START_CLEARANCE,
+    rng: np.random.Generator | None = None,
+) -> np.ndarray:
+    """n start poses (n, 3) spread over the largest region a robot can drive around in.
+
+    Candidates keep `clearance` (m) between the robot body (radius BODY_RADIUS) and anything
+    solid. The first pose is the candidate with the most clearance (or a random one with
+    `rng`); each next one is the candidate farthest from those chosen. Headings face the
+    longest free ray of 8 directions. Deterministic without `rng`.
+    """
+    truth = world.raster(0.1)
+    res = truth.resolution
+    free = truth.labels != SOLID
+    dist = ndimage.distance_transform_edt(free) * res - res / 2
+    drivable, count = ndimage.label(dist >= BODY_RADIUS)
+    if count == 0:
+        raise WorldError(f"{world.source}: no free space where a robot fits")
+    sizes = np.bincount(drivable.ravel())
+    sizes[0] = 0
+    need = clearance + BODY_RADIUS
+    # One cell of margin: the raster's distances may overestimate the exact clearance.
+    cand = (drivable == int(np.argmax(sizes))) & (dist >= need + res / 2)
+    iy, ix = np.nonzero(cand)
+    if len(ix) == 0:
+        raise WorldError(f"{world.source}: no place with {clearance} m clearance for a robot")
+    xy = np.column_stack([truth.origin[0] + (ix + 0.5) * res, truth.origin[1] + (iy + 0.5) * res])
+    ok = np.ones(len(xy), dtype=bool)
+    nearest = np.full(len(xy), np.inf)
+    first = int(np.argmax(dist[iy, ix])) if rng is None else int(rng.integers(len(xy)))
+    poses: list[list[float]] = []
+    k = first
+    while len(poses) < n:
+        if not ok.any():
+            raise WorldError(f"{world.source}: cannot place {n} robots with clearance")
+        x, y = xy[k]
+        ok[k] = False
+        if world.clearance(x, y) >= need:
+            poses.append([float(x), float(y), _open_heading(free, iy[k], ix[k])])
+            nearest = np.minimum(nearest, np.hypot(xy[:, 0] - x, xy[:, 1] - y))
+        k = int(np.argmax(np.where(ok, nearest, -1.0)))
+    return np.asarray(poses)
+
+
+def _open_heading(free: np.ndarray, iy: int, ix: int, reach: int = 80) -> float:
+    """Heading (rad, multiple of 45 deg) of the longest free ray from cell (ix, iy)."""
+    best, heading = -1, 0.0
+    for a in range(8):
+        dx, dy = round(math.cos(a * math.pi / 4)), round(math.sin(a * math.pi / 4))
+        steps = 0
+        x, y = ix + dx, iy + dy
+        while steps < reach and 0 <= y < free.shape[0] and 0 <= x < free.shape[1] and free[y, x]:
+            steps, x, y = steps + 1, x + dx, y + dy
+        if steps > best:
+            best, heading = steps, math.atan2(dy, dx)
+    return heading
