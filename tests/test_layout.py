@@ -18,8 +18,9 @@ ROOT = Path(__file__).resolve().parents[1] / PACKAGE
 
 #: The stages from the bottom up; a module may import its own stage and the ones below.
 LAYERS: list[tuple[str, list[str]]] = [
-    # robot constants, reading untrusted files, info keys, the compile notice
-    ("foundation", ["robot", "safe_io", "info_keys", "compiling"]),
+    # robot constants, the observation layout, reading untrusted files, info keys, the
+    # compile notice
+    ("foundation", ["robot", "observation", "safe_io", "info_keys", "compiling"]),
     ("worlds", ["worlds", "worlds.*"]),
     ("sim", ["sim", "sim.*"]),
     ("mapping", ["mapping", "mapping.*"]),  # the paper's cognitive-map library
