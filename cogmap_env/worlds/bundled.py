@@ -1,8 +1,8 @@
 """The bundled real maps: the six maps in `cogmap_env/maps/` (ROS map_server format, licences
 in maps/LICENSES, see maps/README.md), registered by name in `cogmap_env.worlds.catalog`, e.g.
-`load_world("nav2_warehouse")`. Each is parsed once per
-process (`load_bundled`, cached); its four default starts (World.starts; n robots take the
-first n) are found automatically: the first where the robot has most room, each next one
+`load_world("nav2_warehouse")`. Each is parsed once per process (`load_bundled`, cached); its
+four default starts (World.starts; n robots take the first n) are found automatically
+(`cogmap_env.worlds.starts`): the first where the robot has most room, each next one
 farthest from those before, all in the largest region a robot can drive around in.
 """
 
