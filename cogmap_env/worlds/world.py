@@ -1,0 +1,699 @@
+"""World geometry: the ground truth of an environment (walls, obstacles, start poses).
+
+A `World` is a closed rectangular area (`bounds`, metres) with solid axis-aligned rectangles
+and solid polygons inside it. The enclosing walls' inner faces lie exactly on `bounds`.
+Worlds come from dicts, YAML/JSON files, the built-in catalogue (`cogmap_env.worlds.catalog`),
+generators and map loaders; all of them build this one class.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy import ndimage
+
+from cogmap_env import safe_io
+from cogmap_env.robot import BODY_RADIUS
+
+#: Ground-truth raster labels.
+FREE = 0
+SOLID = 1
+UNREACHABLE = 2
+
+#: Minimum thickness of any solid part (m): nothing tunnels through it at full speed.
+MIN_THICKNESS = 0.05
+#: Thickness of the enclosing walls, outside `bounds` (m).
+WALL_THICKNESS = 0.2
+#: Default clearance of sampled start poses from anything solid (m).
+START_CLEARANCE = 0.3
+#: Least distance (m) between a start pose (the robot's rotation centre) and anything solid:
+#: the robot's footprint radius plus 2 cm. Checked for world-file starts and reset options.
+POSE_CLEARANCE = BODY_RADIUS + 0.02
+#: Least distance (m) between two robots' start poses: two footprint radii plus 2 cm.
+POSE_SEPARATION = 2 * BODY_RADIUS + 0.02
+
+# Size limits, checked before anything is allocated (README: "Trusted files and size limits").
+#: Longest side of a world's bounds (m): a 200 x 200 m world has 4 million 0.1 m map cells.
+MAX_WORLD_SIDE = 200.0
+#: Largest |coordinate| of anything in a world (m).
+MAX_COORDINATE = 10_000.0
+#: Most rectangles, polygons, vertices per polygon and start poses in one world.
+MAX_RECTANGLES = 100_000
+MAX_POLYGONS = 1_000
+MAX_POLYGON_VERTICES = 1_000
+MAX_STARTS = 64
+#: Most cells of any ground-truth raster (`World.raster`).
+MAX_RASTER_CELLS = 25_000_000
+#: Longest world name (characters).
+MAX_NAME_LENGTH = 200
+
+
+class WorldError(ValueError):
+    """A world description, file or pose is invalid; the message names what and where."""
+
+
+@dataclass(frozen=True)
+class GroundTruth:
+    """Ground-truth raster of a world.
+
+    `labels` is uint8 [iy, ix]: FREE (reachable free), SOLID, UNREACHABLE (free but not
+    reachable from the starts). Cell (ix, iy) covers x in [ox + ix*res, ox + (ix+1)*res).
+    """
+
+    labels: np.ndarray
+    origin: tuple[float, float]
+    resolution: float
+
+    @property
+    def free_area(self) -> float:
+        """Reachable free area (m^2)."""
+        return float(np.count_nonzero(self.labels == FREE)) * self.resolution**2
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """(ix, iy) of the cell holding world point (x, y) (m)."""
+        return (
+            int(math.floor((x - self.origin[0]) / self.resolution)),
+            int(math.floor((y - self.origin[1]) / self.resolution)),
+        )
+
+
+def _as_array(
+    value: Any, shape_tail: tuple[int, ...], what: str, source: str, limit: int | None = None
+) -> np.ndarray:
+    """`value` as a float array (n, *shape_tail) of finite numbers within MAX_COORDINATE;
+    WorldError naming `what` otherwise (also when it has more than `limit` rows)."""
+    if value is None:
+        value = []
+    if isinstance(value, str | bytes | dict | set) or not hasattr(value, "__len__"):
+        raise WorldError(
+            f"{source}: '{what}' must be a list, got {type(value).__name__} {value!r:.60}"
+        )
+    if limit is not None and len(value) > limit:
+        raise WorldError(f"{source}: '{what}' has {len(value)} entries, over the limit of {limit}")
+    try:
+        arr = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError, OverflowError, RecursionError):
+        raise WorldError(
+            f"{source}: '{what}' must be a list of "
+            f"{shape_tail[0] if shape_tail else ''}{'-number lists' if shape_tail else 'numbers'}"
+            f" of the same length, got {value!r:.80}"
+        ) from None
+    if arr.size == 0:
+        return np.zeros((0, *shape_tail))
+    if arr.ndim != 1 + len(shape_tail) or arr.shape[1:] != shape_tail:
+        form = f"{shape_tail[0]}-number lists" if shape_tail else "numbers"
+        raise WorldError(f"{source}: '{what}' must be a list of {form}, got shape {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise WorldError(f"{source}: '{what}' holds NaN or infinite values")
+    if np.abs(arr).max() > MAX_COORDINATE:
+        raise WorldError(
+            f"{source}: '{what}' holds a coordinate beyond +/-{MAX_COORDINATE:g} m (the limit)"
+        )
+    return arr
+
+
+def _points_in_polygon(px: np.ndarray, py: np.ndarray, poly: np.ndarray) -> np.ndarray:
+    """Even-odd test of points (px, py) against a polygon (M, 2)."""
+    inside = np.zeros(px.shape, dtype=bool)
+    x0, y0 = poly[-1]
+    for x1, y1 in poly:
+        crosses = (y1 > py) != (y0 > py)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xs = (x0 - x1) * (py - y1) / (y0 - y1) + x1
+        inside ^= crosses & (px < xs)
+        x0, y0 = x1, y1
+    return inside
+
+
+def _axis_outline(lines: np.ndarray, edges: np.ndarray) -> np.ndarray:
+    """Boundary intervals (L, 3) c, a0, a1 of edges on lines `lines` (K,), edges (K, 3):
+    a0, a1, side (+1: solid on the positive side of the line, -1: on the negative side).
+
+    A point is on the boundary when exactly one side is solid. All lines are swept at once:
+    every edge adds +1 at a0 and -1 at a1 to its side's cover count over the sorted
+    (line, a) break points, so the cost is O(K log K) however many edges share a line.
+    """
+    if len(lines) == 0:
+        return np.zeros((0, 3))
+    c = np.concatenate([lines, lines])
+    a = np.concatenate([edges[:, 0], edges[:, 1]])
+    pts, inverse = np.unique(np.column_stack([c, a]), axis=0, return_inverse=True)
+    inverse = inverse.reshape(-1)
+    k = len(lines)
+    delta = np.concatenate([np.ones(k), -np.ones(k)])
+    positive = np.concatenate([edges[:, 2] > 0, edges[:, 2] > 0])
+    pos = np.cumsum(np.bincount(inverse[positive], delta[positive], minlength=len(pts)))
+    neg = np.cumsum(np.bincount(inverse[~positive], delta[~positive], minlength=len(pts)))
+    pos, neg = pos[:-1] > 0.5, neg[:-1] > 0.5  # interval m runs from pts[m] to pts[m + 1]
+    same_line = pts[:-1, 0] == pts[1:, 0]
+    side = np.where(same_line & pos & ~neg, 1, np.where(same_line & neg & ~pos, -1, 0))
+    if not side.any():
+        return np.zeros((0, 3))
+    # runs of equal non-zero side on one line (intervals on a line are contiguous)
+    prev = np.concatenate([[0], side[:-1]])
+    prev_same = np.concatenate([[False], same_line[:-1]])
+    starts = np.flatnonzero((side != 0) & ~((prev == side) & prev_same))
+    nxt = np.concatenate([side[1:], [0]])
+    next_same = np.concatenate([same_line[1:], [False]])
+    ends = np.flatnonzero((side != 0) & ~((nxt == side) & next_same))
+    return np.column_stack([pts[starts, 0], pts[starts, 1], pts[ends + 1, 1]])
+
+
+def _rectangle_outline(rects: np.ndarray, decimals: int = 4) -> np.ndarray:
+    """Segments (W, 4) of the outline of a union of axis-aligned rectangles (K, 4).
+
+    Edges on the same line are swept together, so shared edges between touching rectangles
+    vanish. Overlapping rectangles may leave inner edges, which are harmless for rays.
+    Coordinates are rounded to `decimals` first, so that nearly equal lines count as one.
+    """
+    r = np.round(rects, decimals)
+    n = len(r)
+    sides = np.concatenate([np.ones(n), -np.ones(n)])
+    # horizontal lines y = const: edges along x; vertical lines x = const: edges along y
+    h = _axis_outline(
+        np.concatenate([r[:, 1], r[:, 3]]),
+        np.column_stack([np.tile(r[:, 0], 2), np.tile(r[:, 2], 2), sides]),
+    )
+    v = _axis_outline(
+        np.concatenate([r[:, 0], r[:, 2]]),
+        np.column_stack([np.tile(r[:, 1], 2), np.tile(r[:, 3], 2), sides]),
+    )
+    return np.vstack(
+        [
+            np.column_stack([h[:, 1], h[:, 0], h[:, 2], h[:, 0]]),
+            np.column_stack([v[:, 0], v[:, 1], v[:, 0], v[:, 2]]),
+        ]
+    ).reshape(-1, 4)
+
+
+def _polygon_area(poly: np.ndarray) -> float:
+    x, y = poly[:, 0], poly[:, 1]
+    return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(y, np.roll(x, -1)))
+
+
+def check_bounds(bounds: Any, source: str) -> None:
+    """WorldError unless `bounds` (xmin, ymin, xmax, ymax) are finite, within
+    +/-MAX_COORDINATE and span 1 m to MAX_WORLD_SIDE each way."""
+    xmin, ymin, xmax, ymax = bounds
+    if not all(math.isfinite(v) and abs(v) <= MAX_COORDINATE for v in bounds):
+        raise WorldError(
+            f"{source}: 'bounds' must be finite numbers within +/-{MAX_COORDINATE:g} m, "
+            f"got {list(bounds)}"
+        )
+    if xmax - xmin < 1.0 or ymax - ymin < 1.0:
+        raise WorldError(f"{source}: 'bounds' must span at least 1 m each way, got {list(bounds)}")
+    if max(xmax - xmin, ymax - ymin) > MAX_WORLD_SIDE:
+        raise WorldError(
+            f"{source}: 'bounds' span {xmax - xmin:g} x {ymax - ymin:g} m, over the limit of "
+            f"{MAX_WORLD_SIDE:g} m a side"
+        )
+
+
+def read_world_data(path: str | Path) -> Any:
+    """The parsed content of a world file (YAML, or JSON for a .json suffix): a regular
+    file of at most `safe_io.MAX_WORLD_FILE_BYTES`, UTF-8, nested at most
+    `safe_io.MAX_NESTING` deep. Raises WorldError naming the file otherwise."""
+    path = Path(path)
+    data = safe_io.read_limited(path, safe_io.MAX_WORLD_FILE_BYTES, WorldError, "world file")
+    text = safe_io.decode_text(data, WorldError, f"world file {path}")
+    return safe_io.parse_document(
+        text, path.suffix.lower() == ".json", WorldError, f"world file {path}"
+    )
+
+
+def _orientation_signs(p: np.ndarray, q: np.ndarray, r: np.ndarray, tol: float) -> np.ndarray:
+    """Sign (-1, 0, 1) of the cross product (q - p) x (r - p), zero within `tol`."""
+    cross = (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+        r[..., 0] - p[..., 0]
+    )
+    return np.where(np.abs(cross) <= tol, 0, np.sign(cross))
+
+
+def _self_intersecting(poly: np.ndarray) -> bool:
+    """Whether a closed polygon (M, 2) (no repeated consecutive vertices) is not simple:
+    two non-adjacent edges touch, or two adjacent edges fold back onto each other."""
+    n = len(poly)
+    a, b = poly, np.roll(poly, -1, axis=0)
+    scale = float(np.ptp(poly, axis=0).max())
+    tol = 1e-12 * scale * scale
+    d = b - a
+    nxt = np.roll(d, -1, axis=0)
+    cross = d[:, 0] * nxt[:, 1] - d[:, 1] * nxt[:, 0]
+    dot = (d * nxt).sum(1)
+    if np.any((np.abs(cross) <= tol) & (dot < 0)):
+        return True
+    if n <= 3:
+        return False
+    ai, bi, aj, bj = a[:, None], b[:, None], a[None, :], b[None, :]
+    o1 = _orientation_signs(ai, bi, aj, tol)
+    o2 = _orientation_signs(ai, bi, bj, tol)
+    o3 = _orientation_signs(aj, bj, ai, tol)
+    o4 = _orientation_signs(aj, bj, bi, tol)
+    crossing = (o1 * o2 <= 0) & (o3 * o4 <= 0)
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    boxes = np.all(
+        (np.maximum(lo[:, None], lo[None, :]) <= np.minimum(hi[:, None], hi[None, :]) + tol), -1
+    )
+    hit = np.where((o1 == 0) & (o2 == 0), boxes, crossing & boxes)
+    i, j = np.triu_indices(n, 2)
+    keep = ~((i == 0) & (j == n - 1))
+    return bool(hit[i[keep], j[keep]].any())
+
+
+def _clean_polygon(
+    value: Any, what: str, source: str, bounds: tuple[float, float, float, float]
+) -> np.ndarray:
+    """A validated polygon (M, 2), counter-clockwise, without repeated vertices."""
+    arr = _as_array(value, (2,), what, source, MAX_POLYGON_VERTICES)
+    if len(arr):
+        arr = arr[np.any(arr != np.roll(arr, 1, axis=0), axis=1)]  # repeated vertices
+    if len(arr) < 3:
+        raise WorldError(f"{source}: {what} needs at least 3 distinct vertices")
+    if _self_intersecting(arr):
+        raise WorldError(f"{source}: {what} is self-intersecting: a polygon must be simple")
+    area = _polygon_area(arr)
+    perimeter = float(np.sum(np.hypot(*(np.roll(arr, -1, 0) - arr).T)))
+    if abs(area) <= 1e-12 or 2.0 * abs(area) / perimeter < MIN_THICKNESS / 2 - 1e-9:
+        raise WorldError(f"{source}: {what} is thinner than {MIN_THICKNESS} m (or has no area)")
+    if area < 0:  # clockwise: Pymunk and the outline want counter-clockwise
+        arr = arr[::-1].copy()
+    xmin, ymin, xmax, ymax = bounds
+    lo, hi = arr.min(0), arr.max(0)
+    if hi[0] <= xmin or lo[0] >= xmax or hi[1] <= ymin or lo[1] >= ymax:
+        raise WorldError(f"{source}: {what} lies entirely outside bounds {list(bounds)}")
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class World:
+    """Ground truth of an indoor world (metres, radians).
+
+    Attributes:
+        name: identifier shown in renders and tables.
+        bounds: (xmin, ymin, xmax, ymax), the inner faces of the enclosing walls.
+        rectangles: (K, 4) solid axis-aligned rectangles x0, y0, x1, y1 (x0 < x1, y0 < y1).
+        polygons: solid simple polygons, each (M, 2) vertices.
+        starts: (S, 3) default start poses x, y, theta; empty means sampled.
+        source: where the world came from (file path or "<dict>"), for error messages.
+    """
+
+    name: str
+    bounds: tuple[float, float, float, float]
+    rectangles: np.ndarray = field(default_factory=lambda: np.zeros((0, 4)))
+    polygons: tuple[np.ndarray, ...] = ()
+    starts: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
+    source: str = "<dict>"
+
+    def __post_init__(self) -> None:
+        check_bounds(self.bounds, self.source)
+        for what, count, limit in (
+            ("rectangles", len(self.rectangles), MAX_RECTANGLES),
+            ("polygons", len(self.polygons), MAX_POLYGONS),
+            ("starts", len(self.starts), MAX_STARTS),
+        ):
+            if count > limit:
+                raise WorldError(
+                    f"{self.source}: '{what}' has {count} entries, over the limit of {limit}"
+                )
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_dict(cls, data: Any, source: str = "<dict>") -> World:
+        """Build and validate a world from a mapping (the YAML world-file schema).
+
+        Rectangles and polygons must overlap the bounds; polygons must be simple (any
+        winding: they are stored counter-clockwise); start poses keep `POSE_CLEARANCE`
+        from solids and `POSE_SEPARATION` from each other. Sizes beyond the module's
+        limits (MAX_WORLD_SIDE, MAX_RECTANGLES...) are refused before allocating.
+        """
+        if not isinstance(data, dict):
+            raise WorldError(f"{source}: a world must be a mapping, got {type(data).__name__}")
+        unknown = set(data) - {"name", "bounds", "rectangles", "polygons", "starts"}
+        if unknown:
+            raise WorldError(f"{source}: unknown field(s) {sorted(map(str, unknown))}")
+        if "bounds" not in data:
+            raise WorldError(f"{source}: missing field 'bounds' [xmin, ymin, xmax, ymax]")
+        bounds = _as_array(data["bounds"], (), "bounds", source, limit=4)
+        if bounds.shape != (4,):
+            raise WorldError(f"{source}: 'bounds' must be [xmin, ymin, xmax, ymax]")
+        xmin, ymin, xmax, ymax = (float(v) for v in bounds)
+        check_bounds((xmin, ymin, xmax, ymax), source)
+        rects = _as_array(data.get("rectangles"), (4,), "rectangles", source, MAX_RECTANGLES)
+        rects = np.column_stack(
+            [
+                np.minimum(rects[:, 0], rects[:, 2]),
+                np.minimum(rects[:, 1], rects[:, 3]),
+                np.maximum(rects[:, 0], rects[:, 2]),
+                np.maximum(rects[:, 1], rects[:, 3]),
+            ]
+        )
+        thin = np.flatnonzero(
+            np.minimum(rects[:, 2] - rects[:, 0], rects[:, 3] - rects[:, 1]) < MIN_THICKNESS - 1e-9
+        )
+        if len(thin):
+            i = int(thin[0])
+            raise WorldError(
+                f"{source}: rectangles[{i}] is thinner than {MIN_THICKNESS} m: {rects[i].tolist()}"
+            )
+        outside = np.flatnonzero(
+            (rects[:, 2] <= xmin)
+            | (rects[:, 0] >= xmax)
+            | (rects[:, 3] <= ymin)
+            | (rects[:, 1] >= ymax)
+        )
+        if len(outside):
+            i = int(outside[0])
+            raise WorldError(
+                f"{source}: rectangles[{i}] {rects[i].tolist()} lies entirely outside "
+                f"bounds {[xmin, ymin, xmax, ymax]}"
+            )
+        raw_polys = data.get("polygons")
+        if raw_polys is not None and (
+            isinstance(raw_polys, str | bytes | dict) or not hasattr(raw_polys, "__len__")
+        ):
+            raise WorldError(f"{source}: 'polygons' must be a list of vertex lists")
+        if raw_polys is not None and len(raw_polys) > MAX_POLYGONS:
+            raise WorldError(
+                f"{source}: 'polygons' has {len(raw_polys)} entries, over the limit of "
+                f"{MAX_POLYGONS}"
+            )
+        polys = [
+            _clean_polygon(poly, f"polygons[{i}]", source, (xmin, ymin, xmax, ymax))
+            for i, poly in enumerate(raw_polys or [])
+        ]
+        starts = _as_array(data.get("starts"), (3,), "starts", source, MAX_STARTS)
+        name = data.get("name", Path(source).stem if source != "<dict>" else "world")
+        if not isinstance(name, str | int | float) or isinstance(name, bool):
+            raise WorldError(f"{source}: 'name' must be a string, got {type(name).__name__}")
+        name = str(name)
+        if len(name) > MAX_NAME_LENGTH:
+            raise WorldError(f"{source}: 'name' is longer than {MAX_NAME_LENGTH} characters")
+        world = cls(
+            name=name,
+            bounds=(xmin, ymin, xmax, ymax),
+            rectangles=rects,
+            polygons=tuple(polys),
+            starts=starts,
+            source=source,
+        )
+        world.check_starts(starts, "starts")
+        return world
+
+    @classmethod
+    def from_file(cls, path: str | Path) -> World:
+        """Load a world from a YAML or JSON world file (schema of `from_dict`).
+
+        Only regular files up to `safe_io.MAX_WORLD_FILE_BYTES` are read (a FIFO or device
+        is refused before reading); YAML is parsed with the safe (C when present) loader.
+        """
+        return cls.from_dict(read_world_data(path), source=str(path))
+
+    @classmethod
+    def generate(cls, family: str, seed: int | None = None, **params: Any) -> World:
+        """A generated world: "rooms", "obstacles" or "maze" (`cogmap_env.worlds.generators`)."""
+        from cogmap_env.worlds.generators import generate
+
+        return generate(family, seed, **params)
+
+    @classmethod
+    def from_map_server(cls, path: str | Path, starts: Any = None) -> World:
+        """A world from a ROS map_server YAML + image (`cogmap_env.worlds.map_server`)."""
+        from cogmap_env.worlds.map_server import read_map_server
+
+        return read_map_server(path, starts=starts)
+
+    @classmethod
+    def from_bitmap(
+        cls,
+        path: str | Path,
+        resolution: float | None = None,
+        size: tuple[float, float] | None = None,
+        **options: Any,
+    ) -> World:
+        """A world from a Stage-style bitmap, dark pixels solid (`cogmap_env.worlds.map_server`)."""
+        from cogmap_env.worlds.map_server import read_bitmap
+
+        return read_bitmap(path, resolution=resolution, size=size, **options)
+
+    def to_map_server(self, path: str | Path, resolution: float = 0.05) -> Path:
+        """Write this world as a map_server YAML + PGM; returns the YAML path."""
+        from cogmap_env.worlds.map_server import write_map_server
+
+        return write_map_server(self, path, resolution)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The world as a plain mapping that `from_dict` reads back."""
+        return {
+            "name": self.name,
+            "bounds": list(self.bounds),
+            "rectangles": self.rectangles.tolist(),
+            "polygons": [p.tolist() for p in self.polygons],
+            "starts": self.starts.tolist(),
+        }
+
+    def with_starts(self, starts: np.ndarray) -> World:
+        """A copy of this world with other default start poses."""
+        return World(
+            self.name, self.bounds, self.rectangles, self.polygons, np.asarray(starts), self.source
+        )
+
+    # ----------------------------------------------------------------- geometry
+    @property
+    def size(self) -> tuple[float, float]:
+        """Width and height of the bounds (m)."""
+        return self.bounds[2] - self.bounds[0], self.bounds[3] - self.bounds[1]
+
+    @cached_property
+    def wall_rectangles(self) -> np.ndarray:
+        """(4, 4) rectangles of the enclosing walls, outside the bounds."""
+        xmin, ymin, xmax, ymax = self.bounds
+        t = WALL_THICKNESS
+        return np.array(
+            [
+                [xmin - t, ymin - t, xmax + t, ymin],
+                [xmin - t, ymax, xmax + t, ymax + t],
+                [xmin - t, ymin, xmin, ymax],
+                [xmax, ymin, xmax + t, ymax],
+            ]
+        )
+
+    @cached_property
+    def segments(self) -> np.ndarray:
+        """(W, 4) solid boundary segments x0, y0, x1, y1 (m) that sonar rays can hit.
+
+        The outline of the union of the rectangles and the enclosing walls (edges shared by
+        touching rectangles are dropped: maps made of thousands of merged rectangles keep
+        only their real boundary), plus every polygon edge.
+        """
+        decimals = 4
+        rects = np.vstack([self.wall_rectangles, self.rectangles])
+        segs = _rectangle_outline(rects, decimals)
+        # The outline is rounded to `decimals`: compare with the bounds rounded the same way
+        # (bounds off that grid rounded outward would drop the enclosing walls), then put
+        # the walls' inner faces back exactly on the bounds.
+        xmin, ymin, xmax, ymax = (float(v) for v in np.round(self.bounds, decimals))
+        eps = 1e-6
+        # clip to the bounds (a rectangle reaching past them keeps its inside faces), then
+        # keep the segments with length left inside
+        inside = (
+            (np.maximum(segs[:, 0], segs[:, 2]) >= xmin - eps)
+            & (np.minimum(segs[:, 0], segs[:, 2]) <= xmax + eps)
+            & (np.maximum(segs[:, 1], segs[:, 3]) >= ymin - eps)
+            & (np.minimum(segs[:, 1], segs[:, 3]) <= ymax + eps)
+        )
+        segs = segs[inside].copy()
+        segs[:, [0, 2]] = np.clip(segs[:, [0, 2]], xmin, xmax)
+        segs[:, [1, 3]] = np.clip(segs[:, [1, 3]], ymin, ymax)
+        segs = segs[np.hypot(segs[:, 2] - segs[:, 0], segs[:, 3] - segs[:, 1]) > eps]
+        for axis, (rounded, exact) in enumerate(
+            zip((xmin, ymin, xmax, ymax), self.bounds, strict=True)
+        ):
+            cols = segs[:, [axis % 2, axis % 2 + 2]]
+            cols[np.abs(cols - rounded) <= eps] = exact
+            segs[:, [axis % 2, axis % 2 + 2]] = cols
+        parts = [segs]
+        for poly in self.polygons:
+            parts.append(np.column_stack([poly, np.roll(poly, -1, axis=0)]))
+        return np.ascontiguousarray(np.vstack(parts), dtype=np.float64)
+
+    def solid_at(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Whether world points (m) lie inside something solid or outside the bounds."""
+        px, py = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float))
+        xmin, ymin, xmax, ymax = self.bounds
+        solid = (px <= xmin) | (px >= xmax) | (py <= ymin) | (py >= ymax)
+        r = self.rectangles
+        if px.size * len(r) <= 1 << 20:  # one vectorised test over all rectangles
+            qx, qy = px[..., None], py[..., None]
+            inside = (qx > r[:, 0]) & (qx < r[:, 2]) & (qy > r[:, 1]) & (qy < r[:, 3])
+            solid |= inside.any(axis=-1)
+        else:
+            for x0, y0, x1, y1 in r:
+                solid |= (px > x0) & (px < x1) & (py > y0) & (py < y1)
+        for poly in self.polygons:
+            solid |= _points_in_polygon(px, py, poly)
+        return solid
+
+    def clearance(self, x: float, y: float) -> float:
+        """Distance (m) from (x, y) to the nearest solid boundary; <= 0 inside a solid."""
+        s = self.segments
+        d = s[:, 2:] - s[:, :2]
+        t = np.clip(((x - s[:, 0]) * d[:, 0] + (y - s[:, 1]) * d[:, 1]) / (d**2).sum(1), 0, 1)
+        dist = float(np.min(np.hypot(s[:, 0] + t * d[:, 0] - x, s[:, 1] + t * d[:, 1] - y)))
+        return -dist if bool(self.solid_at(x, y)) else dist
+
+    def check_starts(self, poses: Any, what: str = "starts") -> np.ndarray:
+        """Validate start poses (S, 3) of S robots: each keeps `POSE_CLEARANCE` (m) from
+        anything solid (the robot's footprint fits) and `POSE_SEPARATION` (m) from the
+        others. The one check for world-file starts and ``reset(options={"start_poses"})``.
+        Returns the poses as a float array; raises WorldError naming `what[i]` otherwise."""
+        arr = _as_array(poses, (3,), what, self.source, MAX_STARTS)
+        out = (
+            np.stack(
+                [self.check_pose(p, POSE_CLEARANCE, f"{what}[{i}]") for i, p in enumerate(arr)]
+            )
+            if len(arr)
+            else np.zeros((0, 3))
+        )
+        for i in range(len(out)):
+            for j in range(i):
+                gap = math.hypot(out[i, 0] - out[j, 0], out[i, 1] - out[j, 1])
+                if gap < POSE_SEPARATION:
+                    raise WorldError(
+                        f"{self.name}: {what}[{i}] and {what}[{j}] overlap ({gap:.3f} m apart, "
+                        f"needs {POSE_SEPARATION:.3f} m)"
+                    )
+        return out
+
+    def check_pose(self, pose: Any, clearance: float, what: str = "pose") -> np.ndarray:
+        """Validate a pose (x, y, theta): finite, inside the bounds and clear of solids.
+
+        `clearance` is the required distance (m) between the pose and anything solid.
+        Returns the pose as a float array; raises WorldError naming `what` otherwise.
+        """
+        try:
+            p = np.asarray(pose, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError):
+            raise WorldError(f"{self.name}: {what} must be (x, y, theta), got {pose!r}") from None
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise WorldError(f"{self.name}: {what} must be 3 finite numbers, got {pose!r}")
+        xmin, ymin, xmax, ymax = self.bounds
+        if not (xmin < p[0] < xmax and ymin < p[1] < ymax):
+            raise WorldError(
+                f"{self.name}: {what} {p[:2].tolist()} lies outside bounds {self.bounds}"
+            )
+        c = self.clearance(p[0], p[1])
+        if c < clearance:
+            where = "inside a wall or obstacle" if c <= 0 else f"only {c:.3f} m from a wall"
+            raise WorldError(
+                f"{self.name}: {what} {p[:2].tolist()} is {where} (needs {clearance:.3f} m)"
+            )
+        return p
+
+    # ----------------------------------------------------------------- rasters
+    def raster(self, resolution: float = 0.1) -> GroundTruth:
+        """Ground-truth raster (cached per resolution): FREE / SOLID / UNREACHABLE cells.
+
+        A cell is solid when its centre is; free cells not 4-connected to any start pose (or,
+        with no starts, outside the largest free region) are UNREACHABLE.
+        """
+        try:
+            res = float(resolution)
+        except (TypeError, ValueError):
+            raise WorldError(f"{self.name}: raster resolution must be a number") from None
+        if not (math.isfinite(res) and res > 0):
+            raise WorldError(f"{self.name}: raster resolution must be positive, got {resolution}")
+        w, h = self.size
+        cells = math.ceil(w / res) * math.ceil(h / res)
+        if cells > MAX_RASTER_CELLS:
+            raise WorldError(
+                f"{self.name}: a {res:g} m raster of {w:g} x {h:g} m has {cells} cells, over "
+                f"the limit of {MAX_RASTER_CELLS}"
+            )
+        cache = self.__dict__.setdefault("_rasters", {})
+        if resolution not in cache:
+            cache[resolution] = self._make_raster(resolution)
+        return cache[resolution]
+
+    def _make_raster(self, res: float) -> GroundTruth:
+        if res <= 0:
+            raise WorldError(f"{self.name}: raster resolution must be positive, got {res}")
+        xmin, ymin, xmax, ymax = self.bounds
+        nx, ny = math.ceil((xmax - xmin) / res - 1e-9), math.ceil((ymax - ymin) / res - 1e-9)
+        cx = xmin + (np.arange(nx) + 0.5) * res
+        cy = ymin + (np.arange(ny) + 0.5) * res
+        gx, gy = np.meshgrid(cx, cy)
+        solid = World(self.name, self.bounds, polygons=self.polygons).solid_at(gx, gy)
+        # Rectangles painted by index ranges: the cells whose centres lie strictly inside.
+        r = self.rectangles
+        ix0, ix1 = np.searchsorted(cx, r[:, 0], "right"), np.searchsorted(cx, r[:, 2], "left")
+        iy0, iy1 = np.searchsorted(cy, r[:, 1], "right"), np.searchsorted(cy, r[:, 3], "left")
+        for a, b, c, d in zip(ix0, ix1, iy0, iy1, strict=True):
+            solid[c:d, a:b] = True
+        labels = np.where(solid, SOLID, UNREACHABLE).astype(np.uint8)
+        components, count = ndimage.label(~solid)
+        if count:
+            if len(self.starts):
+                keep = set()
+                for x, y, _ in self.starts:
+                    ix = min(max(int((x - xmin) / res), 0), nx - 1)
+                    iy = min(max(int((y - ymin) / res), 0), ny - 1)
+                    keep.add(int(components[iy, ix]))
+                keep.discard(0)
+                reach = np.isin(components, list(keep))
+            else:
+                sizes = np.bincount(components.ravel())
+                sizes[0] = 0
+                reach = components == int(np.argmax(sizes))
+            labels[reach] = FREE
+        return GroundTruth(labels=labels, origin=(xmin, ymin), resolution=res)
+
+    def mixed_cells(self, resolution: float = 0.1, samples: int = 4) -> np.ndarray:
+        """bool [iy, ix] aligned with `raster(resolution)`: SOLID cells (solid centre) that
+        also hold free space, found on a raster `samples` times finer (cached)."""
+        cache = self.__dict__.setdefault("_mixed", {})
+        key = (resolution, samples)
+        if key not in cache:
+            coarse = self.raster(resolution).labels
+            ny, nx = coarse.shape
+            fine = self._make_raster(resolution / samples).labels != SOLID
+            padded = np.zeros((ny * samples, nx * samples), bool)
+            h, w = min(fine.shape[0], ny * samples), min(fine.shape[1], nx * samples)
+            padded[:h, :w] = fine[:h, :w]
+            holds_free = padded.reshape(ny, samples, nx, samples).any(axis=(1, 3))
+            cache[key] = (coarse == SOLID) & holds_free
+        return cache[key]
+
+    def sample_poses(
+        self,
+        n: int,
+        rng: np.random.Generator,
+        clearance: float = START_CLEARANCE,
+        separation: float = 1.0,
+    ) -> np.ndarray:
+        """Sample n poses (n, 3) in reachable free space.
+
+        Each pose keeps `clearance` (m) plus the robot radius from anything solid and
+        `separation` (m) from the other sampled poses; headings uniform in [-pi, pi).
+        """
+        truth = self.raster(0.1)
+        free = truth.labels == FREE
+        dist = ndimage.distance_transform_edt(free) * truth.resolution - truth.resolution / 2
+        iy, ix = np.nonzero(dist >= clearance + BODY_RADIUS)
+        if len(ix) == 0:
+            raise WorldError(f"{self.name}: no free place with {clearance} m clearance for a robot")
+        poses: list[np.ndarray] = []
+        for _ in range(200 * n):
+            k = int(rng.integers(len(ix)))
+            x = truth.origin[0] + (ix[k] + rng.random()) * truth.resolution
+            y = truth.origin[1] + (iy[k] + rng.random()) * truth.resolution
+            apart = all(math.hypot(x - p[0], y - p[1]) >= separation for p in poses)
+            if apart and self.clearance(x, y) >= clearance + BODY_RADIUS:
+                poses.append(np.array([x, y, rng.uniform(-math.pi, math.pi)]))
+                if len(poses) == n:
+                    return np.stack(poses)
+        raise WorldError(f"{self.name}: cannot place {n} robots {separation} m apart")
