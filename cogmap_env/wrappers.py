@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 from pettingzoo.utils.wrappers import BaseParallelWrapper
 
 from cogmap_env.agents.shield import Shield
+from cogmap_env.env import CogMapEnv
+from cogmap_env.worlds.catalog import is_family
 
 
 class SafetyShield(BaseParallelWrapper):
@@ -74,3 +79,88 @@ class ActionRepeat(BaseParallelWrapper):
             if not self.env.agents:
                 break
         return observations, {a: total[a] for a in rewards}, terminations, truncations, infos
+
+
+class WorldFamilyEnv(ParallelEnv, EzPickle):
+    """The parallel `CogMapEnv` on a mix of worlds: a world spec is drawn at every reset.
+
+    One inner `CogMapEnv` is kept per spec; a family spec such as "generated:rooms" is built
+    with ``resample_world=True``, so it also draws a new generator seed at every reset. At
+    ``reset(seed)`` the spec and the inner env's reset seed are drawn from the reset seed's
+    RNG (unseeded resets continue it). Agents, spaces, rewards and infos are the inner env's.
+
+    Args:
+        worlds: world specs accepted by ``CogMapEnv(world=...)``, e.g. "generated:maze".
+        shield: pass actions through `cogmap_env.wrappers.SafetyShield` (the collision
+            shield the policy is then evaluated with).
+        action_repeat: apply each action for this many env steps
+            (`cogmap_env.wrappers.ActionRepeat`; 1: every step).
+        **env_kwargs: the other ``CogMapEnv`` arguments (n_robots, max_cycles, ...).
+    """
+
+    metadata = CogMapEnv.metadata
+
+    def __init__(
+        self,
+        worlds: Sequence[str],
+        shield: bool = False,
+        action_repeat: int = 1,
+        **env_kwargs: Any,
+    ) -> None:
+        EzPickle.__init__(self, worlds, shield=shield, action_repeat=action_repeat, **env_kwargs)
+        if not worlds:
+            raise ValueError("worlds must not be empty")
+        self.worlds = list(worlds)
+        self.shield = shield
+        self.action_repeat = int(action_repeat)
+        self.env_kwargs = dict(env_kwargs)
+        self._envs: dict[str, ParallelEnv] = {}
+        self._rng = np.random.default_rng()
+        self.env = self._inner(self.worlds[0])
+        self.possible_agents = list(self.env.possible_agents)
+        self.render_mode = self.env.render_mode
+
+    def _inner(self, spec: str) -> ParallelEnv:
+        if spec not in self._envs:
+            family = isinstance(spec, str) and is_family(spec)
+            env = CogMapEnv(world=spec, resample_world=family, **self.env_kwargs)
+            env = SafetyShield(env) if self.shield else env
+            self._envs[spec] = (
+                ActionRepeat(env, self.action_repeat) if self.action_repeat > 1 else env
+            )
+        return self._envs[spec]
+
+    @property
+    def agents(self) -> list[str]:  # type: ignore[override]
+        """Live agents of the current inner env."""
+        return self.env.agents
+
+    def observation_space(self, agent: str) -> Any:
+        """The inner env's observation space of `agent`."""
+        return self.env.observation_space(agent)
+
+    def action_space(self, agent: str) -> Any:
+        """The inner env's action space of `agent`."""
+        return self.env.action_space(agent)
+
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+        """Draw a world spec and start an episode on it (see the class docstring)."""
+        if seed is not None:
+            self._rng = np.random.default_rng(seed)
+        self.env = self._inner(self.worlds[int(self._rng.integers(len(self.worlds)))])
+        return self.env.reset(seed=int(self._rng.integers(2**31)), options=options)
+
+    def step(self, actions: dict[str, Any]) -> tuple[dict, dict, dict, dict, dict]:
+        """Step the current inner env."""
+        return self.env.step(actions)
+
+    def render(self) -> np.ndarray | None:
+        """Render the current inner env."""
+        return self.env.render()
+
+    def close(self) -> None:
+        """Close every inner env."""
+        for env in self._envs.values():
+            env.close()

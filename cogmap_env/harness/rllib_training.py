@@ -66,7 +66,7 @@ def make_rllib_env(config: dict[str, Any]) -> Any:
     """
     from ray.rllib.env.wrappers.pettingzoo_env import ParallelPettingZooEnv
 
-    from cogmap_env.sb3_vec_env import WorldFamilyEnv
+    from cogmap_env.wrappers import WorldFamilyEnv
 
     kwargs = dict(config)
     worlds = list(

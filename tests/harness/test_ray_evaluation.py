@@ -6,8 +6,8 @@ import pytest
 
 pytest.importorskip("ray")
 
-from cogmap_env import cli  # noqa: E402
-from cogmap_env.evaluation import run_evaluation, world_scenarios  # noqa: E402
+from cogmap_env.harness import cli  # noqa: E402
+from cogmap_env.harness.evaluation import run_evaluation, world_scenarios  # noqa: E402
 
 #: Wall-clock columns, which differ between any two runs.
 TIMING = {"agent_ms_per_step"}
