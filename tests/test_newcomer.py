@@ -212,7 +212,9 @@ def test_interrupted_eval_keeps_finished_episodes(tmp_path):
     out = tmp_path / "eval"
     argv = ["eval", "--policy", "random", "--suite", "quick", "--episodes", "200"]
     argv += ["--steps", "50", "--workers", "1", "--out", str(out)]
-    code = f"from cogmap_env.harness.cli import main\nmain({argv!r})\n"
+    # a shell's background job starts with SIGINT ignored, which the child would inherit
+    code = "import signal\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+    code += f"from cogmap_env.harness.cli import main\nmain({argv!r})\n"
     proc = subprocess.Popen([sys.executable, "-c", code], stderr=subprocess.PIPE, text=True)
     csv_path = out / "results.csv"
     deadline = time.monotonic() + 120
