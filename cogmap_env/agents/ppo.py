@@ -143,16 +143,29 @@ class PPOPolicy:
         return {}
 
 
+#: ``"ppo:bundled"`` names the PPO explorer shipped with the package (README, Results).
+BUNDLED = "bundled"
+
+
+def bundled_policy_path() -> Path:
+    """The shipped PPO explorer's settings file (``cogmap_env/data/ppo_explorer.json``,
+    weights in ``ppo_explorer.npz``; the safe format of `cogmap_env.agents.ppo_format`)."""
+    return Path(__file__).resolve().parents[1] / "data" / "ppo_explorer.json"
+
+
 def load_policy_spec(spec: str, deterministic: bool = True) -> PPOPolicy:
     """The policy of an agent spec ``"ppo:path/to/policy.json"`` (or an SB3 ``.zip``, read
-    without unpickling), with optional settings after ``?``: ``sample=1`` (sample actions
-    instead of the mean), ``shield=0|1`` (override the shield the model was trained with),
-    e.g. ``"ppo:runs/ppo/policy.json?sample=1"``."""
+    without unpickling; ``"ppo:bundled"``: the shipped explorer, `bundled_policy_path`), with
+    optional settings after ``?``: ``sample=1`` (sample actions instead of the mean),
+    ``shield=0|1`` (override the shield the model was trained with), e.g.
+    ``"ppo:runs/ppo/policy.json?sample=1"``."""
     if not isinstance(spec, str) or not spec.startswith(SPEC_PREFIX) or not spec[4:]:
         raise ValueError(
             f"a PPO agent spec is 'ppo:PATH[.json|.zip][?sample=1&shield=1]', got {spec!r:.80}"
         )
     path, _, query = spec[len(SPEC_PREFIX) :].partition("?")
+    if path == BUNDLED:
+        path = str(bundled_policy_path())
     settings = {"sample": not deterministic, "shield": None}
     for item in filter(None, query.split("&")):
         key, _, value = item.partition("=")

@@ -20,7 +20,7 @@ import torch
 from stable_baselines3 import PPO
 
 import cogmap_env
-from cogmap_env.agents import make_policy
+from cogmap_env.agents import make_policy, run_episode
 from cogmap_env.agents.ppo import REPEAT_ATTRIBUTE, SHIELD_ATTRIBUTE, PPOPolicy
 from cogmap_env.agents.ppo_features import MapAndVector, ScaledObservation
 from cogmap_env.agents.ppo_format import (
@@ -262,3 +262,16 @@ def test_bad_safe_format_files_are_refused(tmp_path):
     with pytest.raises(PolicyFileError, match="not a valid .npz"):
         PPOPolicy.load(tmp_path / "obj.json")
     assert not (tmp_path / "m").exists()
+
+
+def test_the_shipped_explorer_loads_safely_and_drives():
+    """``ppo:bundled`` (cogmap_env/data/ppo_explorer.*) is the README's PPO row: it loads from
+    the safe format and moves both robots on a world it was not trained on."""
+    from cogmap_env.agents.ppo import bundled_policy_path
+
+    assert bundled_policy_path().is_file() and bundled_policy_path().with_suffix(".npz").is_file()
+    policy = make_policy("ppo:bundled")
+    assert policy.action_repeat == 4 and policy.obs_mode == "vector"
+    env = cogmap_env.parallel_env(world="paper_two_robots", n_robots=2, max_cycles=200)
+    result = run_episode(env, policy, seed=0)
+    assert result.metrics["distance"] > 2.0
