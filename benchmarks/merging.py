@@ -1,7 +1,7 @@
 """Map-merging benchmark (printed, not asserted): accuracy, false merges, speed, vs a baseline.
 
     .venv/bin/python benchmarks/merging.py [--pairs 100] [--no-baseline] [--no-real]
-        [--cross-pairs 200] [--cache DIR] [--grids]
+        [--cross-pairs 200] [--cache DIR] [--grids] [--beam-grids]
 
 1. ``--pairs`` generated pairs of partial 10 x 10 m maps of random 20 x 20 m box worlds, overlap
    uniform in 10-90 %, any rotation, noise (corners 3 cm, cells 1 cm, orientation 0.5 deg):
@@ -16,7 +16,9 @@
    episode length: right (within 0.5 m and 5 deg of the maps' true relative placement), WRONG,
    refused (and why), per family; ``--cross-pairs`` pairs of maps of different worlds (must all
    be refused); time per merge (CPU: the machine is shared). ``--grids`` does the same for the
-   env's grids rebuilt for merging (``robot_map_model.MergingConeModel``).
+   env's grids rebuilt for merging (``robot_map_model.MergingConeModel``), ``--beam-grids``
+   for the metric mapper's own per-robot grids (``MetricMapper.robot_maps()``, BeamModel;
+   episodes cached before they were recorded have none).
 5. The 8 robots' cognitive maps of one env episode through ``merge_all`` (target < 1 s).
 """
 
@@ -211,6 +213,10 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
             "grid": [
                 me.map_in_world(g[0], e["starts"][i], walls[key]) for i, g in enumerate(e["grids"])
             ],
+            "beam": [
+                me.map_in_world(g[0], e["starts"][i], walls[key])
+                for i, g in enumerate(e.get("beam_grids", []))
+            ],
         }
     n_eps = len({tuple(e["spec"]) for e in eps})
     print(
@@ -242,11 +248,16 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
         def get(k: int, i: int, kind=kind, inputs=inputs):
             if (k, i) not in inputs:
                 e = eps[k]
-                inputs[(k, i)] = (
-                    e["cmaps"][i] if kind == "cognitive" else grid_input_from_points(*e["grids"][i])
-                )
+                if kind == "cognitive":
+                    inputs[(k, i)] = e["cmaps"][i]
+                else:
+                    grids = e["grids"] if kind == "grid" else e["beam_grids"]
+                    inputs[(k, i)] = grid_input_from_points(*grids[i])
             return inputs[(k, i)]
 
+        if kind == "beam" and not all(e.get("beam_grids") for e in eps):
+            print("  (no BeamModel grids in this cache: rerun merging_episodes.py)")
+            continue
         rows, times = [], []
         for k, e in enumerate(eps):
             n = len(e["cmaps"])
@@ -269,15 +280,17 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
         ov30 = [r for r in rows if r[1] >= 0.3]
         ov30_ns = [r for r in ov30 if not _symmetric(r[0])]
         ambiguous = sum(r[5].startswith("ambiguous") for r in rows)
-        label = (
-            "cognitive maps (paper agent)"
-            if kind == "cognitive"
-            else "env grids (MergingConeModel)"
-        )
+        found = sum(r[3] and not r[2] for r in rows)
+        label = {
+            "cognitive": "cognitive maps (paper agent)",
+            "grid": "env grids (MergingConeModel)",
+            "beam": "metric mapper grids (BeamModel)",
+        }[kind]
         print(
             f"  {label}: {len(rows)} pairs: {sum(r[3] for r in acc)} right, "
             f"{sum(not r[3] for r in acc)} WRONG, {len(rows) - len(acc)} refused ({ambiguous} as "
-            f"ambiguous); accepted wrong by the start poses: {sum(not r[4] for r in acc)}"
+            f"ambiguous, {found} whose best transform was right); accepted wrong by the start "
+            f"poses: {sum(not r[4] for r in acc)}"
         )
         share = np.mean([r[2] and r[3] for r in ov30]) if ov30 else 0.0
         share_ns = np.mean([r[2] and r[3] for r in ov30_ns]) if ov30_ns else 0.0
@@ -352,12 +365,13 @@ def main() -> None:
     parser.add_argument("--cross-pairs", type=int, default=200)
     parser.add_argument("--cache", type=Path, default=Path("/tmp/cogmap_merging_cache"))
     parser.add_argument("--grids", action="store_true", help="also the env grids")
+    parser.add_argument("--beam-grids", action="store_true", help="also the mapper's grids")
     args = parser.parse_args()
     accuracy(args.pairs, not args.no_baseline)
     speed_two_maps()
     speed_eight_robots()
     if not args.no_real:
-        kinds = ("cognitive", "grid") if args.grids else ("cognitive",)
+        kinds = ("cognitive",) + ("grid",) * args.grids + ("beam",) * args.beam_grids
         episode_pairs(args.cache, args.cross_pairs, kinds)
         eight_robot_episode(args.cache)
 

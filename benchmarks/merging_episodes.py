@@ -1,12 +1,14 @@
 """Robot maps from real env episodes for the merging benchmark, cached on disk (npz + json).
 
 Each episode runs the paper agent (2-3 robots, sampled start poses) and keeps per robot:
-its cognitive map as a merge input (corner graph, edge points, trail) and the env's grid
-rebuilt for merging (``robot_map_model.MergingConeModel``: occupied / free cell centres), with
-the true start poses. ``episode_specs()`` lists the worlds: built-in, generated rooms /
-obstacles / maze, bundled maps, and the hard worlds (symmetric rooms, shared outer walls).
+its cognitive map as a merge input (corner graph, edge points, trail), the env's grid
+rebuilt for merging (``robot_map_model.MergingConeModel``: occupied / free cell centres) and
+the metric mapper's own grid (``MetricMapper.robot_maps()``, BeamModel), with the true start
+poses. ``episode_specs()`` lists the worlds: built-in, generated rooms / obstacles / maze,
+bundled maps, and the hard worlds (symmetric rooms, shared outer walls);
+``calibration_specs()`` other worlds, for calibrating thresholds.
 
-    .venv/bin/python benchmarks/merging_episodes.py [--cache DIR] [--workers 1]
+    .venv/bin/python benchmarks/merging_episodes.py [--cache DIR] [--workers 1] [--calibration]
 """
 
 from __future__ import annotations
@@ -22,7 +24,7 @@ import numpy as np
 
 import cogmap_env
 from cogmap_env.agents import make_policy
-from cogmap_env.merging.hard_worlds import same_outer_walls, symmetric_room
+from cogmap_env.merging.hard_worlds import random_interior, same_outer_walls, symmetric_room
 from cogmap_env.merging.inputs import MergeInput, cognitive_map_merge_input
 from cogmap_env.robot_map_model import mapper_robot_maps
 
@@ -47,12 +49,26 @@ def episode_specs() -> list[tuple[str, int, int, int]]:
     return out
 
 
+def calibration_specs() -> list[tuple[str, int, int, int]]:
+    """Episodes of other worlds (other seeds, random interiors of the shared outer walls) for
+    calibrating the merge thresholds, so that the benchmark's worlds only measure them."""
+    out = [(f"hard:sym2:{s}", s, 3, 3000) for s in range(10, 14)]
+    out += [(f"hard:sym4:{s}", s, 3, 3000) for s in range(10, 13)]
+    out += [(f"hard:random:{s}", s, 3, 3000) for s in range(10, 14)]
+    out += [(f"generated:{fam}", s, 3, 3000) for fam in ("obstacles", "rooms") for s in (10, 11)]
+    out += [("generated:maze", 10, 3, 3000)]
+    return out
+
+
 def make_world(spec: str):
-    """A world spec of the catalogue, or hard:sym2:S, hard:sym4:S, hard:outer:V."""
+    """A world spec of the catalogue, or hard:sym2:S, hard:sym4:S, hard:outer:V,
+    hard:random:S (``hard_worlds.random_interior``)."""
     if spec.startswith("hard:"):
         _, kind, k = spec.split(":")
         if kind == "outer":
             return same_outer_walls(int(k))
+        if kind == "random":
+            return random_interior(int(k))
         return symmetric_room(int(kind[-1]), int(k))
     return spec
 
@@ -97,14 +113,18 @@ def run_episode(spec: tuple, cache: Path = CACHE) -> Path:
         obs, _, _, _, infos = env.step(team.act(obs, infos))
         if u.num_cycles in (steps // 2, steps):
             grids = mapper_robot_maps(u.mapper)
+            beams = u.mapper.robot_maps()
             robots = []
             for i, cmap in enumerate(team.maps().values()):
                 m, k = cognitive_map_merge_input(cmap), f"{len(snaps)}_{i}"
                 arrays[f"c{k}_occ"], arrays[f"c{k}_free"] = m.occupied, m.free
                 arrays[f"g{k}_occ"] = grids[i].occupied_points()
                 arrays[f"g{k}_free"] = grids[i].free_points()
+                arrays[f"b{k}_occ"] = beams[i].occupied_points()
+                arrays[f"b{k}_free"] = beams[i].free_points()
                 robots.append({"graph": _graph_dict(m.corner_graph), "res": m.resolution,
-                               "grid_res": grids[i].resolution})  # fmt: skip
+                               "grid_res": grids[i].resolution,
+                               "beam_res": beams[i].resolution})  # fmt: skip
             snaps.append({"step": u.num_cycles, "robots": robots})
     np.savez_compressed(cache / f"{_name(spec)}.npz", **arrays)
     meta = {
@@ -120,18 +140,21 @@ def run_episode(spec: tuple, cache: Path = CACHE) -> Path:
 
 def load_episode(path: Path) -> list[dict]:
     """An episode's snapshots: ``cmaps`` (MergeInput per robot), ``grids`` ((occupied, free,
-    resolution) per robot, corner graphs to be built), ``starts``, ``world``, ``step``."""
+    resolution) per robot, corner graphs to be built), ``beam_grids`` (the same for the
+    mapper's BeamModel grids; empty in older caches), ``starts``, ``world``, ``step``."""
     meta = json.loads(path.read_text())
     arr = np.load(path.with_suffix(".npz"), allow_pickle=False)
     out = []
     for j, snap in enumerate(meta["snapshots"]):
-        cmaps, grids = [], []
+        cmaps, grids, beams = [], [], []
         for i, r in enumerate(snap["robots"]):
             k = f"{j}_{i}"
             g = _graph(r["graph"])
             occ, free = arr[f"c{k}_occ"], arr[f"c{k}_free"]
             cmaps.append(MergeInput(g, occ, free, r["res"], source="cognitive_map"))
             grids.append((arr[f"g{k}_occ"], arr[f"g{k}_free"], r["grid_res"]))
+            if f"b{k}_occ" in arr:
+                beams.append((arr[f"b{k}_occ"], arr[f"b{k}_free"], r["beam_res"]))
         out.append(
             {
                 "spec": meta["spec"],
@@ -140,6 +163,7 @@ def load_episode(path: Path) -> list[dict]:
                 "starts": np.array(meta["starts"]),
                 "cmaps": cmaps,
                 "grids": grids,
+                "beam_grids": beams,
             }
         )
     return out
@@ -153,9 +177,10 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cache", type=Path, default=CACHE)
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--calibration", action="store_true", help="the calibration episodes")
     args = ap.parse_args()
     args.cache.mkdir(parents=True, exist_ok=True)
-    specs = episode_specs()
+    specs = calibration_specs() if args.calibration else episode_specs()
     if args.workers > 1:
         with multiprocessing.Pool(args.workers) as pool:
             for p in pool.imap_unordered(_run, specs):

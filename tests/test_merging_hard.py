@@ -15,7 +15,9 @@ from cogmap_env.merging.geometry import dominant_orientation, rotation, transfor
 from cogmap_env.merging.hard_worlds import same_outer_walls, symmetric_room, truth_map
 from cogmap_env.merging.inputs import MergeInput
 from cogmap_env.merging.merge import COGNITIVE_MAP_OPTIONS, MergeOptions, _options
+from cogmap_env.merging.verification import VerifyOptions, verify
 from cogmap_env.robot import SONAR_POSES
+from cogmap_env.world import World
 
 POSE_A, POSE_B = (1.0, 1.0, 0.3), (9.0, 6.0, 2.0)
 
@@ -116,3 +118,81 @@ def test_dominant_orientation_of_a_room(angle: float) -> None:
     found = dominant_orientation(room @ rotation(angle).T)
     assert abs(wrap(4 * (found - angle))) / 4 < np.deg2rad(1.0)
     assert dominant_orientation(np.random.default_rng(0).uniform(0, 5, (500, 2))) is None
+
+
+#: An asymmetric 16 x 10 m hall of five boxes (not one of the benchmark's worlds).
+HALL = World.from_dict(
+    {
+        "name": "hall",
+        "bounds": [0, 0, 16, 10],
+        "rectangles": [
+            [2, 2, 3.5, 3],
+            [6, 6, 7, 8.5],
+            [10, 2, 12.5, 3.2],
+            [13, 6.5, 14, 7.5],
+            [4.5, 4.5, 5.2, 5.2],
+        ],
+    }
+)
+#: COGNITIVE_MAP_OPTIONS before the deep-clash checks (issue 16).
+OLD_COGNITIVE_OPTIONS = {
+    "min_acceptance": 0.98,
+    "min_occupied_index": 0.85,
+    "min_fit": 500.0,
+    "rival_fraction": 0.3,
+    "rival_acceptance_drop": 0.03,
+    "rival_min_occupied": 0.85,
+    "deep_weight": 0.0,
+    "max_deep_clash": 1.0,
+    "rival_max_deep": -1.0,
+    "max_verify": 4,
+}
+
+
+def _thick_walls(m: MergeInput, seed: int, share: float = 0.6) -> MergeInput:
+    """A perfect map made sonar-like: ``share`` of its wall cells echoed again 0.1-0.4 m off
+    the wall in a random direction (thick, offset sonar walls), as a cognitive map."""
+    rng = np.random.default_rng(seed)
+    k = rng.choice(len(m.occupied), int(share * len(m.occupied)), replace=False)
+    d = rng.normal(size=(len(k), 2))
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    echoes = m.occupied[k] + d * rng.uniform(0.1, 0.4, (len(k), 1))
+    occupied = np.vstack([m.occupied, echoes])
+    return MergeInput(m.corner_graph, occupied, m.free, m.resolution, source="cognitive_map")
+
+
+def _thick_pair(world: World, region_a: tuple, region_b: tuple) -> tuple[MergeInput, MergeInput]:
+    a = _thick_walls(truth_map(world, region_a, POSE_A, 0.05), seed=0)
+    return a, _thick_walls(truth_map(world, region_b, POSE_B, 0.05), seed=10)
+
+
+def test_thick_sonar_walls_merge_right_where_the_old_checks_refused() -> None:
+    a, b = _thick_pair(HALL, (0, 0, 16, 10), (1, 0, 16, 10))
+    old = merge(a, b, **OLD_COGNITIVE_OPTIONS)
+    assert not old.accepted and "wall agreement" in old.reason, old.reason
+    res = merge(a, b)  # COGNITIVE_MAP_OPTIONS: clashes next to the walls are tolerated
+    assert res.accepted, res.reason
+    truth = true_relative_transform(np.array(POSE_A), np.array(POSE_B))
+    dist, ang = transform_error(res.transform, truth, b.occupied.mean(axis=0))
+    assert dist < 0.2 and ang < np.deg2rad(2.0)
+    assert res.details["deep_clash_share"] < 0.01
+
+
+def test_the_twin_of_thick_sonar_walls_is_still_refused_as_ambiguous() -> None:
+    room = symmetric_room(2, seed=1)
+    a, b = _thick_pair(room, room.bounds, room.bounds)
+    res = merge(a, b)
+    assert not res.accepted
+    assert res.reason.startswith("ambiguous") and "180 deg" in res.reason, res.reason
+
+
+def test_deep_clashes_count_walls_across_the_other_maps_floor() -> None:
+    a = truth_map(HALL, (0, 0, 16, 10), POSE_A, 0.1)
+    opt = VerifyOptions(
+        min_acceptance=0.0, min_occupied_index=0.0, max_deep_clash=0.05, clash_depth=0.5
+    )
+    right = verify(a, a, (0.0, 0.0, 0.0), opt)
+    assert right.deep_clash == 0 and right.accepted, right.reason
+    shifted = verify(a, a, (1.5, 0.0, 0.0), opt)  # every box lands on the floor
+    assert shifted.deep_clash_share > 0.05 and not shifted.accepted
+    assert "floor" in shifted.reason

@@ -74,6 +74,24 @@ def same_outer_walls(variant: int = 0) -> World:
     )
 
 
+def random_interior(seed: int, n_boxes: int = 3) -> World:
+    """A 12 x 8 m room with the outer walls of :func:`same_outer_walls` and ``n_boxes``
+    random boxes (0.4-1.6 m sides, at least 1 m from each other and 0.8 m from the walls, so
+    that the robots can pass): more worlds that share their outer walls, for calibration."""
+    rng = np.random.default_rng(seed)
+    rects: list[list[float]] = []
+    while len(rects) < n_boxes:
+        w, h = rng.uniform(0.4, 1.6, 2)
+        x, y = rng.uniform(0.8, 12.0 - 0.8 - w), rng.uniform(0.8, 8.0 - 0.8 - h)
+        r = [round(float(x), 1), round(float(y), 1), round(float(x + w), 1), round(float(y + h), 1)]
+        if all(r[0] > q[2] + 1.0 or q[0] > r[2] + 1.0 or r[1] > q[3] + 1.0 or q[1] > r[3] + 1.0
+               for q in rects):  # fmt: skip
+            rects.append(r)
+    return World.from_dict(
+        {"name": f"outer12x8:random{seed}", "bounds": [0.0, 0.0, 12.0, 8.0], "rectangles": rects}
+    )
+
+
 def truth_map(
     world: World,
     region: tuple[float, float, float, float],

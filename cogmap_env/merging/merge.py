@@ -15,10 +15,12 @@ Pipeline for two maps:
 4. The pick is accepted only when it passes every check (acceptance index, wall agreement,
    overlap, ``min_wall_agree``), explains at least ``min_fit`` wall cells, and no clearly
    different transform fits nearly as well: a rival with enough overlap to be checked at all,
-   ``rival_fraction`` of its fit, an
-   acceptance index within ``rival_acceptance_drop`` and a wall agreement of at least
-   ``rival_min_occupied`` makes the merge "ambiguous" (symmetric rooms: the reason names the
-   twin), since a wrong merge is worse than none.
+   ``rival_fraction`` of its fit, an acceptance index within ``rival_acceptance_drop`` and a
+   wall agreement of at least ``rival_min_occupied``, or (``rival_max_deep`` >= 0)
+   ``rival_floor_fraction`` of its fit and at most ``max(rival_max_deep, rival_deep_ratio x
+   the pick's)`` of its walls across the other map's floor (``verification``'s deep
+   clashes), makes the merge "ambiguous" (symmetric rooms: the reason names the twin), since
+   a wrong merge is worse than none.
 
 Two grids (``MergeInput.source == "grid"``) use ``GRID_OPTIONS`` and two cognitive maps
 (``"cognitive_map"``) ``COGNITIVE_MAP_OPTIONS``, both calibrated on env episodes
@@ -44,7 +46,7 @@ from cogmap_env.merging.hypothesis_growing import (
 )
 from cogmap_env.merging.icp import IcpTarget, icp
 from cogmap_env.merging.inputs import MergeInput, MergeResult, as_merge_input
-from cogmap_env.merging.verification import Raster, VerifyOptions, verify
+from cogmap_env.merging.verification import Raster, Verification, VerifyOptions, verify
 
 
 @dataclass
@@ -59,6 +61,9 @@ class MergeOptions:
     rival_fraction: float = 0.4
     rival_acceptance_drop: float = 0.02
     rival_min_occupied: float = 0.8
+    rival_floor_fraction: float = 0.5
+    rival_max_deep: float = -1.0
+    rival_deep_ratio: float = 0.0
     distinct_trans: float = 0.5
     distinct_rot: float = np.deg2rad(5.0)
     use_icp: bool = True
@@ -122,7 +127,11 @@ def _screen(
     """Rank candidates by their fit on B's sampled cells (no ICP): the best of each quarter
     turn (so that a symmetric twin is always refined and compared), then the next best, up
     to ``max_verify`` distinct ones in all."""
-    loose = replace(opt.verify, min_overlap_cells=0, min_overlap=0.0)
+    # B is sampled here, so deep clashes (counted on A's full walls too) would outweigh
+    # its agreement: the screen ranks by agreement and near clashes only.
+    loose = replace(
+        opt.verify, min_overlap_cells=0, min_overlap=0.0, deep_weight=0.0, max_deep_clash=1.0
+    )
     fits = [verify(pa.map, pb.screen, c.transform, loose, pa.raster, pb.raster).fit for c in cands]
     theta_a = pa.map.corner_graph.graph.get("theta")
     theta_b = pb.map.corner_graph.graph.get("theta")
@@ -169,6 +178,31 @@ def _verify_candidates(
     return tried
 
 
+def _rival(v: Verification, pick: Verification, opt: MergeOptions) -> bool:
+    """Whether ``v``, a clearly different transform with enough overlap to be checked, fits
+    nearly as well as the pick: by the indices (``rival_fraction`` of the pick's fit without
+    deep clashes, acceptance within ``rival_acceptance_drop``, wall agreement of at least
+    ``rival_min_occupied``), or, unless ``rival_max_deep`` < 0, by the floor
+    (``rival_floor_fraction`` of the pick's fit and at most ``max(rival_max_deep,
+    rival_deep_ratio x the pick's)`` of its walls across the other map's floor)."""
+    if v.overlap_cells < opt.verify.min_overlap_cells or v.overlap < opt.verify.min_overlap:
+        return False
+    weight = opt.verify.deep_weight
+    plain, plain_pick = v.fit + weight * v.deep_clash, pick.fit + weight * pick.deep_clash
+    by_index = (
+        plain >= opt.rival_fraction * plain_pick
+        and v.acceptance_index >= pick.acceptance_index - opt.rival_acceptance_drop
+        and v.occupied_index >= opt.rival_min_occupied
+    )
+    by_floor = (
+        opt.rival_max_deep >= 0.0
+        and v.fit >= opt.rival_floor_fraction * pick.fit
+        and v.deep_clash_share
+        <= max(opt.rival_max_deep, opt.rival_deep_ratio * pick.deep_clash_share)
+    )
+    return by_index or by_floor
+
+
 def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeResult:
     """Propose (corners, images), rank, refine and verify; pick the best fit; refuse when
     it fails a threshold or when a clearly different transform fits nearly as well."""
@@ -208,15 +242,7 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
     best = key(pick)
     others = [x for x in tried if x is not pick]
     rival_fit = max((key(x) for x in others), default=-np.inf)
-    rivals = [
-        x
-        for x in others
-        if key(x) >= opt.rival_fraction * best
-        and x[2].overlap_cells >= opt.verify.min_overlap_cells
-        and x[2].overlap >= opt.verify.min_overlap
-        and x[2].acceptance_index >= ver.acceptance_index - opt.rival_acceptance_drop
-        and x[2].occupied_index >= opt.rival_min_occupied
-    ]
+    rivals = [x for x in others if _rival(x[2], ver, opt)]
     if ok and (best < max(opt.min_fit, 1e-9) or rivals):
         ok = False
         if rivals:
@@ -226,7 +252,8 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
                 f"ambiguous: a second transform ({dist:.1f} m, "
                 f"{np.rad2deg(abs(wrap(r[0][2] - t[2]))):.0f} deg away) fits nearly as well "
                 f"(acceptance {r[2].acceptance_index:.3f} vs {ver.acceptance_index:.3f}, "
-                f"fit {key(r):.0f} vs {best:.0f})"
+                f"fit {key(r):.0f} vs {best:.0f}, walls across floor "
+                f"{r[2].deep_clash_share:.1%} vs {ver.deep_clash_share:.1%})"
             )
         else:
             reason = f"fit {best:.0f} < {opt.min_fit:.0f}: too little wall agrees"
@@ -242,6 +269,8 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
         details={
             "occupied_index": ver.occupied_index,
             "fit": ver.fit,
+            "deep_clash": ver.deep_clash,
+            "deep_clash_share": ver.deep_clash_share,
             "rival_fit": float(rival_fit),
             "checks_passed": ver.accepted,
             "support": cand.support,
@@ -285,25 +314,36 @@ GRID_OPTIONS: dict[str, object] = {
 
 
 #: Thresholds for two of the paper agent's cognitive maps (``cognitive_map_merge_input``:
-#: edge points, and the floor its local grid and sonar axes saw), calibrated on
-#: benchmarks/merging.py's env episodes (paper agent, 2-3 robots, random starts; built-in,
-#: generated, bundled, symmetric and shared-outer-wall worlds; 200 same-world and 200
-#: cross-world pairs, every candidate's checks recorded). Wrong transforms that pass looser
-#: checks are symmetric twins, small overlaps and maps of rooms with the same outer walls:
-#: with fits of 400 or more they reach acceptance 0.955-0.970 (0.970 at a fit of 876 for two
-#: generated obstacle worlds of one size); right ones of well-explored pairs score 0.97-1.0
-#: with fits of 500-2000. So: acceptance >= 0.98, wall agreement >= 0.85, fit >= 500, and a
-#: merge is refused when another transform explains at least 30 % as much wall with an
-#: acceptance within 0.03 (wall agreement >= 0.85). The
-#: maps are rectified (their orientations known within a few degrees): the images are
-#: matched at the four quarter turns only and ICP takes the rest (same merges, 35 % faster).
+#: edge points, and the floor its local grid and sonar axes saw), calibrated on episodes of
+#: worlds of their own (``benchmarks/merging_episodes.py --calibration``: other seeds of the
+#: symmetric rooms and generated worlds, random interiors of the shared outer walls; 96 pairs
+#: and 120 cross-world pairs) and measured on benchmarks/merging.py's episodes. Right
+#: transforms of these sonar maps score acceptance 0.93-0.99 only: their walls are thick and
+#: a cell or two off, so clashes next to the walls are the rule; but they put almost no wall
+#: across the other map's floor more than 0.5 m from its walls (deep clashes: median 0.5 %,
+#: at most 3 % where the merge is clear), while a twin or another world's map puts 4-20 % of
+#: its walls there. So: a fit of 700 (agreeing wall cells less twice the clashes and five
+#: times the deep clashes; the wrong picks that pass the other checks reach 670 on those
+#: worlds, 4-fold rooms' 90 deg twins of small overlaps), acceptance >= 0.94, wall agreement
+#: >= 0.8, deep clashes <= 3 %; and a merge is ambiguous when another transform has an
+#: acceptance within 0.03 (wall agreement >= 0.85, 30 % of the fit, as before) or 50 % of the
+#: fit with walls across the floor on no more than 2 % or 6 x the pick's share (a symmetric
+#: room's twin). The maps are rectified (their orientations known within a few degrees): the
+#: images are matched at the four quarter turns only and ICP takes the rest.
 COGNITIVE_MAP_OPTIONS: dict[str, object] = {
-    "min_acceptance": 0.98,
-    "min_occupied_index": 0.85,
-    "min_fit": 500.0,
+    "min_acceptance": 0.96,
+    "min_occupied_index": 0.8,
+    "min_fit": 700.0,
+    "deep_weight": 5.0,
+    "clash_depth": 0.5,
+    "max_deep_clash": 0.03,
     "rival_fraction": 0.3,
     "rival_acceptance_drop": 0.03,
     "rival_min_occupied": 0.85,
+    "rival_floor_fraction": 0.5,
+    "rival_max_deep": 0.02,
+    "rival_deep_ratio": 6.0,
+    "max_verify": 6,
     "fine_span": 0.0,
     "correlation": "always",
 }

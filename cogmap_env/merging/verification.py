@@ -15,9 +15,17 @@ walls are compared, both ways: a map's walls inside the other's explored area (t
 of its walls; within ``known_radius`` of them if they have no hull) are in the overlap, and
 agree when within 1.5 cells of one of its walls. That check is weaker: give free cells.
 A merge that fails any threshold (``min_wall_agree``: agreeing wall cells) is refused.
-``fit`` = agreeing wall cells - ``clash_weight`` x disagreeing cells: how well a transform
-explains the maps, to compare rival transforms (a wall landing on the other map's floor costs
-more than a wall in its unknown space).
+``fit`` = agreeing wall cells - ``clash_weight`` x disagreeing cells - ``deep_weight`` x deep
+clashes: how well a transform explains the maps, to compare rival transforms (a wall landing on
+the other map's floor costs more than a wall in its unknown space).
+
+Deep clashes (free-space consistency, Birk & Carpin's disagreement made tolerant of sonar
+walls): either map's wall cells that land on the other map's free floor farther than
+``clash_depth`` (m) from any of its walls. A right transform of two sonar maps leaves clashes
+next to the walls (thick or offset echoes, floor seen a cell past a wall) but almost none deep
+in the floor; a wrong one (a twin, another world) puts whole walls across the other's floor.
+``deep_clash_share`` is their number over the wall cells of both maps that land on known
+cells of the other; a merge with more than ``max_deep_clash`` of it is refused.
 """
 
 from __future__ import annotations
@@ -25,7 +33,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.ndimage import binary_dilation
+from scipy.ndimage import binary_dilation, distance_transform_edt
 from scipy.spatial import ConvexHull, Delaunay, QhullError, cKDTree
 
 from cogmap_env.merging.geometry import Transform, apply, invert
@@ -46,6 +54,9 @@ class VerifyOptions:
     known_radius: float = 1.0
     clash_weight: float = 2.0
     wall_band: int = 1
+    clash_depth: float = 0.5
+    deep_weight: float = 0.0
+    max_deep_clash: float = 1.0
 
 
 @dataclass
@@ -62,6 +73,8 @@ class Verification:
     disagree: int
     overlap_cells: int
     fit: float = 0.0
+    deep_clash: int = 0
+    deep_clash_share: float = 0.0
 
 
 class Raster:
@@ -84,6 +97,7 @@ class Raster:
         grow = np.ones((2 * band + 1, 2 * band + 1), bool)
         self.wall_band = binary_dilation(self.labels == OCCUPIED, grow)
         self.known = int((self.labels != UNKNOWN).sum())
+        self._wall_dist: np.ndarray | None = None
         self.tree = cKDTree(m.occupied) if len(m.occupied) else None
         self.has_free = m.free is not None and len(m.free) > 0
         self.hull = None
@@ -99,6 +113,23 @@ class Raster:
         if self.hull is not None:
             return self.hull.find_simplex(points) >= 0
         return np.isfinite(self.tree.query(points, distance_upper_bound=radius)[0])
+
+    @property
+    def wall_dist(self) -> np.ndarray:
+        """Distance (m) from each cell to the nearest wall cell (computed once, on demand)."""
+        if self._wall_dist is None:
+            self._wall_dist = distance_transform_edt(self.labels != OCCUPIED) * self.resolution
+        return self._wall_dist
+
+    def deep_free(self, points: np.ndarray, depth: float) -> tuple[int, int]:
+        """Of ``points`` (m): how many land on known cells, and how many on free cells
+        farther than ``depth`` (m) from every wall of this map."""
+        iy, ix = self.cells(points)
+        inside = (iy >= 0) & (ix >= 0) & (iy < self.labels.shape[0]) & (ix < self.labels.shape[1])
+        iy, ix = iy[inside], ix[inside]
+        lab = self.labels[iy, ix]
+        deep = (lab == FREE) & (self.wall_dist[iy, ix] > depth)
+        return int((lab != UNKNOWN).sum()), int(deep.sum())
 
     def cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """[iy, ix] indices of points (m), unclipped."""
@@ -145,11 +176,19 @@ def verify(
         overlap_cells = int((lab_o != UNKNOWN).sum() + (lab_f != UNKNOWN).sum())
         agree, disagree = occ_agree + free_agree, occ_dis
         smaller = min(ra.known, rb.known)
+        deep_clash = deep_known = 0
+        if opt.deep_weight or opt.max_deep_clash < 1.0:
+            occ_a = apply(invert(transform), map_a.occupied)
+            for pts, other in ((occ_b, ra), (occ_a, rb)):
+                known, deep = other.deep_free(pts, opt.clash_depth)
+                deep_known += known
+                deep_clash += deep
     else:
         if ra.tree is None or rb.tree is None:
             return Verification(
                 False, "no occupied cells to compare", 0.0, 0.0, 0.0, 0, 0, 0, 0, 0.0
             )
+        deep_clash = deep_known = 0
         # Each map's walls inside the other's explored area (hull) must lie on its walls.
         occ_a = apply(invert(transform), map_a.occupied)
         occ_agree = occ_dis = 0
@@ -166,6 +205,7 @@ def verify(
     occ_total = occ_agree + occ_dis
     occupied_index = occ_agree / occ_total if occ_total else 0.0
     overlap = min(1.0, overlap_cells / smaller) if smaller else 0.0
+    deep_share = deep_clash / deep_known if deep_known else 0.0
     reason = "accepted"
     if overlap_cells < opt.min_overlap_cells or overlap < opt.min_overlap:
         reason = f"overlap too small ({overlap:.1%}, {overlap_cells} cells)"
@@ -175,6 +215,11 @@ def verify(
         reason = f"wall agreement {occupied_index:.3f} < {opt.min_occupied_index}"
     elif occ_agree < opt.min_wall_agree:
         reason = f"only {occ_agree} wall cells agree (< {opt.min_wall_agree})"
+    elif deep_share > opt.max_deep_clash:
+        reason = (
+            f"{deep_share:.1%} of the walls ({deep_clash} cells) cross the other map's floor "
+            f"(> {opt.max_deep_clash:.1%})"
+        )
     return Verification(
         reason == "accepted",
         reason,
@@ -185,5 +230,7 @@ def verify(
         agree,
         disagree,
         overlap_cells,
-        float(occ_agree - opt.clash_weight * disagree),
+        float(occ_agree - opt.clash_weight * disagree - opt.deep_weight * deep_clash),
+        deep_clash,
+        deep_share,
     )
