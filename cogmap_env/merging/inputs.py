@@ -113,7 +113,7 @@ def grid_input_from_points(
 
 
 def grid_merge_input(grid: object, corners: bool = False) -> MergeInput:
-    """A robot's :class:`~cogmap_env.occupancy.OccupancyGrid` as a merge input: its labels'
+    """A robot's :class:`~cogmap_env.metric.occupancy.OccupancyGrid` as a merge input: its labels'
     occupied and free cells (:func:`grid_input_from_points`)."""
     return grid_input_from_points(
         grid.occupied_points(), grid.free_points(), grid.resolution, corners

@@ -31,7 +31,7 @@ treats free space and conflicting evidence as the later sonar-mapping work does:
 Per robot and step, one compiled call applies all sonars: first every sonar's free rays
 (occluded by the map as it stood), then every echo arc, so one reading's arc never blocks
 another reading of the same scan that saw farther. With a truth raster the same call keeps
-the metric pipeline's label counts (`track_label`; see `cogmap_env.metric_mapper`).
+the metric pipeline's label counts (`track_label`; see `cogmap_env.metric.mapper`).
 Measured by `benchmarks/map_quality.py` (see the README's Metrics section).
 """
 
@@ -88,7 +88,7 @@ from cogmap_env.robot import (
 #: Truth-raster labels (cogmap_env.world FREE, SOLID), numeric so the kernels need no import.
 _TRUTH_FREE = 0
 _TRUTH_SOLID = 1
-_TRUTH_MIXED = 3  # SOLID cells that hold free space too (cogmap_env.metric_mapper.MIXED)
+_TRUTH_MIXED = 3  # SOLID cells that hold free space too (cogmap_env.metric.mapper.MIXED)
 #: Label counts kept by the tracking kernels (indices into the counts array):
 #: seen reachable-free cells labelled free, SOLID cells labelled free, other non-free
 #: (unreachable) cells labelled free, SOLID cells labelled occupied.
@@ -405,7 +405,7 @@ _NO_MATES = np.zeros((0, 2))
 
 class BeamModel:
     """Inverse sonar model of the metric maps (see the module docstring); a
-    ``cogmap_env.occupancy.SensorModel``.
+    ``cogmap_env.metric.occupancy.SensorModel``.
 
     Args:
         clear_cone: full angle (rad) of the beam's central part that echoes clear; 0 traces
@@ -511,7 +511,7 @@ class BeamModel:
 
     @classmethod
     def for_sonar(cls, sonar: object, **overrides: float) -> BeamModel:
-        """The model matched to a `cogmap_env.sonar.SonarModel`: its echo cone (a
+        """The model matched to a `cogmap_env.sim.sonar.SonarModel`: its echo cone (a
         single-ray sonar marks the cell on its axis only), an echo band that covers one
         sigma of its range noise, and its range limits."""
         kwargs = {

@@ -17,7 +17,7 @@ from cogmap_env.merging.inputs import MergeInput
 from cogmap_env.merging.merge import COGNITIVE_MAP_OPTIONS, MergeOptions, _options
 from cogmap_env.merging.verification import VerifyOptions, verify
 from cogmap_env.robot import SONAR_POSES
-from cogmap_env.world import World
+from cogmap_env.worlds.world import World
 
 POSE_A, POSE_B = (1.0, 1.0, 0.3), (9.0, 6.0, 2.0)
 
