@@ -15,6 +15,9 @@ import numpy as np
 
 from cogmap_env.merging.geometry import Transform
 
+#: Label codes of a map's label raster (the metric grids' convention).
+FREE_LABEL, OCCUPIED_LABEL = 0, 1
+
 
 @dataclass
 class MergeInput:
@@ -167,13 +170,10 @@ def as_merge_input(obj: object) -> MergeInput:
         free = obj.free_points() if hasattr(obj, "free_points") else None
         return MergeInput(obj.corner_graph(), obj.occupied_points(), free, resolution)
     if hasattr(obj, "labels") and hasattr(obj, "corner_graph"):
-        # Hook for occupancy grids (cogmap_env/occupancy.py): label raster -> cell centres.
+        # A map with a label raster in the metric grids' convention (-1 unknown, 0 free,
+        # 1 occupied; cogmap_env.metric.occupancy.labels_of).
         occupied, free = points_from_labels(
-            obj.labels(),
-            tuple(obj.origin),
-            resolution,
-            tuple(getattr(obj, "OCCUPIED_VALUES", (1,))),
-            tuple(getattr(obj, "FREE_VALUES", (0,))),
+            obj.labels(), tuple(obj.origin), resolution, (OCCUPIED_LABEL,), (FREE_LABEL,)
         )
         return MergeInput(obj.corner_graph(), occupied, free, resolution)
     raise TypeError(
