@@ -27,7 +27,10 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("merging", ["merging", "merging.*"]),  # the paper's map-merging library
     ("metric", ["metric", "metric.*"]),
     # the environment, its Gymnasium / PettingZoo faces and its drawing
-    ("env", ["map_figure", "rendering", "recording", "env", "gym_env", "cogmap_v0", ""]),
+    (
+        "env",
+        ["map_figure", "rendering", "recording", "env", "gym_env", "vector_env", "cogmap_v0", ""],
+    ),
     ("agents", ["agents", "agents.*"]),
     ("wrappers", ["wrappers"]),  # env wrappers that use agent parts (the collision shield)
     ("harness", ["harness", "harness.*"]),

@@ -22,6 +22,10 @@ SB3 2.9.2):
 `WorldFamilyEnv` is a parallel env that draws a new world (spec and, for a family, generator
 seed) at every reset, so that copies train on a mix of generated worlds.
 
+`make_sb3_vec_env` gives, by default, the batched in-process
+`cogmap_env.harness.sb3_batched.BatchedSB3VecEnv` (the same episodes, no SuperSuit, no
+workers); the SuperSuit stack serves subprocess workers, the shield and action repeat.
+
 Needs the ``train`` extra (``pip install cogmap-env[train]``).
 """
 
@@ -207,16 +211,39 @@ def make_sb3_vec_env(
     subprocesses: bool = False,
     shield: bool = False,
     action_repeat: int = 1,
+    batched: bool | None = None,
     **env_kwargs: Any,
-) -> SuperSuitFix:
+) -> VecEnv:
     """An SB3 VecEnv of `n_envs` copies of `WorldFamilyEnv`, one index per (copy, robot).
 
-    Index ``k * n_robots + r`` is robot ``r`` of copy ``k``. With `subprocesses` each copy
-    runs in its own worker process (close the env to stop them). Seed with ``env.seed(s)``
-    (or ``PPO(seed=s)``) before the first ``reset()``.
+    Index ``k * n_robots + r`` is robot ``r`` of copy ``k``. By default (`batched` None) it
+    is `cogmap_env.harness.sb3_batched.BatchedSB3VecEnv`, all copies in this process in one
+    batched `cogmap_env.vector_env.CogMapVectorEnv`, giving the same episodes as the
+    SuperSuit stack; `subprocesses` (each copy its own worker process: close the env to stop
+    them), `shield`, ``action_repeat > 1``, ``obs_mode="dict"``, a custom ``sensor_model``
+    or ``batched=False`` build the SuperSuit stack (`SuperSuitFix`) instead. Seed with
+    ``env.seed(s)`` (or ``PPO(seed=s)``) before the first ``reset()``.
     """
     if n_envs < 1:
         raise ValueError(f"n_envs must be >= 1, got {n_envs}")
+    if batched is None:
+        batched = not (
+            subprocesses
+            or shield
+            or action_repeat != 1
+            or env_kwargs.get("obs_mode", "vector") != "vector"
+            or env_kwargs.get("sensor_model") is not None
+            or env_kwargs.get("render_mode") is not None
+        )
+    if batched:
+        if subprocesses or shield or action_repeat != 1:
+            raise ValueError(
+                "the batched vec env runs in-process without shield or action repeat: pass "
+                "batched=False for those"
+            )
+        from cogmap_env.harness.sb3_batched import BatchedSB3VecEnv
+
+        return BatchedSB3VecEnv(n_envs, worlds, **env_kwargs)
     par_env = WorldFamilyEnv(worlds, shield=shield, action_repeat=action_repeat, **env_kwargs)
     n_agents = len(par_env.possible_agents)
     markov = supersuit.pettingzoo_env_to_vec_env_v1(par_env)

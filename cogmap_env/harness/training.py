@@ -1,10 +1,13 @@
 """PPO explorer for cogmap_env (`cogmap train`), one policy shared by every robot.
 
-Every robot of every env copy is one stable-baselines3 env index (SuperSuit
-``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``, one copy per worker process), so
-the robots share the policy's parameters. The reward is the env's: merged-map coverage gain
-(m^2) minus collision penalty and time cost. `cogmap_env.harness.sb3_vec_env.SuperSuitFix` makes the
-run reproducible from ``--seed`` and lets SB3 bootstrap ``max_cycles`` truncations.
+Every robot of every env copy is one stable-baselines3 env index, so the robots share the
+policy's parameters. The copies run batched in this process
+(`cogmap_env.harness.sb3_batched.BatchedSB3VecEnv` on `cogmap_env.vector_env`) unless
+``--subprocesses``, ``--shield`` or ``--action-repeat`` ask for the SuperSuit stack
+(``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``, one copy per worker process
+with ``--subprocesses``); both give the same episodes. The reward is the env's: merged-map
+coverage gain (m^2) minus collision penalty and time cost. Both vec envs make the run
+reproducible from ``--seed`` and let SB3 bootstrap ``max_cycles`` truncations.
 
 Unit of ``--total-timesteps`` and ``--checkpoint-freq``: decisions (SB3 timesteps), one
 action of one robot, held for ``--action-repeat`` env steps of 100 ms; robot steps =
@@ -66,7 +69,17 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="decisions to train for (all robots of all copies together); the run stops there",
     )
     p.add_argument("--n-envs", type=_positive, default=2, help="env copies (one process each)")
-    p.add_argument("--no-subprocesses", action="store_true", help="run copies in-process")
+    p.add_argument(
+        "--subprocesses",
+        action="store_true",
+        help="run each copy in its own worker process (SuperSuit) instead of the batched "
+        "in-process vector env (the default; same episodes)",
+    )
+    p.add_argument(
+        "--no-subprocesses",
+        action="store_true",
+        help="run copies in-process (the default; kept for old command lines)",
+    )
     p.add_argument(
         "--worlds",
         default="auto",
@@ -187,7 +200,7 @@ def make_env(args: argparse.Namespace, worlds: list[str]) -> Any:
     venv = make_sb3_vec_env(
         args.n_envs,
         worlds,
-        subprocesses=not args.no_subprocesses,
+        subprocesses=args.subprocesses and not args.no_subprocesses,
         shield=args.shield,
         action_repeat=args.action_repeat,
         **env_kwargs(args),

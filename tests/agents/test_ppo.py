@@ -193,7 +193,9 @@ def test_subprocess_copies_train_like_in_process_copies(tmp_path):
     inproc = train_ppo.train(
         train_ppo.parse_args(_tiny_args(tmp_path / "i", *extra, "--no-subprocesses"))
     )
-    procs = train_ppo.train(train_ppo.parse_args(_tiny_args(tmp_path / "p", *extra)))
+    procs = train_ppo.train(
+        train_ppo.parse_args(_tiny_args(tmp_path / "p", *extra, "--subprocesses"))
+    )
     a, b = _parameters(inproc), _parameters(procs)
     for key in a:
         np.testing.assert_array_equal(a[key], b[key])

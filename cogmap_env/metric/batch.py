@@ -1,0 +1,115 @@
+"""The metric mapper's step over many worlds in one compiled call (`cogmap_env.vector_env`).
+
+`step_beams_batch` applies `cogmap_env.metric.beam_model.step_beams` (one world's mapper
+step) to each of M worlds, whose arrays of differing shapes (merged log-odds, truth,
+explored bits, ray stamps, histories) come in numba typed lists and whose small state
+(label counts, poses, gains) lies in world-major (M * N, ...) rows. Each world's numbers
+are those of its own `MetricMapper.update`. After editing `step_beams` (or what it calls),
+touch this file: numba checks a cached kernel against its own file only.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from cogmap_env.metric.beam_model import net_count, step_beams
+
+
+@numba.njit(cache=True)
+def step_beams_batch(
+    n_robots,
+    grids,
+    origins,
+    res,
+    starts,
+    odom,
+    true_poses,
+    ranges,
+    sight,
+    sonar_poses,
+    p,
+    see_half,
+    stamps,
+    stamp_ids,
+    truths,
+    explored,
+    counts,
+    est_out,
+    gains_out,
+    hist_pose,
+    hist_ranges,
+    steps,
+    last_used,
+    first_out,
+):
+    """One mapper step in each of M worlds (see the module docstring).
+
+    grids, stamps, truths, explored, hist_pose, hist_ranges: typed lists of M arrays;
+    origins (M, 2) merged-grid origins (m); res the cell size (m); starts, odom,
+    true_poses, est_out, last_used (M * N, 3); ranges, sight (M * N, 16) (m); stamp_ids
+    (M, 1); counts (M, N_COUNTS); gains_out (M * N,) int64 (cells); steps (M,) each
+    world's step index t (then advanced by one); first_out (M,) gets the reachable free
+    cells each world saw first.
+    """
+    for w in range(origins.shape[0]):
+        r0 = w * n_robots
+        r1 = r0 + n_robots
+        first_out[w] = step_beams(
+            grids[w],
+            origins[w, 0],
+            origins[w, 1],
+            res,
+            starts[r0:r1],
+            odom[r0:r1],
+            true_poses[r0:r1],
+            ranges[r0:r1],
+            sight[r0:r1],
+            sonar_poses,
+            p,
+            see_half,
+            stamps[w],
+            stamp_ids[w],
+            truths[w],
+            explored[w],
+            counts[w],
+            est_out[r0:r1],
+            gains_out[r0:r1],
+            hist_pose[w],
+            hist_ranges[w],
+            steps[w],
+            last_used[r0:r1],
+        )
+        steps[w] += 1
+
+
+@numba.njit(cache=True)
+def net_counts(counts, out):
+    """out (M,) int64: each world's coverage numerator (`beam_model.net_count`)."""
+    for w in range(counts.shape[0]):
+        out[w] = net_count(counts[w])
+
+
+@numba.njit(cache=True)
+def step_rewards(gains, res2, new_collisions, n_robots, coverage, collision, time, shared, out):
+    """Unrounded rewards as `RewardConfig.rewards` computes them, for M worlds.
+
+    gains (M * N,) int64 cells; res2 the cell area (m^2); new_collisions (M * N,) int64;
+    shared: out (M,) gets coverage * sum(gains) - collision * sum(new) - time per world;
+    else out (M * N,) per robot coverage * gain - collision * new - time. Sums run robot
+    by robot, as Python's ``sum`` does.
+    """
+    m = gains.shape[0] // n_robots
+    for w in range(m):
+        if shared:
+            g = 0.0
+            c = 0
+            for i in range(w * n_robots, (w + 1) * n_robots):
+                g += gains[i] * res2
+                c += new_collisions[i]
+            out[w] = coverage * g - collision * np.float64(c) - time
+        else:
+            for i in range(w * n_robots, (w + 1) * n_robots):
+                out[i] = (
+                    coverage * (gains[i] * res2) - collision * np.float64(new_collisions[i]) - time
+                )

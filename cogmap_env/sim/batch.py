@@ -1,0 +1,116 @@
+"""Compiled sensor kernels over the robots of many worlds at once (`cogmap_env.vector_env`).
+
+Robots are rows of (M * N, ...) arrays, world-major: rows ``k * N .. k * N + N - 1`` are the
+N robots of world k. Each kernel applies the single-world kernel it mirrors to each world's
+rows in turn, so every world's numbers are bit-identical to a single env's. After editing
+`cogmap_env.sim.sonar._read` (or what it calls), touch this file: numba checks a cached
+kernel against its own file only.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from cogmap_env import robot
+from cogmap_env.sim.raycast import SegmentGrid
+from cogmap_env.sim.sonar import SonarRing, _read
+
+
+class SegmentGrids:
+    """The segment grids of M worlds concatenated, with per-world offsets.
+
+    Attributes:
+        segments: (sum W_k, 4) wall segments (m), world after world.
+        cell_start: concatenated CSR starts (local to each world's items).
+        cell_items: concatenated CSR items (indices local to each world's segments).
+        offsets: (M, 3) int64 start of world k in segments, cell_start, cell_items.
+        geometry: (M, 5) float64 grid origin x, y (m), cell (m), nx, ny.
+    """
+
+    def __init__(self, grids: list[SegmentGrid]) -> None:
+        self.segments = np.ascontiguousarray(np.concatenate([g.segments for g in grids]))
+        self.cell_start = np.concatenate([g.cell_start for g in grids]).astype(np.int64)
+        self.cell_items = np.concatenate([g.cell_items for g in grids]).astype(np.int64)
+        sizes = np.array(
+            [[len(g.segments), len(g.cell_start), len(g.cell_items)] for g in grids],
+            dtype=np.int64,
+        )
+        self.offsets = np.zeros((len(grids) + 1, 3), dtype=np.int64)
+        np.cumsum(sizes, axis=0, out=self.offsets[1:])
+        self.geometry = np.array(
+            [[g.origin[0], g.origin[1], g.cell, g.shape[0], g.shape[1]] for g in grids],
+            dtype=np.float64,
+        )
+
+    @classmethod
+    def of(cls, rings: list[SonarRing]) -> SegmentGrids:
+        """The grids of M worlds' sonar rings."""
+        return cls([ring.grid for ring in rings])
+
+
+@numba.njit(cache=True)
+def read_batch(
+    poses,
+    n_robots,
+    segments,
+    cell_start,
+    cell_items,
+    offsets,
+    geometry,
+    offsets_ray,
+    params,
+    noise,
+    drop,
+    ranges_out,
+    sight_out,
+):
+    """Sonar readings of every robot of every world: `_read` on each world's rows.
+
+    poses (M * N, 3) true poses (m, rad); `params` the 9 `SonarRing` parameters (the grid's
+    origin and cell are replaced by each world's `geometry` row); `noise` / `drop`
+    (M * N, 16) draws or empty (0, 0); fills `ranges_out` and `sight_out` (M * N, 16) (m).
+    """
+    m = geometry.shape[0]
+    noisy = noise.shape[0] > 0
+    dropping = drop.shape[0] > 0
+    p = params.copy()
+    for w in range(m):
+        r0 = w * n_robots
+        r1 = r0 + n_robots
+        s0, s1 = offsets[w, 0], offsets[w + 1, 0]
+        c0, c1 = offsets[w, 1], offsets[w + 1, 1]
+        i0, i1 = offsets[w, 2], offsets[w + 1, 2]
+        statics = (
+            robot.SONAR_POSES,
+            offsets_ray,
+            robot.FOOTPRINT,
+            segments[s0:s1],
+            cell_start[c0:c1],
+            cell_items[i0:i1],
+        )
+        p[2] = geometry[w, 0]
+        p[3] = geometry[w, 1]
+        p[4] = geometry[w, 2]
+        nx = int(geometry[w, 3])
+        ny = int(geometry[w, 4])
+        nz = noise[r0:r1] if noisy else noise
+        dr = drop[r0:r1] if dropping else drop
+        out = _read(poses[r0:r1], statics, p, nx, ny, nz, dr, sight_out[r0:r1])
+        ranges_out[r0:r1] = out
+
+
+@numba.njit(cache=True)
+def ramp_commands(commands, targets, up, down, turn):
+    """Advance commands (R, 2) (m/s, rad/s) toward targets (R, 2) within the acceleration
+    steps, as `cogmap_env.sim.physics._ramp` does robot by robot (up: speeding up, down:
+    slowing down (m/s per step), turn (rad/s per step))."""
+    for r in range(commands.shape[0]):
+        for j in range(2):
+            current = commands[r, j]
+            target = targets[r, j]
+            if j == 0:
+                step = up if abs(target) > abs(current) and target * current >= 0.0 else down
+            else:
+                step = turn
+            commands[r, j] = current + min(max(target - current, -step), step)
