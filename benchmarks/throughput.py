@@ -8,10 +8,19 @@ ratios to the targets (>= 8,000 env steps/s for N = 2 without the mapper, the ph
 sensors alone; >= 6,000 with it) and to VMAS. "Without the mapper" is a measurement device only: the
 benchmark replaces `env.mapper.update` by a stub returning zero gains.
 
+The vector env section (issue 20) prints `cogmap_env.CogMapVectorEnv`'s env steps/s (worlds
+x vector steps per second) for M = 1, 8, 64 worlds of N = 2 robots and M = 16 of N = 8, on
+`paper_two_robots` and a generated rooms world, next to the single env measured in the same
+run, with the targets (>= 20,000 env steps/s at N = 2, M = 64; >= 5,000 at N = 8, M = 16),
+VMAS navigation at 64 envs when installed, and the memory per world (MiB, resident set
+growth per world of an M = 64 env); `--big-m 1024` also builds and steps M = 1024 worlds.
+`--vector-only` skips the single-env table above it.
+
 Best of `--repeats` runs per configuration; pin to one core on a shared machine
 (`taskset -c 1 python benchmarks/throughput.py`); `--cpu-time` times with process CPU time,
 which is steadier than wall time when other jobs share the core.
-Run: `python benchmarks/throughput.py [--steps 5000] [--repeats 3] [--cpu-time]`.
+Run: `python benchmarks/throughput.py [--steps 5000] [--repeats 3] [--cpu-time]
+[--vector-only] [--big-m 1024]`.
 """
 
 from __future__ import annotations
@@ -28,6 +37,9 @@ from cogmap_env.worlds.world import World
 #: Targets (env steps/s, N = 2, paper_two_robots): without and with the metric mapper.
 TARGET_NO_MAPPER = 8000.0
 TARGET_MAPPER = 6000.0
+#: Vector env targets (issue 20): env steps/s at N = 2, M = 64 and at N = 8, M = 16.
+TARGET_VECTOR_2_64 = 20_000.0
+TARGET_VECTOR_8_16 = 5_000.0
 
 
 def big_world(seed: int = 0) -> World:
@@ -71,6 +83,96 @@ def env_rate(
     return best
 
 
+def vector_rate(
+    world, n: int, m: int, steps: int, repeats: int = 3, clock=time.perf_counter
+) -> float:
+    """Best env steps/s (worlds x vector steps per second) of a vector env of m worlds."""
+    env = cogmap_env.CogMapVectorEnv(num_envs=m, world=world, n_robots=n, max_cycles=10**7)
+    env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (steps, m, n, 2)).astype(np.float32)
+    for a in actions[:5]:  # warm up (numba compile, caches)
+        env.step(a)
+    best = 0.0
+    for _ in range(repeats):
+        t0 = clock()
+        for a in actions:
+            env.step(a)
+        best = max(best, m * steps / (clock() - t0))
+    env.close()
+    return best
+
+
+def _rss_mib() -> float:
+    """Resident set size of this process (MiB)."""
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def memory_per_world(world, n: int, m: int = 64) -> float:
+    """MiB of resident memory per world of an m-world vector env (after 20 steps)."""
+    import gc
+
+    gc.collect()
+    before = _rss_mib()
+    env = cogmap_env.CogMapVectorEnv(num_envs=m, world=world, n_robots=n, max_cycles=10**7)
+    env.reset(seed=0)
+    for _ in range(20):
+        env.step(np.zeros((m, n, 2)))
+    used = _rss_mib() - before
+    env.close()
+    return used / m
+
+
+def vector_section(args: argparse.Namespace, clock) -> None:
+    """The vector env's table (module docstring)."""
+    rooms = cogmap_env.load_world("generated:rooms", seed=0)
+    print("\nvector env: env steps/s = worlds x vector steps/s; single env in the same run")
+    print(f"{'world':<18}{'N':>3}{'M':>6}{'vector/s':>11}{'single/s':>11}{'vector/single':>15}")
+    rates = {}
+    for name, world in (("paper_two_robots", "paper_two_robots"), ("generated:rooms", rooms)):
+        for n, ms in ((2, (1, 8, 64)), (8, (16,))):
+            single = env_rate(world, n, args.steps, True, args.repeats, clock)
+            for m in ms:
+                v = vector_rate(world, n, m, max(args.steps // m, 20), args.repeats, clock)
+                rates[name, n, m] = v
+                print(f"{name:<18}{n:>3}{m:>6}{v:>11,.0f}{single:>11,.0f}{v / single:>15.2f}")
+    for name in ("paper_two_robots", "generated:rooms"):
+        a, b = rates[name, 2, 64], rates[name, 8, 16]
+        print(
+            f"{name}: N=2 M=64 {a:,.0f} = {a / TARGET_VECTOR_2_64:.2f}x the "
+            f"{TARGET_VECTOR_2_64:,.0f} target; N=8 M=16 {b:,.0f} = "
+            f"{b / TARGET_VECTOR_8_16:.2f}x the {TARGET_VECTOR_8_16:,.0f} target"
+        )
+    v = vmas_rate(64, 100)
+    if v is None:
+        print("VMAS not installed (pip install vmas): peer comparison skipped")
+    else:
+        print(
+            f"VMAS navigation, 2 agents, 64 envs: {v:,.0f} env steps/s; cogmap vector N=2 "
+            f"M=64 / VMAS = {rates['paper_two_robots', 2, 64] / v:.2f}x (paper_two_robots), "
+            f"{rates['generated:rooms', 2, 64] / v:.2f}x (rooms)"
+        )
+    for name, world in (("paper_two_robots", "paper_two_robots"), ("generated:rooms", rooms)):
+        print(f"memory per world ({name}, N=2, M=64): {memory_per_world(world, 2):.2f} MiB")
+    if args.big_m:
+        t0 = time.perf_counter()
+        before = _rss_mib()
+        env = cogmap_env.CogMapVectorEnv(num_envs=args.big_m, n_robots=2, max_cycles=10**7)
+        env.reset(seed=0)
+        built = time.perf_counter() - t0
+        zeros = np.zeros((args.big_m, 2, 2))
+        env.step(zeros)
+        t0 = clock()
+        for _ in range(10):
+            env.step(zeros)
+        rate = 10 * args.big_m / (clock() - t0)
+        print(
+            f"M={args.big_m}, N=2 paper_two_robots: built and reset in {built:.1f} s, "
+            f"{_rss_mib() - before:,.0f} MiB, {rate:,.0f} env steps/s"
+        )
+
+
 def vmas_rate(num_envs: int, steps: int) -> float | None:
     try:
         import torch
@@ -94,9 +196,14 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--repeats", type=int, default=3)
     parser.add_argument("--cpu-time", action="store_true", help="time with process CPU time")
+    parser.add_argument("--vector-only", action="store_true", help="the vector env table only")
+    parser.add_argument("--big-m", type=int, default=0, help="also step this many worlds")
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     clock = time.process_time if args.cpu_time else time.perf_counter
+    if args.vector_only:
+        vector_section(args, clock)
+        return
     big = big_world()
     print(f"big world: {big.size[0]:.0f} x {big.size[1]:.0f} m, {len(big.segments)} segments")
     print(
@@ -137,6 +244,7 @@ def main() -> None:
             f"VMAS navigation, 2 agents, {num_envs:>2} env(s): {v:,.0f} env steps/s; "
             f"cogmap N=2 / VMAS = {base / v:.2f}x (with mapper), {bare / v:.2f}x (without)"
         )
+    vector_section(args, clock)
 
 
 if __name__ == "__main__":

@@ -41,7 +41,7 @@ from cogmap_env.env import (
     _pack_observations,
 )
 from cogmap_env.info_keys import EPISODE_INFO
-from cogmap_env.metric.batch import net_counts, step_beams_batch, step_rewards
+from cogmap_env.metric.batch import scale_actions, step_beams_batch, step_infos, step_rewards
 from cogmap_env.metric.beam_model import BeamModel
 from cogmap_env.metric.rewards import REWARD_DECIMALS
 from cogmap_env.sim.batch import SegmentGrids, ramp_commands, read_batch
@@ -157,6 +157,7 @@ class CogMapVectorEnv:
         rows = m * n
         # world-major per-robot state; each world's objects hold views of its rows
         self._poses = np.zeros((rows, 3))
+        self._targets = np.zeros((rows, 2))
         self._commands = np.zeros((rows, 2))
         self._prev_poses = np.zeros((rows, 3))
         self._distance = np.zeros(rows)
@@ -181,7 +182,6 @@ class CogMapVectorEnv:
         self._n_free = np.zeros(m, dtype=np.int64)
         self._origins = np.zeros((m, 2))
         self._hist_cap = np.zeros(m, dtype=np.int64)
-        self._net = np.zeros(m, dtype=np.int64)
         self._coverage_hist = np.zeros((m, min(self.max_cycles, 1024)))
         per_step = (3 * n if self._odom_noisy else 0) + (16 * n if self._sonar_noisy else 0)
         self._block = np.zeros((m, DRAW_BLOCK, per_step))
@@ -320,6 +320,7 @@ class CogMapVectorEnv:
     def _check_actions(self, actions: Any) -> np.ndarray:
         """(M * N, 2) float64 targets (m/s, rad/s): validated, clipped, scaled."""
         shape = (self.num_envs, self.n_robots, 2)
+        flat = (shape[0] * shape[1], 2)
         if type(actions) is np.ndarray and actions.dtype.kind == "f":
             a = actions
         else:
@@ -329,21 +330,18 @@ class CogMapVectorEnv:
                 raise ValueError(f"actions must be numbers of shape {shape}") from None
             if a.dtype.kind not in "fiu":
                 raise ValueError(f"actions must be real numbers, got dtype {a.dtype}")
-        if a.shape != shape and a.shape != (shape[0] * shape[1], 2):
-            raise ValueError(
-                f"actions must have shape {shape} (or {(shape[0] * shape[1], 2)}), got {a.shape}"
-            )
-        a = a.astype(np.float64).reshape(-1, 2)
-        if not np.isfinite(a).all():
-            bad = np.argwhere(~np.isfinite(a))[0, 0]
+            a = a.astype(np.float64)
+        if a.shape != shape and a.shape != flat:
+            raise ValueError(f"actions must have shape {shape} (or {flat}), got {a.shape}")
+        out = self._targets
+        bad = scale_actions(a.reshape(flat), _COMMAND_SCALE[0], _COMMAND_SCALE[1], out)
+        if bad >= 0:
             k, i = divmod(int(bad), self.n_robots)
             raise ValueError(
-                f"actions hold NaN or infinite values (world {k}, robot_{i}: {a[bad].tolist()})"
+                f"actions hold NaN or infinite values (world {k}, robot_{i}: "
+                f"{a.reshape(flat)[bad].tolist()})"
             )
-        np.clip(a, -1.0, 1.0, out=a)
-        a[:, 0] *= _COMMAND_SCALE[0]
-        a[:, 1] *= _COMMAND_SCALE[1]
-        return a
+        return out
 
     def step(
         self, actions: np.ndarray
@@ -421,9 +419,9 @@ class CogMapVectorEnv:
             self._first,
         )
         self._explored_free += self._first
-        net_counts(self._counts, self._net)
         cycles = self._steps - 1  # num_cycles of each world after this step
-        coverage = self._coverage()
+        infos = self._infos()
+        coverage = infos["coverage"]
         col = cycles.max()
         if col > self._coverage_hist.shape[1]:
             grown = np.zeros((m, 2 * self._coverage_hist.shape[1]))
@@ -449,7 +447,6 @@ class CogMapVectorEnv:
             for k in np.flatnonzero(cycles % merge_every == 0).tolist():
                 self.sync(k)._run_merger()
         obs = self._observations()
-        infos = self._infos(coverage)
         done = np.flatnonzero(terminated | truncated)
         if len(done):
             self._autoreset(done.tolist(), obs, infos)
@@ -554,10 +551,6 @@ class CogMapVectorEnv:
             self._hist_ranges[k] = mp._hist_ranges
             self._hist_cap[k] = mp._hist_pose.shape[1]
 
-    def _coverage(self) -> np.ndarray:
-        n_free = self._n_free
-        return np.where(n_free > 0, np.maximum(self._net, 0) / np.maximum(n_free, 1), 0.0)
-
     def _autoreset(self, done: list[int], obs: np.ndarray, infos: dict[str, Any]) -> None:
         m = self.num_envs
         final_obs = np.full(m, None, dtype=object)
@@ -588,27 +581,29 @@ class CogMapVectorEnv:
         )
         return obs.reshape(self.num_envs, self.n_robots, -1)
 
-    def _infos(self, coverage: np.ndarray | None = None) -> dict[str, Any]:
-        m, n = self.num_envs, self.n_robots
-        if coverage is None:
-            net_counts(self._counts, self._net)
-            coverage = self._coverage()
-        net = np.maximum(self._net, 0)
-        c = self._counts
-        labelled = c[:, 1] + c[:, 3]
-        n_free = self._n_free
-        walls = self._wall.reshape(m, n).copy()
-        collisions = walls + self._robot.reshape(m, n)
-        distance = self._distance.reshape(m, n).copy()
+    def _infos(self) -> dict[str, Any]:
+        n = self.n_robots
+        coverage, area, explored, false_free, team, step, collisions, walls, distance = step_infos(
+            self._counts,
+            self._n_free,
+            self._explored_free,
+            self._wall,
+            self._robot,
+            self._distance,
+            self._steps,
+            n,
+            self._res2,
+        )
+        # the single env's NumPy sum (pairwise from 8 robots on): the same rounding
         team_distance = np.array([row.sum() for row in distance]) if n >= 8 else distance.sum(1)
         infos: dict[str, Any] = {
             "coverage": coverage,
-            "coverage_area": net * self._res2,
-            "explored": np.where(n_free > 0, self._explored_free / np.maximum(n_free, 1), 0.0),
-            "false_free": np.where(labelled > 0, c[:, 1] / np.maximum(labelled, 1), 0.0),
-            "team_collisions": collisions.sum(1),
+            "coverage_area": area,
+            "explored": explored,
+            "false_free": false_free,
+            "team_collisions": team,
             "team_distance": team_distance,
-            "step": self._steps - 1,
+            "step": step,
             "collisions": collisions,
             "wall_collisions": walls,
             "distance": distance,

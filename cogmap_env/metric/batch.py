@@ -10,10 +10,12 @@ touch this file: numba checks a cached kernel against its own file only.
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
-from cogmap_env.metric.beam_model import net_count, step_beams
+from cogmap_env.metric.beam_model import SOLID_FREE, SOLID_OCCUPIED, net_count, step_beams
 
 
 @numba.njit(cache=True)
@@ -84,13 +86,6 @@ def step_beams_batch(
 
 
 @numba.njit(cache=True)
-def net_counts(counts, out):
-    """out (M,) int64: each world's coverage numerator (`beam_model.net_count`)."""
-    for w in range(counts.shape[0]):
-        out[w] = net_count(counts[w])
-
-
-@numba.njit(cache=True)
 def step_rewards(gains, res2, new_collisions, n_robots, coverage, collision, time, shared, out):
     """Unrounded rewards as `RewardConfig.rewards` computes them, for M worlds.
 
@@ -113,3 +108,53 @@ def step_rewards(gains, res2, new_collisions, n_robots, coverage, collision, tim
                 out[i] = (
                     coverage * (gains[i] * res2) - collision * np.float64(new_collisions[i]) - time
                 )
+
+
+@numba.njit(cache=True)
+def step_infos(counts, n_free, explored_free, walls, robots, distance, steps, n_robots, res2):
+    """The per-step infos of M worlds, computed as `MetricMapper`'s properties and
+    `CogMapEnv._infos` compute them: coverage, coverage_area (m^2), explored, false_free,
+    step (M,); team_collisions (M,) int64; collisions, wall_collisions (M, N) int64;
+    distance (M, N) (m). The team distance is left to NumPy (the single env's sum)."""
+    m = counts.shape[0]
+    coverage = np.empty(m)
+    area = np.empty(m)
+    explored = np.empty(m)
+    false_free = np.empty(m)
+    team = np.empty(m, np.int64)
+    step = np.empty(m, np.int64)
+    collisions = np.empty((m, n_robots), np.int64)
+    wall = np.empty((m, n_robots), np.int64)
+    dist = np.empty((m, n_robots))
+    for w in range(m):
+        net = max(net_count(counts[w]), 0)
+        free = n_free[w]
+        coverage[w] = net / free if free else 0.0
+        area[w] = net * res2
+        explored[w] = explored_free[w] / free if free else 0.0
+        labelled = counts[w, SOLID_FREE] + counts[w, SOLID_OCCUPIED]
+        false_free[w] = counts[w, SOLID_FREE] / labelled if labelled else 0.0
+        step[w] = steps[w] - 1
+        total = 0
+        for i in range(n_robots):
+            r = w * n_robots + i
+            wall[w, i] = walls[r]
+            collisions[w, i] = walls[r] + robots[r]
+            total += collisions[w, i]
+            dist[w, i] = distance[r]
+        team[w] = total
+    return coverage, area, explored, false_free, team, step, collisions, wall, dist
+
+
+@numba.njit(cache=True)
+def scale_actions(actions, v_max, w_max, out):
+    """out (R, 2) = actions (R, 2) clipped to [-1, 1] and scaled by (v_max, w_max) (m/s,
+    rad/s); returns the first row holding NaN or inf, or -1."""
+    for r in range(actions.shape[0]):
+        v = np.float64(actions[r, 0])
+        w = np.float64(actions[r, 1])
+        if not (math.isfinite(v) and math.isfinite(w)):
+            return r
+        out[r, 0] = min(max(v, -1.0), 1.0) * v_max
+        out[r, 1] = min(max(w, -1.0), 1.0) * w_max
+    return -1
