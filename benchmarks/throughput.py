@@ -8,7 +8,7 @@ ratios to the targets (>= 8,000 env steps/s for N = 2 without the mapper, the ph
 sensors alone; >= 6,000 with it) and to VMAS. "Without the mapper" is a measurement device only: the
 benchmark replaces `env.mapper.update` by a stub returning zero gains.
 
-The vector env section (issue 20) prints `cogmap_env.CogMapVectorEnv`'s env steps/s (worlds
+The vector env section prints `cogmap_env.CogMapVectorEnv`'s env steps/s (worlds
 x vector steps per second) for M = 1, 8, 64 worlds of N = 2 robots and M = 16 of N = 8, on
 `paper_two_robots` and a generated rooms world, next to the single env measured in the same
 run, with the targets (>= 20,000 env steps/s at N = 2, M = 64; >= 5,000 at N = 8, M = 16),
@@ -37,7 +37,7 @@ from cogmap_env.worlds.world import World
 #: Targets (env steps/s, N = 2, paper_two_robots): without and with the metric mapper.
 TARGET_NO_MAPPER = 8000.0
 TARGET_MAPPER = 6000.0
-#: Vector env targets (issue 20): env steps/s at N = 2, M = 64 and at N = 8, M = 16.
+#: Vector env targets: env steps/s at N = 2, M = 64 and at N = 8, M = 16.
 TARGET_VECTOR_2_64 = 20_000.0
 TARGET_VECTOR_8_16 = 5_000.0
 
