@@ -23,8 +23,12 @@ from typing import Any
 import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-from cogmap_env.harness.sb3_vec_env import SEED_STRIDE
 from cogmap_env.vector_env import CogMapVectorEnv
+
+#: Copy k of a vector env seeded with s is reset with seed s * SEED_STRIDE + k, so runs with
+#: consecutive seeds share no copy seed (for fewer than SEED_STRIDE copies); the SuperSuit
+#: stack (`cogmap_env.harness.sb3_vec_env.SuperSuitFix`) uses the same.
+SEED_STRIDE = 10_000
 
 
 class BatchedSB3VecEnv(VecEnv):

@@ -39,6 +39,7 @@ from gymnasium.utils import EzPickle
 from pettingzoo import ParallelEnv
 
 from cogmap_env.env import CogMapEnv
+from cogmap_env.harness.sb3_batched import SEED_STRIDE, BatchedSB3VecEnv
 from cogmap_env.info_keys import EPISODE_INFO  # noqa: F401 - re-exported
 from cogmap_env.worlds.catalog import is_family
 from cogmap_env.wrappers import ActionRepeat, SafetyShield
@@ -52,10 +53,6 @@ except ImportError as exc:  # pragma: no cover - depends on the installed extras
         "cogmap_env.harness.sb3_vec_env needs stable-baselines3 and supersuit: "
         "pip install cogmap-env[train]"
     ) from exc
-
-#: Copy k of a vector env seeded with s is reset with seed s * SEED_STRIDE + k, so runs with
-#: consecutive seeds share no copy seed (for fewer than SEED_STRIDE copies).
-SEED_STRIDE = 10_000
 
 
 class WorldFamilyEnv(ParallelEnv, EzPickle):
@@ -241,8 +238,6 @@ def make_sb3_vec_env(
                 "the batched vec env runs in-process without shield or action repeat: pass "
                 "batched=False for those"
             )
-        from cogmap_env.harness.sb3_batched import BatchedSB3VecEnv
-
         return BatchedSB3VecEnv(n_envs, worlds, **env_kwargs)
     par_env = WorldFamilyEnv(worlds, shield=shield, action_repeat=action_repeat, **env_kwargs)
     n_agents = len(par_env.possible_agents)
