@@ -161,11 +161,11 @@ def vector_section(args: argparse.Namespace, clock) -> None:
         env = cogmap_env.CogMapVectorEnv(num_envs=args.big_m, n_robots=2, max_cycles=10**7)
         env.reset(seed=0)
         built = time.perf_counter() - t0
-        zeros = np.zeros((args.big_m, 2, 2))
-        env.step(zeros)
+        draws = np.random.default_rng(0).uniform(-1, 1, (11, args.big_m, 2, 2))
+        env.step(draws[0])
         t0 = clock()
-        for _ in range(10):
-            env.step(zeros)
+        for a in draws[1:]:
+            env.step(a)
         rate = 10 * args.big_m / (clock() - t0)
         print(
             f"M={args.big_m}, N=2 paper_two_robots: built and reset in {built:.1f} s, "
