@@ -44,8 +44,7 @@ from cogmap_env.info_keys import EPISODE_INFO
 from cogmap_env.metric.batch import scale_actions, step_beams_batch, step_infos, step_rewards
 from cogmap_env.metric.beam_model import BeamModel
 from cogmap_env.metric.rewards import REWARD_DECIMALS
-from cogmap_env.sim.batch import SegmentGrids, ramp_commands, read_batch
-from cogmap_env.sim.odometry import _integrate
+from cogmap_env.sim.batch import SegmentGrids, integrate_batch, ramp_commands, read_batch
 from cogmap_env.worlds.catalog import is_family
 from cogmap_env.worlds.world import World
 
@@ -157,6 +156,8 @@ class CogMapVectorEnv:
         rows = m * n
         # world-major per-robot state; each world's objects hold views of its rows
         self._poses = np.zeros((rows, 3))
+        self._all = np.ones(m, dtype=bool)
+        self._world_index = np.arange(m)
         self._targets = np.zeros((rows, 2))
         self._commands = np.zeros((rows, 2))
         self._prev_poses = np.zeros((rows, 3))
@@ -344,9 +345,11 @@ class CogMapVectorEnv:
         return out
 
     def step(
-        self, actions: np.ndarray
+        self, actions: np.ndarray, active: np.ndarray | None = None
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
-        """Apply actions (M, N, 2) for 100 ms in every world.
+        """Apply actions (M, N, 2) for 100 ms in every world (or in the worlds where the
+        bool mask `active` (M,) is True: the others are left exactly as they are, with
+        reward 0 and flags False; for action repeat).
 
         Returns observations (M, N, 21), rewards (M, N), terminated (M,), truncated (M,)
         and infos (class docstring); finished worlds are reset in the same step.
@@ -355,16 +358,24 @@ class CogMapVectorEnv:
             raise RuntimeError("step() called before reset()")
         targets = self._check_actions(actions)
         m, n = self.num_envs, self.n_robots
+        if active is None:
+            active = self._all
+        else:
+            active = np.asarray(active)
+            if active.shape != (m,) or active.dtype != np.bool_:
+                raise ValueError(f"active must be a bool array of shape ({m},)")
         envs = self.envs
         if self._segment_grids is None:
             self._segment_grids = SegmentGrids.of([e.sonar for e in envs])
         # physics: Pymunk, one space per world
         self._prev_poses = self._poses
-        self._poses = poses = self._step_physics(targets)
-        _add_distance(self._distance, poses, self._prev_poses)
+        self._poses = poses = self._step_physics(targets, active)
+        _add_distance(self._distance, poses, self._prev_poses)  # + 0.0 where idle
         # the RNG draws of each world in the single env's order: odometry, sonar noise, drops
-        self._draw()
-        _integrate(
+        self._draw(active)
+        integrate_batch(
+            n,
+            active,
             self._estimate,
             self._odom_previous,
             poses,
@@ -378,6 +389,7 @@ class CogMapVectorEnv:
         read_batch(
             poses,
             n,
+            active,
             g.segments,
             g.cell_start,
             g.cell_items,
@@ -394,6 +406,7 @@ class CogMapVectorEnv:
             self._grow_histories()
         step_beams_batch(
             n,
+            active,
             self._grids,
             self._origins,
             self._resolution,
@@ -427,7 +440,9 @@ class CogMapVectorEnv:
             grown = np.zeros((m, 2 * self._coverage_hist.shape[1]))
             grown[:, : self._coverage_hist.shape[1]] = self._coverage_hist
             self._coverage_hist = grown
-        self._coverage_hist[np.arange(m), cycles - 1] = coverage
+        idle = active is not self._all and not active.all()
+        live = np.flatnonzero(active) if idle else self._world_index
+        self._coverage_hist[live, cycles[live] - 1] = coverage[live]
         collisions = self._wall + self._robot
         new = collisions - self._seen
         self._seen = collisions
@@ -442,9 +457,13 @@ class CogMapVectorEnv:
         goal = self.coverage_goal is not None
         terminated = coverage >= self.coverage_goal if goal else np.zeros(m, dtype=bool)
         truncated &= ~terminated
+        if idle:
+            rewards[~active] = 0.0
+            terminated &= active
+            truncated &= active
         merge_every = envs[0].merge_every
         if envs[0].merger is not None and merge_every:
-            for k in np.flatnonzero(cycles % merge_every == 0).tolist():
+            for k in np.flatnonzero((cycles % merge_every == 0) & active).tolist():
                 self.sync(k)._run_merger()
         obs = self._observations()
         done = np.flatnonzero(terminated | truncated)
@@ -452,10 +471,15 @@ class CogMapVectorEnv:
             self._autoreset(done.tolist(), obs, infos)
         return obs, rewards, terminated, truncated, infos
 
-    def _step_physics(self, targets: np.ndarray) -> np.ndarray:
-        """`Physics.step` then `Physics.poses` of every world, in one loop: the same Chipmunk
-        calls in the same order, the acceleration limits in one compiled call."""
+    def _step_physics(self, targets: np.ndarray, active: np.ndarray) -> np.ndarray:
+        """`Physics.step` then `Physics.poses` of every active world, in one loop: the same
+        Chipmunk calls in the same order, the acceleration limits in one compiled call."""
         dt = robot.CONTROL_PERIOD
+        idle = active is not self._all and not active.all()
+        if idle:
+            rows = np.repeat(~active, self.n_robots)
+            targets[rows] = self._commands[rows]  # ramping to the command keeps it
+            kept = self._commands[rows]
         ramp_commands(
             self._commands,
             targets,
@@ -463,7 +487,11 @@ class CogMapVectorEnv:
             robot.DECELERATION * dt,
             robot.TURN_ACCELERATION * dt,
         )
+        if idle:
+            self._commands[rows] = kept
         commands = self._commands.tolist()
+        awake = active.tolist()
+        previous = self._poses.tolist()
         get_angle, set_velocity = _cp.cpBodyGetAngle, _cp.cpBodySetVelocity
         set_turn, space_step, get_position = (
             _cp.cpBodySetAngularVelocity,
@@ -473,7 +501,12 @@ class CogMapVectorEnv:
         cos, sin, half_dt, tau, remainder = math.cos, math.sin, 0.5 * dt, math.tau, math.remainder
         out = []
         r = 0
-        for env in self.envs:
+        n = self.n_robots
+        for k, env in enumerate(self.envs):
+            if not awake[k]:
+                out += previous[r : r + n]
+                r += n
+                continue
             ph = env.physics
             bodies = ph._body_ptrs
             for body, control in zip(bodies, ph._control_ptrs, strict=True):
@@ -491,8 +524,8 @@ class CogMapVectorEnv:
                 out.append((p.x, p.y, remainder(get_angle(body), tau)))
         return np.array(out, dtype=np.float64)
 
-    def _draw(self) -> None:
-        """Each world's draws from its own RNG, in the single env's order (odometry
+    def _draw(self, active: np.ndarray) -> None:
+        """Each active world's draws from its own RNG, in the single env's order (odometry
         normals, sonar normals, dropout uniforms)."""
         n = self.n_robots
         odom, sonar, drop = self._odom_noisy, self._sonar_noisy, self._sonar_dropout
@@ -502,15 +535,18 @@ class CogMapVectorEnv:
             need = np.flatnonzero(self._block_used >= DRAW_BLOCK)
             if len(need):
                 self._refill(need.tolist())
-            rows = self._block[np.arange(self.num_envs), self._block_used]
-            self._block_used += 1
+            rows = self._block[self._world_index, self._block_used]
+            self._block_used += active
             if odom:
                 self._noise = rows[:, : 3 * n].reshape(-1, 3)
             if sonar:
                 self._sonar_noise = rows[:, 3 * n if odom else 0 :].reshape(-1, 16)
             return
         noise, sonar_noise, drops = self._noise, self._sonar_noise, self._drop
+        awake = active.tolist()
         for k, env in enumerate(self.envs):
+            if not awake[k]:
+                continue
             rng = env._rng
             rows = slice(k * n, (k + 1) * n)
             if odom:

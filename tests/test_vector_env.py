@@ -164,17 +164,19 @@ def test_make_vec_team_id():
     env.close()
 
 
-def test_sb3_batched_vec_env_gives_the_supersuit_episodes():
+@pytest.mark.parametrize("repeat", [1, 3])
+def test_sb3_batched_vec_env_gives_the_supersuit_episodes(repeat):
     pytest.importorskip("stable_baselines3")
     pytest.importorskip("supersuit")
     from cogmap_env.harness.sb3_batched import BatchedSB3VecEnv
     from cogmap_env.harness.sb3_vec_env import make_sb3_vec_env
 
-    kwargs = {"n_robots": 2, "max_cycles": 6, "random_starts": True}
+    # with repeat 3 an episode of 7 steps ends inside the third decision's repeat
+    kwargs = {"n_robots": 2, "max_cycles": 6 if repeat == 1 else 7, "random_starts": True}
     worlds = ["generated:rooms", "paper_two_robots"]
-    batched = make_sb3_vec_env(3, worlds, **kwargs)
+    batched = make_sb3_vec_env(3, worlds, action_repeat=repeat, **kwargs)
     assert isinstance(batched, BatchedSB3VecEnv)
-    stack = make_sb3_vec_env(3, worlds, batched=False, **kwargs)
+    stack = make_sb3_vec_env(3, worlds, batched=False, action_repeat=repeat, **kwargs)
     try:
         assert batched.num_envs == stack.num_envs == 6
         batched.seed(2)
@@ -196,10 +198,32 @@ def test_sb3_batched_vec_env_gives_the_supersuit_episodes():
                     assert ia[EPISODE_INFO] == ib[EPISODE_INFO]
                 else:
                     assert "terminal_observation" not in ia
-            assert a[2].any() == (t in (5, 11))
+            assert a[2].any() == (t in ((5, 11) if repeat == 1 else (2, 5, 8, 11)))
     finally:
         batched.close()
         stack.close()
+
+
+def test_idle_worlds_are_left_as_they_are():
+    vec = CogMapVectorEnv(num_envs=3, n_robots=2, max_cycles=50, sonar="harsh")
+    single = CogMapEnv(n_robots=2, max_cycles=50, sonar="harsh")
+    vec.reset(seed=0)
+    single.reset(seed=1)
+    rng = np.random.default_rng(0)
+    for t in range(12):
+        actions = rng.uniform(-1, 1, (3, 2, 2))
+        active = np.array([True, t % 3 == 0, True])
+        obs, rewards, _, _, infos = vec.step(actions, active)
+        if active[1]:
+            o, r, _, _, i = single.step(
+                {a: actions[1, j] for j, a in enumerate(["robot_0", "robot_1"])}
+            )
+        else:
+            assert rewards[1].tolist() == [0.0, 0.0]
+        np.testing.assert_array_equal(obs[1], _stack(o, ["robot_0", "robot_1"]))
+        assert vec.agent_infos(infos, 1) == i
+    with pytest.raises(ValueError, match="active"):
+        vec.step(np.zeros((3, 2, 2)), np.ones(2, dtype=bool))
 
 
 def test_long_episodes_cross_draw_blocks_and_history_growth():

@@ -42,6 +42,9 @@ class BatchedSB3VecEnv(VecEnv):
     Args:
         n_envs: worlds M.
         worlds: world specs drawn at every reset (`WorldFamilyEnv`).
+        action_repeat: apply each action for this many 100 ms steps, summing each robot's
+            rewards; a world whose episode ends inside a repeat waits, reset, for the next
+            action (as `cogmap_env.wrappers.ActionRepeat` under SuperSuit).
         **env_kwargs: the other `CogMapVectorEnv` / `CogMapEnv` arguments (n_robots,
             max_cycles, ...).
     """
@@ -50,10 +53,14 @@ class BatchedSB3VecEnv(VecEnv):
         self,
         n_envs: int = 1,
         worlds: Sequence[str] = ("paper_two_robots",),
+        action_repeat: int = 1,
         **env_kwargs: Any,
     ) -> None:
         if isinstance(worlds, str) or not list(worlds):
             raise ValueError("worlds must be a non-empty sequence of world specs")
+        if int(action_repeat) != action_repeat or action_repeat < 1:
+            raise ValueError(f"action repeat must be a whole number >= 1, got {action_repeat!r}")
+        self.action_repeat = int(action_repeat)
         self.core = CogMapVectorEnv(
             num_envs=n_envs, world=list(worlds), draw_worlds=True, **env_kwargs
         )
@@ -93,24 +100,35 @@ class BatchedSB3VecEnv(VecEnv):
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
         actions, self._actions = self._actions, None
-        obs, rewards, term, trunc, infos = self.core.step(np.asarray(actions))
+        actions = np.asarray(actions)
         n = self.n_robots
-        dones = np.repeat(term | trunc, n)
         out: list[dict] = [{} for _ in range(self.num_envs)]
-        if "final_obs" in infos:
-            agents = self.core.possible_agents
-            for k in np.flatnonzero(infos["_final_obs"]).tolist():
-                final_obs, final_info = infos["final_obs"][k], infos["final_info"][k]
-                truncated = bool(trunc[k] and not term[k])
-                for i, agent in enumerate(agents):
-                    info = out[k * n + i]
-                    info.update(final_info[agent])
-                    info["terminal_observation"] = final_obs[i]
-                    info["TimeLimit.truncated"] = truncated
+        agents = self.core.possible_agents
+        m = self.core.num_envs
+        awake = np.ones(m, dtype=bool)
+        ended = np.zeros(m, dtype=bool)
+        total = np.zeros((m, n))
+        for repeat in range(self.action_repeat):
+            obs, rewards, term, trunc, infos = self.core.step(actions, awake if repeat else None)
+            total += rewards  # robot by robot from 0.0, as ActionRepeat sums
+            done = term | trunc
+            if "final_obs" in infos:
+                for k in np.flatnonzero(infos["_final_obs"]).tolist():
+                    final_obs, final_info = infos["final_obs"][k], infos["final_info"][k]
+                    truncated = bool(trunc[k] and not term[k])
+                    for i, agent in enumerate(agents):
+                        info = out[k * n + i]
+                        info.update(final_info[agent])
+                        info["terminal_observation"] = final_obs[i]
+                        info["TimeLimit.truncated"] = truncated
+            ended |= done
+            awake &= ~done
+            if not awake.any():
+                break
         return (
             obs.reshape(self.num_envs, -1),
-            rewards.reshape(-1).astype(np.float32),
-            dones,
+            total.reshape(-1).astype(np.float32),
+            np.repeat(ended, n),
             out,
         )
 

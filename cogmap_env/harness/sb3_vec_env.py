@@ -217,8 +217,8 @@ def make_sb3_vec_env(
     is `cogmap_env.harness.sb3_batched.BatchedSB3VecEnv`, all copies in this process in one
     batched `cogmap_env.vector_env.CogMapVectorEnv`, giving the same episodes as the
     SuperSuit stack; `subprocesses` (each copy its own worker process: close the env to stop
-    them), `shield`, ``action_repeat > 1``, ``obs_mode="dict"``, a custom ``sensor_model``
-    or ``batched=False`` build the SuperSuit stack (`SuperSuitFix`) instead. Seed with
+    them), `shield`, ``obs_mode="dict"``, a custom ``sensor_model`` or ``batched=False``
+    build the SuperSuit stack (`SuperSuitFix`) instead. Seed with
     ``env.seed(s)`` (or ``PPO(seed=s)``) before the first ``reset()``.
     """
     if n_envs < 1:
@@ -227,18 +227,17 @@ def make_sb3_vec_env(
         batched = not (
             subprocesses
             or shield
-            or action_repeat != 1
             or env_kwargs.get("obs_mode", "vector") != "vector"
             or env_kwargs.get("sensor_model") is not None
             or env_kwargs.get("render_mode") is not None
         )
     if batched:
-        if subprocesses or shield or action_repeat != 1:
+        if subprocesses or shield:
             raise ValueError(
-                "the batched vec env runs in-process without shield or action repeat: pass "
-                "batched=False for those"
+                "the batched vec env runs in-process without the shield: pass batched=False "
+                "for those"
             )
-        return BatchedSB3VecEnv(n_envs, worlds, **env_kwargs)
+        return BatchedSB3VecEnv(n_envs, worlds, action_repeat=action_repeat, **env_kwargs)
     par_env = WorldFamilyEnv(worlds, shield=shield, action_repeat=action_repeat, **env_kwargs)
     n_agents = len(par_env.possible_agents)
     markov = supersuit.pettingzoo_env_to_vec_env_v1(par_env)

@@ -3,7 +3,7 @@
 Every robot of every env copy is one stable-baselines3 env index, so the robots share the
 policy's parameters. The copies run batched in this process
 (`cogmap_env.harness.sb3_batched.BatchedSB3VecEnv` on `cogmap_env.vector_env`) unless
-``--subprocesses``, ``--shield`` or ``--action-repeat`` ask for the SuperSuit stack
+``--subprocesses`` or ``--shield`` ask for the SuperSuit stack
 (``pettingzoo_env_to_vec_env_v1`` + ``concat_vec_envs_v1``, one copy per worker process
 with ``--subprocesses``); both give the same episodes. The reward is the env's: merged-map
 coverage gain (m^2) minus collision penalty and time cost. Both vec envs make the run

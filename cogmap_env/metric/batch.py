@@ -21,6 +21,7 @@ from cogmap_env.metric.beam_model import SOLID_FREE, SOLID_OCCUPIED, net_count, 
 @numba.njit(cache=True)
 def step_beams_batch(
     n_robots,
+    active,
     grids,
     origins,
     res,
@@ -45,8 +46,9 @@ def step_beams_batch(
     last_used,
     first_out,
 ):
-    """One mapper step in each of M worlds (see the module docstring).
+    """One mapper step in each active world of M (see the module docstring).
 
+    active (M,) bool: the worlds to step (the others are left as they are);
     grids, stamps, truths, explored, hist_pose, hist_ranges: typed lists of M arrays;
     origins (M, 2) merged-grid origins (m); res the cell size (m); starts, odom,
     true_poses, est_out, last_used (M * N, 3); ranges, sight (M * N, 16) (m); stamp_ids
@@ -55,6 +57,9 @@ def step_beams_batch(
     cells each world saw first.
     """
     for w in range(origins.shape[0]):
+        if not active[w]:
+            first_out[w] = 0
+            continue
         r0 = w * n_robots
         r1 = r0 + n_robots
         first_out[w] = step_beams(

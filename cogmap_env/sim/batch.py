@@ -3,7 +3,8 @@
 Robots are rows of (M * N, ...) arrays, world-major: rows ``k * N .. k * N + N - 1`` are the
 N robots of world k. Each kernel applies the single-world kernel it mirrors to each world's
 rows in turn, so every world's numbers are bit-identical to a single env's. After editing
-`cogmap_env.sim.sonar._read` (or what it calls), touch this file: numba checks a cached
+`cogmap_env.sim.sonar._read`, `cogmap_env.sim.odometry._integrate` (or what they call),
+touch this file: numba checks a cached
 kernel against its own file only.
 """
 
@@ -13,6 +14,7 @@ import numba
 import numpy as np
 
 from cogmap_env import robot
+from cogmap_env.sim.odometry import _integrate
 from cogmap_env.sim.raycast import SegmentGrid
 from cogmap_env.sim.sonar import SonarRing, _read
 
@@ -53,6 +55,7 @@ class SegmentGrids:
 def read_batch(
     poses,
     n_robots,
+    active,
     segments,
     cell_start,
     cell_items,
@@ -65,17 +68,20 @@ def read_batch(
     ranges_out,
     sight_out,
 ):
-    """Sonar readings of every robot of every world: `_read` on each world's rows.
+    """Sonar readings of every robot of every active world: `_read` on each world's rows.
 
-    poses (M * N, 3) true poses (m, rad); `params` the 9 `SonarRing` parameters (the grid's
-    origin and cell are replaced by each world's `geometry` row); `noise` / `drop`
-    (M * N, 16) draws or empty (0, 0); fills `ranges_out` and `sight_out` (M * N, 16) (m).
+    active (M,) bool: worlds to read (the others' rows are left as they are); poses
+    (M * N, 3) true poses (m, rad); `params` the 9 `SonarRing` parameters (the grid's origin
+    and cell are replaced by each world's `geometry` row); `noise` / `drop` (M * N, 16)
+    draws or empty (0, 0); fills `ranges_out` and `sight_out` (M * N, 16) (m).
     """
     m = geometry.shape[0]
     noisy = noise.shape[0] > 0
     dropping = drop.shape[0] > 0
     p = params.copy()
     for w in range(m):
+        if not active[w]:
+            continue
         r0 = w * n_robots
         r1 = r0 + n_robots
         s0, s1 = offsets[w, 0], offsets[w + 1, 0]
@@ -114,3 +120,28 @@ def ramp_commands(commands, targets, up, down, turn):
             else:
                 step = turn
             commands[r, j] = current + min(max(target - current, -step), step)
+
+
+@numba.njit(cache=True)
+def integrate_batch(
+    n_robots, active, estimate, previous, current, scale, alphas, noise, dt, velocity
+):
+    """`cogmap_env.sim.odometry._integrate` on the rows of each active world (M * N rows;
+    `noise` (M * N, 3) standard normal draws or empty (0, 3)); dt in seconds."""
+    noisy = noise.shape[0] > 0
+    for w in range(active.shape[0]):
+        if not active[w]:
+            continue
+        r0 = w * n_robots
+        r1 = r0 + n_robots
+        nz = noise[r0:r1] if noisy else noise
+        _integrate(
+            estimate[r0:r1],
+            previous[r0:r1],
+            current[r0:r1],
+            scale[r0:r1],
+            alphas,
+            nz,
+            dt,
+            velocity[r0:r1],
+        )
