@@ -28,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from gymnasium.vector import VectorEnv
 
 from cogmap_env.info_keys import EPISODE_INFO
 
@@ -43,6 +44,8 @@ LOGGED_METRICS = (
 )
 #: Name the env is registered under in Ray's registry.
 ENV_NAME = "cogmap_env_parallel"
+#: Name of the batched one-robot-per-world env (`make_rllib_vector_env`).
+VECTOR_ENV_NAME = "cogmap_env_vector"
 POLICY_ID = "shared"
 DEFAULT_WORLDS = "generated:rooms,generated:obstacles,generated:maze"
 
@@ -75,6 +78,104 @@ def make_rllib_env(config: dict[str, Any]) -> Any:
     return ParallelPettingZooEnv(WorldFamilyEnv(worlds, **kwargs))
 
 
+class NextStepVectorEnv(VectorEnv):
+    """One-robot worlds of a `CogMapVectorEnv` as the Gymnasium vector env RLlib's single-agent
+    env runner steps: next-step autoreset (RLlib's convention) and action repeat.
+
+    | space | shape | dtype | meaning |
+    |---|---|---|---|
+    | observation | (M, 21) | float32 | one robot's `CogMapEnv` observation per world |
+    | action | (M, 2) | float32 | speed, turn rate fractions in [-1, 1] |
+
+    `step` holds each action for `action_repeat` env steps (100 ms each) and sums the rewards.
+    A world whose episode ends returns that episode's last observation, summed reward,
+    termination / truncation and, in its infos, ``"cogmap_episode"``; the next `step` returns
+    its new episode's first observation with reward 0 and ignores its action (Gymnasium's
+    ``AutoresetMode.NEXT_STEP``), the world standing still meanwhile (`CogMapVectorEnv.step`'s
+    ``active`` mask). Worlds are drawn per reset from `worlds` as `WorldFamilyEnv` does.
+    """
+
+    def __init__(
+        self,
+        num_envs: int,
+        worlds: list[str],
+        action_repeat: int = 1,
+        **env_kwargs: Any,
+    ) -> None:
+        import gymnasium
+        from gymnasium.vector import AutoresetMode
+
+        from cogmap_env.vector_env import CogMapVectorEnv
+
+        env_kwargs.pop("n_robots", None)
+        self.core = CogMapVectorEnv(
+            num_envs=num_envs, world=list(worlds), n_robots=1, draw_worlds=True, **env_kwargs
+        )
+        self.num_envs = self.core.num_envs
+        self.action_repeat = int(action_repeat)
+        self.metadata = {"autoreset_mode": AutoresetMode.NEXT_STEP, "render_modes": []}
+        self.render_mode = None
+        self.single_observation_space = self.core.single_observation_space
+        self.single_action_space = self.core.single_action_space
+        batch = gymnasium.vector.utils.batch_space
+        self.observation_space = batch(self.single_observation_space, self.num_envs)
+        self.action_space = batch(self.single_action_space, self.num_envs)
+        self._fresh = np.zeros(self.num_envs, dtype=bool)
+
+    def reset(
+        self, *, seed: int | None = None, options: dict | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Reset every world (world k with seed ``seed + k``); observations (M, 21)."""
+        obs, _ = self.core.reset(seed=seed, options=options)
+        self._fresh[:] = False
+        return obs[:, 0], {}
+
+    def step(
+        self, actions: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        """Apply actions (M, 2) for `action_repeat` steps; next-step autoreset (above)."""
+        a = np.asarray(actions, dtype=np.float32).reshape(self.num_envs, 1, 2)
+        m = self.num_envs
+        active = ~self._fresh
+        rewards = np.zeros(m)
+        term, trunc = np.zeros(m, dtype=bool), np.zeros(m, dtype=bool)
+        episode = np.full(m, None, dtype=object)
+        last: dict[int, np.ndarray] = {}
+        for _ in range(self.action_repeat):
+            obs, rew, te, tr, infos = self.core.step(a, active)
+            rewards += rew[:, 0]
+            for k in np.flatnonzero((te | tr) & active).tolist():
+                term[k], trunc[k] = te[k], tr[k]
+                last[k] = infos["final_obs"][k][0]
+                episode[k] = infos["final_info"][k]["robot_0"][EPISODE_INFO]
+                active[k] = False
+            if not active.any():
+                break
+        out = obs[:, 0].copy()
+        for k, o in last.items():
+            out[k] = o
+        self._fresh = term | trunc
+        info = {EPISODE_INFO: episode, f"_{EPISODE_INFO}": self._fresh.copy()}
+        return out, rewards, term, trunc, info
+
+    def close(self, **kwargs: Any) -> None:
+        """Close every world."""
+        self.core.close()
+
+    @property
+    def unwrapped(self) -> NextStepVectorEnv:
+        """This env (Gymnasium's wrapper protocol)."""
+        return self
+
+
+def make_rllib_vector_env(config: dict[str, Any]) -> Any:
+    """The env of an RLlib single-agent env runner: `NextStepVectorEnv` of
+    ``config["num_envs"]`` one-robot worlds (RLlib passes it with ``vector_entry_point``)."""
+    kwargs = dict(config)
+    worlds = list(kwargs.pop("worlds", DEFAULT_WORLDS.split(",")))
+    return NextStepVectorEnv(kwargs.pop("num_envs", 1), worlds, **kwargs)
+
+
 def metrics_callback() -> type:
     """RLlib callback class that logs the env's episode metrics (`LOGGED_METRICS`)."""
     from ray.rllib.callbacks.callbacks import RLlibCallback
@@ -85,7 +186,10 @@ def metrics_callback() -> type:
         def on_episode_end(self, *, episode: Any, metrics_logger: Any = None, **_: Any) -> None:
             if metrics_logger is None:
                 return
-            for info in episode.get_infos(-1).values():
+            infos = episode.get_infos(-1)
+            if isinstance(infos, dict) and EPISODE_INFO in infos:
+                infos = {"agent": infos}  # a single-agent episode's info dict
+            for info in infos.values():
                 summary = info.get(EPISODE_INFO) if isinstance(info, dict) else None
                 if summary:
                     for name in LOGGED_METRICS:
@@ -109,16 +213,30 @@ def build_config(args: argparse.Namespace) -> Any:
         **args.env_kwargs,
     }
     hidden = [int(h) for h in args.net_arch.split(",")]
-    return (
-        PPOConfig()
-        .environment(ENV_NAME, env_config=env_config)
-        .env_runners(
+    config = PPOConfig()
+    if args.vector_envs:
+        # One robot per world; each env runner steps one batched CogMapVectorEnv.
+        env_config.pop("n_robots")
+        config = config.environment(VECTOR_ENV_NAME, env_config=env_config).env_runners(
             num_env_runners=args.num_env_runners,
-            num_envs_per_env_runner=1,
+            num_envs_per_env_runner=args.vector_envs,
+            gym_env_vectorize_mode="vector_entry_point",
             rollout_fragment_length="auto",
         )
-        .multi_agent(policies={POLICY_ID}, policy_mapping_fn=lambda agent_id, *a, **k: POLICY_ID)
-        .rl_module(
+    else:
+        config = (
+            config.environment(ENV_NAME, env_config=env_config)
+            .env_runners(
+                num_env_runners=args.num_env_runners,
+                num_envs_per_env_runner=1,
+                rollout_fragment_length="auto",
+            )
+            .multi_agent(
+                policies={POLICY_ID}, policy_mapping_fn=lambda agent_id, *a, **k: POLICY_ID
+            )
+        )
+    return (
+        config.rl_module(
             model_config=DefaultModelConfig(
                 fcnet_hiddens=hidden, fcnet_activation="tanh", vf_share_layers=False
             )
@@ -167,9 +285,14 @@ def export_policy(module: Any, out: Path, action_repeat: int, source: str) -> Pa
 
 
 def decisions_of(result: dict[str, Any]) -> int:
-    """Decisions (robot actions) sampled so far by the shared policy, from RLlib's result."""
+    """Decisions (robot actions) sampled so far by the policy, from RLlib's result."""
     lifetime = result.get("env_runners", {}).get("num_module_steps_sampled_lifetime", {})
-    return int(lifetime.get(POLICY_ID, 0)) if isinstance(lifetime, dict) else 0
+    return int(sum(lifetime.values())) if isinstance(lifetime, dict) else 0
+
+
+def module_id(args: argparse.Namespace) -> str:
+    """The RLModule that is trained: the shared policy, or RLlib's single-agent default."""
+    return "default_policy" if args.vector_envs else POLICY_ID
 
 
 def result_line(it: int, result: dict[str, Any], seconds: float) -> str:
@@ -200,6 +323,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         init_kwargs["num_cpus"] = args.num_cpus
     ray.init(**init_kwargs)
     register_env(ENV_NAME, make_rllib_env)
+    register_env(VECTOR_ENV_NAME, make_rllib_vector_env)
     algo = build_config(args).build_algo()
     start = time.perf_counter()
     history = []
@@ -212,7 +336,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             if args.checkpoint_every and it % args.checkpoint_every == 0:
                 algo.save_to_path(str((out / "checkpoint").resolve()))
         algo.save_to_path(str((out / "checkpoint").resolve()))
-        module = algo.get_module(POLICY_ID)
+        module = algo.get_module(module_id(args))
         decisions = decisions_of(result)
         source = f"RLlib PPO, {args.iterations} iterations, seed {args.seed}"
         path = export_policy(module, out, args.action_repeat, source)
@@ -253,6 +377,13 @@ def parser() -> argparse.ArgumentParser:
         help="world specs drawn at every reset",
     )
     p.add_argument("--n-robots", type=int, default=2)
+    p.add_argument(
+        "--vector-envs",
+        type=int,
+        default=0,
+        help="M > 0: each env runner steps one CogMapVectorEnv of M one-robot worlds "
+        "(single-agent PPO); 0: the multi-agent parallel env with --n-robots",
+    )
     p.add_argument("--max-cycles", type=int, default=1000, help="episode length (env steps)")
     p.add_argument("--action-repeat", type=int, default=4, help="env steps per decision")
     p.add_argument("--train-batch-size", type=int, default=4000, help="decisions per iteration")
@@ -282,8 +413,10 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     for name in ("iterations", "train_batch_size", "minibatch_size", "num_epochs", "n_robots"):
         if getattr(args, name) < 1:
             raise ValueError(f"--{name.replace('_', '-')} must be >= 1")
-    if args.num_env_runners < 0 or args.action_repeat < 1:
-        raise ValueError("--num-env-runners must be >= 0 and --action-repeat >= 1")
+    if args.num_env_runners < 0 or args.action_repeat < 1 or args.vector_envs < 0:
+        raise ValueError(
+            "--num-env-runners and --vector-envs must be >= 0 and --action-repeat >= 1"
+        )
     args.env_kwargs = {}
     for item in args.env_kwarg:
         key, sep, text = item.partition("=")

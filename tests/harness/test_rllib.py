@@ -75,3 +75,19 @@ def test_bad_options_are_one_line_errors(capsys):
     assert rllib_training.main(["--iterations", "0"]) == 2
     assert "--iterations" in capsys.readouterr().err
     assert rllib_training.main(["--env-kwarg", "nokey"]) == 2
+
+
+@pytest.mark.slow
+def test_env_runners_step_the_vector_env(tmp_path):
+    """`--vector-envs 3`: each env runner steps one CogMapVectorEnv (one robot per world);
+    the run checkpoints, exports and reports the env's metrics."""
+    import json
+
+    argv = [*ARGS[: ARGS.index("--worlds")], "--vector-envs", "3", "--out", str(tmp_path)]
+    assert rllib_training.main(argv) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["decisions"] >= 2 * 256
+    assert "coverage" in summary["history"][-1]
+    assert (tmp_path / "checkpoint").is_dir()
+    policy = make_policy(f"rllib:{tmp_path}")
+    assert policy.action_repeat == 4
