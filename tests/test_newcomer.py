@@ -342,3 +342,15 @@ def test_coordinated_policies_get_the_start_poses_they_read():
     assert not any(needs_start_poses(make_policy(n)) for n in ("frontier", "paper", "random"))
     row, _, _ = run_job(Job("frontier?coordinate=1", Scenario("paper_two_robots", 2), 0, 20))
     assert row["steps"] == 20 and row["policy"] == "frontier?coordinate=1"
+
+
+def test_training_module_runs_as_a_script():
+    """`python -m cogmap_env.harness.training` is `cogmap train` (bad input: one line, 2)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "cogmap_env.harness.training", "--total-timesteps", "0"],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert proc.returncode == 2
+    assert "--total-timesteps" in proc.stderr

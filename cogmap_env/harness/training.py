@@ -356,3 +356,7 @@ def main(argv: list[str] | None = None) -> int:
 
 
 train_command = main
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
