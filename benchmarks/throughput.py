@@ -110,10 +110,17 @@ def _rss_mib() -> float:
 
 
 def memory_per_world(world, n: int, m: int = 64) -> float:
-    """MiB of resident memory per world of an m-world vector env (after 20 steps)."""
-    import gc
+    """MiB of resident memory per world of an m-world vector env (after 20 steps), measured
+    in a fresh process: in this one, memory freed by the earlier runs would be reused."""
+    import multiprocessing
 
-    gc.collect()
+    with multiprocessing.get_context("spawn").Pool(1) as pool:
+        return pool.apply(_memory_per_world, (world, n, m))
+
+
+def _memory_per_world(world, n: int, m: int) -> float:
+    np.zeros(1)  # numpy and the env's kernels are loaded before the first reading
+    cogmap_env.CogMapVectorEnv(num_envs=1, world=world, n_robots=n).reset(seed=0)
     before = _rss_mib()
     env = cogmap_env.CogMapVectorEnv(num_envs=m, world=world, n_robots=n, max_cycles=10**7)
     env.reset(seed=0)
