@@ -54,6 +54,37 @@ def needs_start_poses(policy: Any) -> bool:
     return getattr(getattr(policy, "config", None), "share_maps", None) == "start_poses"
 
 
+class HeldActions:
+    """A network's actions held for `repeat` env steps, the action repeat it was trained with.
+
+    `act(observations, network)` calls ``network(observations)`` (a dict of actions) on every
+    `repeat`-th step, or when an agent without a held action appears, and returns the held
+    actions in between.
+    """
+
+    def __init__(self, repeat: int = 1) -> None:
+        self.repeat = int(repeat)
+        self.reset()
+
+    def reset(self) -> None:
+        """Start an episode: the next step asks the network."""
+        self._held: dict[str, np.ndarray] = {}
+        self._steps = 0
+
+    def act(
+        self,
+        observations: dict[str, Any],
+        network: Callable[[dict[str, Any]], dict[str, np.ndarray]],
+    ) -> dict[str, np.ndarray]:
+        """The actions for `observations`: the network's, or the held ones."""
+        agents = list(observations)
+        hold = self._steps % self.repeat != 0 and set(agents) <= set(self._held)
+        self._steps += 1
+        if not hold:
+            self._held = network(observations)
+        return {a: self._held[a] for a in agents}
+
+
 class Controller(Protocol):
     """One robot's decision maker inside a `ControllerTeam`."""
 

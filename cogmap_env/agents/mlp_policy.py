@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from cogmap_env import safe_io
+from cogmap_env.agents.base import HeldActions
 
 FORMAT = "cogmap-mlp-policy"
 VERSION = 1
@@ -133,9 +134,12 @@ class MLPPolicy:
         self.activations = [ACTIVATIONS[a] for a in activations]
         self.activation_names = list(activations)
         self.action_dim = int(action_dim)
-        self.action_repeat = int(action_repeat)
-        self._held: dict[str, np.ndarray] = {}
-        self._steps = 0
+        self._hold = HeldActions(action_repeat)
+
+    @property
+    def action_repeat(self) -> int:
+        """Env steps each action is held for."""
+        return self._hold.repeat
 
     @classmethod
     def load(cls, path: str | Path) -> MLPPolicy:
@@ -192,7 +196,7 @@ class MLPPolicy:
 
     def reset(self, seed: int | None = None) -> None:
         """Start an episode (the policy is deterministic; `seed` is unused)."""
-        self._held, self._steps = {}, 0
+        self._hold.reset()
 
     def act(
         self, observations: dict[str, np.ndarray], infos: dict[str, dict] | None = None
@@ -200,25 +204,22 @@ class MLPPolicy:
         """One action (2,) float32 in [-1, 1] per agent in `observations`: the mean action."""
         if not observations:
             return {}
+        return self._hold.act(observations, self._mean_actions)
+
+    def _mean_actions(self, observations: dict[str, Any]) -> dict[str, np.ndarray]:
+        """The network's mean actions, clipped to [-1, 1], for every agent in `observations`."""
         agents = list(observations)
-        hold = self._steps % self.action_repeat != 0 and set(agents) <= set(self._held)
-        self._steps += 1
-        if not hold:
-            first = observations[agents[0]]
-            if isinstance(first, dict):
-                raise ValueError(
-                    "an MLP policy reads the vector observation: use obs_mode='vector'"
-                )
-            batch = np.stack([np.asarray(observations[a], np.float64) for a in agents])
-            if batch.shape[1] != self.layers[0][0].shape[1]:
-                raise ValueError(
-                    f"MLP policy expects {self.layers[0][0].shape[1]} observation values, "
-                    f"got {batch.shape[1]}"
-                )
-            mean = self.forward(batch)[:, : self.action_dim]
-            actions = np.clip(mean, -1.0, 1.0).astype(np.float32)
-            self._held = {a: actions[i] for i, a in enumerate(agents)}
-        return {a: self._held[a] for a in agents}
+        first = observations[agents[0]]
+        if isinstance(first, dict):
+            raise ValueError("an MLP policy reads the vector observation: use obs_mode='vector'")
+        batch = np.stack([np.asarray(observations[a], np.float64) for a in agents])
+        if batch.shape[1] != self.layers[0][0].shape[1]:
+            raise ValueError(
+                f"MLP policy expects {self.layers[0][0].shape[1]} observation values, "
+                f"got {batch.shape[1]}"
+            )
+        actions = np.clip(self.forward(batch)[:, : self.action_dim], -1.0, 1.0)
+        return {a: actions[i].astype(np.float32) for i, a in enumerate(agents)}
 
     def maps(self) -> dict[str, Any]:
         """{}: the network keeps no maps."""

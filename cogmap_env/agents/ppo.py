@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+from cogmap_env.agents.base import HeldActions
 from cogmap_env.agents.ppo_format import REPEAT_ATTRIBUTE, SHIELD_ATTRIBUTE
 from cogmap_env.agents.shield import Shield
 
@@ -57,9 +58,7 @@ class PPOPolicy:
         #: Env steps each network action is held for (as trained, `REPEAT_ATTRIBUTE`).
         if action_repeat is None:
             action_repeat = int(getattr(model, REPEAT_ATTRIBUTE, 1))
-        self.action_repeat = int(action_repeat)
-        self._held: dict[str, np.ndarray] = {}
-        self._steps = 0
+        self._hold = HeldActions(action_repeat)
 
     @property
     def model(self) -> Any:
@@ -100,7 +99,7 @@ class PPOPolicy:
         """Start an episode; `seed` seeds torch's sampling when the policy is stochastic."""
         if self.shield is not None:
             self.shield.reset()
-        self._held, self._steps = {}, 0
+        self._hold.reset()
         if seed is not None and not self.deterministic:
             import torch
 
@@ -112,14 +111,15 @@ class PPOPolicy:
         """One action (2,) float32 in [-1, 1] per agent in `observations`."""
         if not observations:
             return {}
-        agents = list(observations)
-        hold = self._steps % self.action_repeat != 0 and set(agents) <= set(self._held)
-        self._steps += 1
-        out = {a: self._held[a] for a in agents} if hold else self._network(observations)
-        self._held = out
+        out = self._hold.act(observations, self._network)
         if self.shield is not None:
             out = self.shield.filter(observations, out)
         return out
+
+    @property
+    def action_repeat(self) -> int:
+        """Env steps each network action is held for."""
+        return self._hold.repeat
 
     def _network(self, observations: dict[str, Any]) -> dict[str, np.ndarray]:
         """The network's actions (clipped to [-1, 1]) for `observations`."""

@@ -71,11 +71,14 @@ def make_rllib_env(config: dict[str, Any]) -> Any:
 
     from cogmap_env.wrappers import WorldFamilyEnv
 
-    kwargs = dict(config)
-    worlds = list(
-        kwargs.pop("worlds", ["generated:rooms", "generated:obstacles", "generated:maze"])
-    )
+    worlds, kwargs = _worlds_and_kwargs(config)
     return ParallelPettingZooEnv(WorldFamilyEnv(worlds, **kwargs))
+
+
+def _worlds_and_kwargs(config: dict[str, Any]) -> tuple[list[str], dict[str, Any]]:
+    """RLlib's ``env_config`` split into the world specs and the other env arguments."""
+    kwargs = dict(config)
+    return list(kwargs.pop("worlds", DEFAULT_WORLDS.split(","))), kwargs
 
 
 class NextStepVectorEnv(VectorEnv):
@@ -158,21 +161,15 @@ class NextStepVectorEnv(VectorEnv):
         info = {EPISODE_INFO: episode, f"_{EPISODE_INFO}": self._fresh.copy()}
         return out, rewards, term, trunc, info
 
-    def close(self, **kwargs: Any) -> None:
-        """Close every world."""
+    def close_extras(self, **kwargs: Any) -> None:
+        """Close every world (`VectorEnv.close` calls it once)."""
         self.core.close()
-
-    @property
-    def unwrapped(self) -> NextStepVectorEnv:
-        """This env (Gymnasium's wrapper protocol)."""
-        return self
 
 
 def make_rllib_vector_env(config: dict[str, Any]) -> Any:
     """The env of an RLlib single-agent env runner: `NextStepVectorEnv` of
     ``config["num_envs"]`` one-robot worlds (RLlib passes it with ``vector_entry_point``)."""
-    kwargs = dict(config)
-    worlds = list(kwargs.pop("worlds", DEFAULT_WORLDS.split(",")))
+    worlds, kwargs = _worlds_and_kwargs(config)
     return NextStepVectorEnv(kwargs.pop("num_envs", 1), worlds, **kwargs)
 
 
@@ -264,8 +261,8 @@ def export_policy(module: Any, out: Path, action_repeat: int, source: str) -> Pa
 
     from cogmap_env.agents.mlp_policy import MLPPolicy
 
-    names = {torch.nn.Tanh: "tanh", torch.nn.ReLU: "relu", torch.nn.ELU: "elu"}
-    names[torch.nn.SiLU] = "silu"
+    nn = torch.nn
+    names = {nn.Tanh: "tanh", nn.ReLU: "relu", nn.ELU: "elu", nn.SiLU: "silu"}
     layers: list[tuple[np.ndarray, np.ndarray]] = []
     activations: list[str] = []
     for part in (module.encoder.actor_encoder.net.mlp, module.pi.net.mlp):
