@@ -171,7 +171,7 @@ class CogMapVectorEnv:
         self._starts = np.zeros((rows, 3))
         self._est_world = np.zeros((rows, 3))
         self._gains = np.zeros(rows, dtype=np.int64)
-        self._last_used = np.zeros((rows, 3))
+        self._last_used = np.zeros((rows, 6))
         self._wall = np.zeros(rows, dtype=np.int64)
         self._robot = np.zeros(rows, dtype=np.int64)
         self._seen = np.zeros(rows, dtype=np.int64)
@@ -197,6 +197,7 @@ class CogMapVectorEnv:
         self._explored = typed.List([e.mapper._explored for e in self.envs])
         self._hist_pose = typed.List([e.mapper._hist_pose for e in self.envs])
         self._hist_ranges = typed.List([e.mapper._hist_ranges for e in self.envs])
+        self._echo_points = typed.List([e.mapper._echo_points for e in self.envs])
         self._worlds: list[World | None] = [None] * m
         self._segment_grids: SegmentGrids | None = None
         self._ray_offsets = first.sonar._offsets
@@ -273,6 +274,7 @@ class CogMapVectorEnv:
         self._explored[k] = mp._explored
         self._hist_pose[k] = mp._hist_pose
         self._hist_ranges[k] = mp._hist_ranges
+        self._echo_points[k] = mp._echo_points
 
     def sync(self, k: int) -> CogMapEnv:
         """World k's `CogMapEnv`, brought up to date (its mapper, episode metrics, maps).
@@ -429,6 +431,7 @@ class CogMapVectorEnv:
             self._hist_ranges,
             self._steps,
             self._last_used,
+            self._echo_points,
             self._first,
         )
         self._explored_free += self._first

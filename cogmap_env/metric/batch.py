@@ -44,12 +44,14 @@ def step_beams_batch(
     hist_ranges,
     steps,
     last_used,
+    echo_points,
     first_out,
 ):
     """One mapper step in each active world of M (see the module docstring).
 
     active (M,) bool: the worlds to step (the others are left as they are);
-    grids, stamps, truths, explored, hist_pose, hist_ranges: typed lists of M arrays;
+    grids, stamps, truths, explored, hist_pose, hist_ranges, echo_points: typed lists of M
+    arrays;
     origins (M, 2) merged-grid origins (m); res the cell size (m); starts, odom,
     true_poses, est_out, last_used (M * N, 3); ranges, sight (M * N, 16) (m); stamp_ids
     (M, 1); counts (M, N_COUNTS); gains_out (M * N,) int64 (cells); steps (M,) each
@@ -86,6 +88,7 @@ def step_beams_batch(
             hist_ranges[w],
             steps[w],
             last_used[r0:r1],
+            echo_points[w],
         )
         steps[w] += 1
 

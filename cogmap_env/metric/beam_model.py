@@ -42,6 +42,7 @@ import math
 import numba
 import numpy as np
 
+from cogmap_env.metric import scan_matching
 from cogmap_env.metric.occupancy import (
     FREE_LOGODDS,
     MAX_RANGE_EPS,
@@ -52,6 +53,7 @@ from cogmap_env.metric.occupancy import (
     _sensor_pose,
     _wedge_lines,
 )
+from cogmap_env.metric.scan_matching import add_echo_points, match_scan
 from cogmap_env.robot import (
     BODY_RADIUS,
     SONAR_CONE,
@@ -83,7 +85,9 @@ from cogmap_env.robot import (
     _ERASE,
     _GATE_LINEAR,
     _GATE_ANGULAR,
-) = range(21)
+    _MATCH_ITERATIONS,  # the scan matcher's parameters follow, in `match_scan`'s order
+) = range(22)
+_MATCH_FIELDS = scan_matching.N_PARAMS
 
 #: Truth-raster labels (cogmap_env.world FREE, SOLID), numeric so the kernels need no import.
 _TRUTH_FREE = 0
@@ -446,6 +450,16 @@ class BeamModel:
         max_range, min_range: the sonar's range limits (m); readings >= max_range - 1 mm are
             no echo.
         sonar_poses: (S, 3) sonar poses in the robot frame (x, y, heading).
+        match_iterations: Gauss-Newton steps of the scan matcher that corrects each robot's
+            odometry pose before its scan is integrated into the merged map
+            (`cogmap_env.metric.scan_matching`); 0: no matching (maps at odometry).
+        match_prior_xy, match_prior_theta: weights (1/m^2, 1/rad^2) of the pull toward the
+            odometry's prediction, in units of one matched endpoint.
+        match_max_step, match_max_turn: largest correction (m, rad) per integrated scan.
+        match_min_matches: fewer endpoints matched to mapped echoes leave the pose alone.
+        match_gate: farthest mapped echo (m) an endpoint is matched to.
+        match_memory: endpoints a cell's mean echo position averages at most.
+        match_scale: scale (m) of the matcher's robust (Cauchy) weight of a residual.
     """
 
     def __init__(
@@ -472,6 +486,15 @@ class BeamModel:
         max_range: float = SONAR_MAX_RANGE,
         min_range: float = SONAR_MIN_RANGE,
         sonar_poses: np.ndarray = SONAR_POSES,
+        match_iterations: int = 0,
+        match_prior_xy: float = 2.0,
+        match_prior_theta: float = 2.0,
+        match_max_step: float = 0.02,
+        match_max_turn: float = math.radians(1.0),
+        match_min_matches: int = 3,
+        match_gate: float = 0.15,
+        match_memory: int = 20,
+        match_scale: float = 0.03,
     ) -> None:
         if not l_free < 0.0 < l_occ:
             raise ValueError(f"need l_free < 0 < l_occ, got {l_free}, {l_occ}")
@@ -502,6 +525,15 @@ class BeamModel:
                 erase,
                 gate_linear,
                 gate_angular,
+                match_iterations,
+                match_prior_xy,
+                match_prior_theta,
+                match_max_step,
+                match_max_turn,
+                match_min_matches,
+                match_gate,
+                match_memory,
+                match_scale,
             ]
         )
         self.sonar_poses = np.ascontiguousarray(sonar_poses, dtype=np.float64)
@@ -509,11 +541,17 @@ class BeamModel:
         self._ids = np.zeros(1, np.int64)
         self._stamp = self.new_stamp(0.1)
 
+    @property
+    def matches_scans(self) -> bool:
+        """Whether the mapper matches each scan to the map before integrating it."""
+        return self.params[_MATCH_ITERATIONS] > 0.0
+
     @classmethod
     def for_sonar(cls, sonar: object, **overrides: float) -> BeamModel:
         """The model matched to a `cogmap_env.sim.sonar.SonarModel`: its echo cone (a
         single-ray sonar marks the cell on its axis only), an echo band that covers one
-        sigma of its range noise, and its range limits."""
+        sigma of its range noise, its range limits, and scan matching for a single-ray
+        sonar."""
         kwargs = {
             "echo_cone": 0.0 if sonar.rays == 1 else float(sonar.cone),
             # one sigma of the range noise beyond the cell geometry's 0.075 m
@@ -521,6 +559,9 @@ class BeamModel:
             "band_per_metre": float(sonar.noise_per_metre),
             "max_range": float(sonar.max_range),
             "min_range": float(sonar.min_range),
+            # a single ray's echo lies on its axis, where the matcher puts it; a cone's
+            # echo comes from anywhere in it (measured: no gain, README)
+            "match_iterations": 3 if sonar.rays == 1 else 0,
         }
         kwargs.update(overrides)
         return cls(**kwargs)
@@ -629,6 +670,36 @@ def mark_seen(
     return first
 
 
+@numba.njit(cache=True, inline="always")
+def _compose_motion(anchor, odom_then, odom_now, out):
+    """out = anchor o (odom_then^-1 o odom_now): a world pose moved on by the odometry's
+    motion between two of its estimates (x, y, theta; m, rad)."""
+    c0, s0 = math.cos(odom_then[2]), math.sin(odom_then[2])
+    dx, dy = odom_now[0] - odom_then[0], odom_now[1] - odom_then[1]
+    lx, ly = c0 * dx + s0 * dy, -s0 * dx + c0 * dy
+    c, s = math.cos(anchor[2]), math.sin(anchor[2])
+    out[0] = anchor[0] + c * lx - s * ly
+    out[1] = anchor[1] + s * lx + c * ly
+    a = anchor[2] + odom_now[2] - odom_then[2]
+    out[2] = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@numba.njit(cache=True)
+def _match_and_keep(points, ox, oy, res, pose, ranges, sonar_poses, p, mates, out):
+    """Match the scan to the echo points (`scan_matching.match_scan`) and add its echoes at
+    the matched pose `out`; echoes a teammate explains (`_echo_of_mate`) take no part."""
+    walls = ranges.copy()
+    c, s = math.cos(pose[2]), math.sin(pose[2])
+    for k in range(sonar_poses.shape[0]):
+        sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
+        if walls[k] < p[_MAX_RANGE] and _echo_of_mate(sx, sy, sth, walls[k], p[_ECHO_HALF], mates):
+            walls[k] = p[_MAX_RANGE]
+    q = p[_MATCH_ITERATIONS : _MATCH_ITERATIONS + _MATCH_FIELDS]
+    mr, mn = p[_MAX_RANGE], p[_MIN_RANGE]
+    match_scan(points, ox, oy, res, pose, walls, sonar_poses, q, mr, mn, out)
+    add_echo_points(points, ox, oy, res, out, walls, sonar_poses, mr, mn, q[scan_matching.MEMORY])
+
+
 @numba.njit(cache=True)
 def step_beams(
     L,
@@ -654,23 +725,34 @@ def step_beams(
     hist_ranges,
     t,
     last_used,
+    echo_points,
 ):
     """One metric-mapper step for all robots: mark what each robot's sonars had in line of
     sight (true pose), then apply its readings at its estimated pose (true start pose o
     odometry) to the world-frame merged map, when the scan passes the gate (`gate_open`,
-    `last_used` (N, 3): each robot's last integrated odometry pose). Returns the reachable
+    `last_used` (N, 6): each robot's last integrated odometry pose, then, with scan matching,
+    the matched world pose it was integrated at: later estimates are that pose moved on by the
+    odometry's motion, and each integrated scan is first matched to the echoes mapped so
+    far, `echo_points` [iy, ix, 3] of L's shape, `scan_matching`). Returns the reachable
     free cells seen first; `gains_out` (N,) gets each robot's change in the net
     correctly-free count."""
     first = 0
     max_range = p[_MAX_RANGE]
+    matching = p[_MATCH_ITERATIONS] > 0.0
+    matched = np.empty(3)
     for i in range(starts.shape[0]):
-        st = starts[i]
-        c, sn = math.cos(st[2]), math.sin(st[2])
         o = odom[i]
-        est_out[i, 0] = st[0] + c * o[0] - sn * o[1]
-        est_out[i, 1] = st[1] + sn * o[0] + c * o[1]
-        a = st[2] + o[2]
-        est_out[i, 2] = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+        last = last_used[i]
+        if matching and not math.isnan(last[0]):
+            # the last matched pose moved on by the odometry's motion since then
+            _compose_motion(last[3:6], last[0:3], o, est_out[i])
+        else:
+            st = starts[i]
+            c, sn = math.cos(st[2]), math.sin(st[2])
+            est_out[i, 0] = st[0] + c * o[0] - sn * o[1]
+            est_out[i, 1] = st[1] + sn * o[0] + c * o[1]
+            a = st[2] + o[2]
+            est_out[i, 2] = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
         hist_pose[i, t] = o
         hist_ranges[i, t] = ranges[i]
         net0 = net_count(counts)
@@ -690,7 +772,7 @@ def step_beams(
             bit,
             counts,
         )
-        if not gate_open(p, o, last_used[i]):
+        if not gate_open(p, o, last):
             gains_out[i] = net_count(counts) - net0
             continue
         n = starts.shape[0]
@@ -699,6 +781,12 @@ def step_beams(
             other = j + 1 if j >= i else j
             mates[j, 0] = est_out[other, 0]
             mates[j, 1] = est_out[other, 1]
+        if matching:
+            _match_and_keep(
+                echo_points, ox, oy, res, est_out[i], ranges[i], sonar_poses, p, mates, matched
+            )
+            est_out[i] = matched
+            last[3:6] = matched
         beam_update(
             L,
             ox,

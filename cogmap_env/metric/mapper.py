@@ -124,7 +124,13 @@ class MetricMapper:
         #: Label counts of the merged map (`beam_model` SEEN_FREE ... SOLID_OCCUPIED).
         self._counts = np.zeros(N_COUNTS, dtype=np.int64)
         self._stamp_ids = np.zeros(1, dtype=np.int64)
-        self._last_used = np.full((self.n_robots, 3), np.nan)
+        self._last_used = np.full((self.n_robots, 6), np.nan)
+        matching = isinstance(self.model, BeamModel) and self.model.matches_scans
+        #: Per merged-map cell the sum of echo endpoints (x, y; m) and their count, for
+        #: the scan matcher (`scan_matching`); empty without matching.
+        self._echo_points = np.zeros(
+            (*self._truth.shape, 3) if matching else (0, 0, 3), dtype=np.float64
+        )
         self._explored_free = 0
         self.steps = 0
         self.estimated_world_poses = starts.copy()
@@ -196,6 +202,7 @@ class MetricMapper:
                 self._hist_ranges,
                 t,
                 self._last_used,
+                self._echo_points,
             )
         else:
             self._generic_step(odom, rng, true, sight, t)
