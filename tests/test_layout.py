@@ -36,15 +36,6 @@ LAYERS: list[tuple[str, list[str]]] = [
     ("harness", ["harness", "harness.*"]),
 ]
 
-#: Imports allowed against the order, each inside a function and for a reason.
-#: `World`'s convenience constructors (`World.generate`, `World.from_map_server`,
-#: `World.from_bitmap`, `World.to_map_server`, documented in the README) call the generators
-#: and the map_server reader, which build Worlds.
-FACADE = {
-    ("worlds.world", "worlds.generators"),
-    ("worlds.world", "worlds.map_server"),
-}
-
 
 def _modules() -> dict[str, Path]:
     """Module name (without the package prefix; "" is the package) -> source file."""
@@ -169,26 +160,15 @@ def test_every_module_has_a_layer():
 def test_no_import_runs_up_the_layers():
     upward = []
     for module, edges in import_graph().items():
-        for target, lazy in edges.items():
+        for target in edges:
             if layer_of(target) > layer_of(module):
-                if (module, target) in FACADE and lazy:
-                    continue
                 upward.append(f"{module} ({LAYERS[layer_of(module)][0]}) -> {target}")
     assert not upward, "imports from a lower stage up to a higher one:\n" + "\n".join(upward)
 
 
 def test_no_import_loops():
-    graph = {
-        module: {t for t, lazy in edges.items() if not ((module, t) in FACADE and lazy)}
-        for module, edges in import_graph().items()
-    }
+    graph = {module: set(edges) for module, edges in import_graph().items()}
     assert strongly_connected(graph) == []
-
-
-def test_facade_imports_stay_inside_functions():
-    graph = import_graph()
-    for module, target in FACADE:
-        assert graph[module].get(target) is True, (module, target)
 
 
 def test_env_never_imports_an_agent_and_the_libraries_neither_env_nor_agent():

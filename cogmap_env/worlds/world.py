@@ -9,6 +9,7 @@ generators and map loaders; all of them build this one class.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -51,6 +52,27 @@ MAX_STARTS = 64
 MAX_RASTER_CELLS = 25_000_000
 #: Longest world name (characters).
 MAX_NAME_LENGTH = 200
+
+
+#: The functions behind `World`'s convenience constructors (`generate`, `from_map_server`,
+#: `from_bitmap`, `to_map_server`), by name. They live in the modules that build Worlds and
+#: so sit above this one (`generators`, `map_server`): `cogmap_env.worlds`, the stage's
+#: package, which Python runs before any of its modules, connects them with
+#: `connect_constructors`. This module imports neither (tests/test_layout.py).
+_CONSTRUCTORS: dict[str, Callable[..., Any]] = {}
+
+
+def connect_constructors(**functions: Callable[..., Any]) -> None:
+    """Install the functions behind World's convenience constructors (see _CONSTRUCTORS):
+    ``generate``, ``read_map_server``, ``read_bitmap``, ``write_map_server``."""
+    _CONSTRUCTORS.update(functions)
+
+
+def _constructor(name: str) -> Callable[..., Any]:
+    try:
+        return _CONSTRUCTORS[name]
+    except KeyError:
+        raise RuntimeError(f"World.{name}: not connected (import cogmap_env.worlds)") from None
 
 
 class WorldError(ValueError):
@@ -416,16 +438,12 @@ class World:
     @classmethod
     def generate(cls, family: str, seed: int | None = None, **params: Any) -> World:
         """A generated world: "rooms", "obstacles" or "maze" (`cogmap_env.worlds.generators`)."""
-        from cogmap_env.worlds.generators import generate
-
-        return generate(family, seed, **params)
+        return _constructor("generate")(family, seed, **params)
 
     @classmethod
     def from_map_server(cls, path: str | Path, starts: Any = None) -> World:
         """A world from a ROS map_server YAML + image (`cogmap_env.worlds.map_server`)."""
-        from cogmap_env.worlds.map_server import read_map_server
-
-        return read_map_server(path, starts=starts)
+        return _constructor("read_map_server")(path, starts=starts)
 
     @classmethod
     def from_bitmap(
@@ -436,15 +454,11 @@ class World:
         **options: Any,
     ) -> World:
         """A world from a Stage-style bitmap, dark pixels solid (`cogmap_env.worlds.map_server`)."""
-        from cogmap_env.worlds.map_server import read_bitmap
-
-        return read_bitmap(path, resolution=resolution, size=size, **options)
+        return _constructor("read_bitmap")(path, resolution=resolution, size=size, **options)
 
     def to_map_server(self, path: str | Path, resolution: float = 0.05) -> Path:
         """Write this world as a map_server YAML + PGM; returns the YAML path."""
-        from cogmap_env.worlds.map_server import write_map_server
-
-        return write_map_server(self, path, resolution)
+        return _constructor("write_map_server")(self, path, resolution)
 
     def to_dict(self) -> dict[str, Any]:
         """The world as a plain mapping that `from_dict` reads back."""
