@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from typing import Any
+from typing import Any, Protocol, runtime_checkable
 
 import gymnasium
 import numba
@@ -596,17 +596,17 @@ class CogMapEnv(ParallelEnv, EzPickle):
         from cogmap_env.metric.occupancy import ConeModel
         from cogmap_env.metric.robot_map_model import mapper_robot_maps
 
-        report = self.merger.evaluate(mapper_robot_maps(self.mapper), self.start_poses, self.truth)
+        merger = self.merger
+        report = merger.evaluate(mapper_robot_maps(self.mapper), self.start_poses, self.truth)
         if report.get("merge_accepted", 1.0) < 1.0:
-            first_map = getattr(self.merger, "last_map", None)
-            first_result = getattr(self.merger, "last_result", None)
+            kept = isinstance(merger, KeepsLastMerge)
+            first = (merger.last_map, merger.last_result) if kept else (None, None)
             cone_maps = mapper_robot_maps(self.mapper, ConeModel())
-            plain = self.merger.evaluate(cone_maps, self.start_poses, self.truth)
+            plain = merger.evaluate(cone_maps, self.start_poses, self.truth)
             if plain.get("merge_accepted", 0.0) > report["merge_accepted"]:
                 report = plain
-            elif first_map is not None:
-                self.merger.last_map = first_map
-                self.merger.last_result = first_result
+            elif kept and first[0] is not None:
+                merger.last_map, merger.last_result = first
         self._merge_report = report
 
     # ----------------------------------------------------------------- ground truth
@@ -647,7 +647,29 @@ class CogMapEnv(ParallelEnv, EzPickle):
             self._renderer = None
 
 
-def make_merger(merge: Any) -> Any:
+class Merger(Protocol):
+    """What the env's ``merge`` option takes besides its names ("topological" gives
+    `cogmap_env.metric.topological_merger.TopologicalMerger`)."""
+
+    def evaluate(
+        self, robot_maps: list[OccupancyGrid], true_start_poses: np.ndarray, truth: Any
+    ) -> dict[str, Any]:
+        """Merge the robots' grids (each in its odometry frame; start poses (N, 3) m, rad,
+        truth the world's ground-truth raster) and return the ``merge_*`` report."""
+        ...
+
+
+@runtime_checkable
+class KeepsLastMerge(Protocol):
+    """A `Merger` that keeps its last merge: ``last_map`` (the merged grid in the world frame,
+    or None) and ``last_result`` (its merge result). When the env merges twice and keeps the
+    first report, it puts these back (`CogMapEnv._run_merger`)."""
+
+    last_map: OccupancyGrid | None
+    last_result: Any
+
+
+def make_merger(merge: Any) -> Merger | None:
     """The merger for the env's `merge` option: None for "known_poses".
 
     "topological" gives `cogmap_env.metric.topological_merger.TopologicalMerger()`; any other
