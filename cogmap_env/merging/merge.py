@@ -150,16 +150,25 @@ def _screen(
     return out
 
 
+@dataclass(frozen=True, eq=False)
+class Tried:
+    """A candidate after ICP refinement and verification."""
+
+    transform: Transform  #: refined B -> A transform (m, m, rad)
+    candidate: Candidate  #: the hypothesis it came from
+    verification: Verification  #: the checks on the overlap under `transform`
+
+
 def _verify_candidates(
     pa: _Prepared, pb: _Prepared, cands: list[Candidate], opt: MergeOptions
-) -> list[tuple[Transform, Candidate, object]]:
+) -> list[Tried]:
     """Refine by ICP and verify candidates; distinct transforms only. When none of the first
     ``early_refuse`` (the best screened) passes, the rest are not tried: nothing would be
     accepted, and rivals only matter for a pick that passes."""
-    tried: list[tuple[Transform, Candidate, object]] = []
+    tried: list[Tried] = []
     for k, cand in enumerate(cands):
         if 0 < opt.early_refuse <= k and not any(
-            v.accepted and v.fit >= opt.min_fit for _, _, v in tried
+            x.verification.accepted and x.verification.fit >= opt.min_fit for x in tried
         ):
             break
         t = cand.transform
@@ -172,9 +181,9 @@ def _verify_candidates(
                 opt.icp_min_dist,
                 iterations=opt.icp_iterations,
             ).transform
-        if any(not _distinct(t, u, opt) for u, _, _ in tried):
+        if any(not _distinct(t, x.transform, opt) for x in tried):
             continue
-        tried.append((t, cand, verify(pa.map, pb.map, t, opt.verify, pa.raster, pb.raster)))
+        tried.append(Tried(t, cand, verify(pa.map, pb.map, t, opt.verify, pa.raster, pb.raster)))
     return tried
 
 
@@ -222,38 +231,40 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
     if opt.correlation == "always":
         candidates += images()
     tried = _verify_candidates(pa, pb, _screen(pa, pb, candidates, opt), opt) if candidates else []
-    passed = any(v.accepted and v.fit >= opt.min_fit for _, _, v in tried)
+    passed = any(x.verification.accepted and x.verification.fit >= opt.min_fit for x in tried)
     if opt.correlation == "fallback" and not passed:
         more = images()
         candidates += more
         if more:
             new = _verify_candidates(pa, pb, _screen(pa, pb, more, opt), opt)
-            tried += [x for x in new if all(_distinct(x[0], u, opt) for u, _, _ in tried)]
+            tried += [
+                x for x in new if all(_distinct(x.transform, u.transform, opt) for u in tried)
+            ]
     if not tried:
         return MergeResult(
             None,
             reason=f"no corner hypothesis with >= {opt.min_matches} matches"
             + ("" if opt.correlation == "never" else " and no image match"),
         )
-    key = lambda x: x[2].fit  # noqa: E731
+    key = lambda x: x.verification.fit  # noqa: E731
     pick = max(tried, key=key)
-    t, cand, ver = pick
+    t, cand, ver = pick.transform, pick.candidate, pick.verification
     reason, ok = ver.reason, ver.accepted
     best = key(pick)
     others = [x for x in tried if x is not pick]
     rival_fit = max((key(x) for x in others), default=-np.inf)
-    rivals = [x for x in others if _rival(x[2], ver, opt)]
+    rivals = [x for x in others if _rival(x.verification, ver, opt)]
     if ok and (best < max(opt.min_fit, 1e-9) or rivals):
         ok = False
         if rivals:
             r = max(rivals, key=key)
-            dist = float(np.hypot(r[0][0] - t[0], r[0][1] - t[1]))
+            dist = float(np.hypot(r.transform[0] - t[0], r.transform[1] - t[1]))
             reason = (
                 f"ambiguous: a second transform ({dist:.1f} m, "
-                f"{np.rad2deg(abs(wrap(r[0][2] - t[2]))):.0f} deg away) fits nearly as well "
-                f"(acceptance {r[2].acceptance_index:.3f} vs {ver.acceptance_index:.3f}, "
-                f"fit {key(r):.0f} vs {best:.0f}, walls across floor "
-                f"{r[2].deep_clash_share:.1%} vs {ver.deep_clash_share:.1%})"
+                f"{np.rad2deg(abs(wrap(r.transform[2] - t[2]))):.0f} deg away) fits nearly as "
+                f"well (acceptance {r.verification.acceptance_index:.3f} vs "
+                f"{ver.acceptance_index:.3f}, fit {key(r):.0f} vs {best:.0f}, walls across "
+                f"floor {r.verification.deep_clash_share:.1%} vs {ver.deep_clash_share:.1%})"
             )
         else:
             reason = f"fit {best:.0f} < {opt.min_fit:.0f}: too little wall agrees"
@@ -281,7 +292,12 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
             "verified": len(tried),
             "overlap_cells": ver.overlap_cells,
             "rivals": [
-                (x[0], x[2].acceptance_index, x[2].occupied_index, x[2].fit)
+                (
+                    x.transform,
+                    x.verification.acceptance_index,
+                    x.verification.occupied_index,
+                    x.verification.fit,
+                )
                 for x in tried
                 if x is not pick
             ],
