@@ -170,8 +170,8 @@ class CogMapEnv(ParallelEnv, EzPickle):
         merge_every: with a merger, also merge every this many steps (0: at the end only).
         sensor_model: inverse sensor model of the metric maps (default:
             ``cogmap_env.metric.beam_model.BeamModel.for_sonar(sonar)``), e.g.
-            ``cogmap_env.metric.occupancy.ConeModel()`` (the Elfes cone, which clears through walls)
-            or ``cogmap_env.metric.network_model.network_sensor_model()``.
+            ``cogmap_env.metric.occupancy.ElfesConeModel()`` (the Elfes cone, which clears through
+            walls) or ``cogmap_env.metric.network_model.network_sensor_model()``.
         share_start_poses: put each robot's start pose in robot 0's start frame into its
             infos (``start_pose``: x, y, theta), for agents that coordinate; off by default,
             since it is knowledge a real team would need to measure.
@@ -258,8 +258,8 @@ class CogMapEnv(ParallelEnv, EzPickle):
             and callable(getattr(sensor_model, "reach", None))
         ):
             raise ValueError(
-                "sensor_model must be None or an inverse sensor model with update() and "
-                f"reach() (e.g. cogmap_env.metric.occupancy.ConeModel()), got {sensor_model!r:.60}"
+                "sensor_model must be None or an inverse sensor model with update() and reach() "
+                f"(e.g. cogmap_env.metric.occupancy.ElfesConeModel()), got {sensor_model!r:.60}"
             )
         if resample_world and not (isinstance(world, str) and is_family(world)):
             raise ValueError(
@@ -586,14 +586,14 @@ class CogMapEnv(ParallelEnv, EzPickle):
         """Run the topological merger on the robots' maps; keep the better report.
 
         It first merges grids rebuilt from the robots' own histories with
-        `MergingConeModel` (narrow clearing, echoes explaining away known floor: far more
+        `NarrowClearingModel` (narrow clearing, echoes explaining away known floor: far more
         merges with the Pioneer sonar), then, if some robot stayed unmerged, the robots'
         plain grids (better with single-ray sonar, where the first can be ambiguous); the
         merger's `last_map` and `last_result` are those of the report kept. Merges that a
         second transform explains nearly as well (a symmetric room's twin) are refused
         (`merge.GRID_OPTIONS`): neither accepted a wrong merge in `benchmarks/merging.py`.
         """
-        from cogmap_env.metric.occupancy import ConeModel
+        from cogmap_env.metric.occupancy import ElfesConeModel
         from cogmap_env.metric.robot_map_model import mapper_robot_maps
 
         merger = self.merger
@@ -601,7 +601,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         if report.get("merge_accepted", 1.0) < 1.0:
             kept = isinstance(merger, KeepsLastMerge)
             first = (merger.last_map, merger.last_result) if kept else (None, None)
-            cone_maps = mapper_robot_maps(self.mapper, ConeModel())
+            cone_maps = mapper_robot_maps(self.mapper, ElfesConeModel())
             plain = merger.evaluate(cone_maps, self.start_poses, self.truth)
             if plain.get("merge_accepted", 0.0) > report["merge_accepted"]:
                 report = plain

@@ -4,7 +4,7 @@ library working from observations only: sonar ranges and the odometry pose estim
 from cogmap_env.mapping.cognitive_map import CognitiveMap
 from cogmap_env.mapping.corners import corner_graph_from_points
 from cogmap_env.mapping.local_grid import LocalGrid, bayes_update
-from cogmap_env.mapping.sensor_models import cone_model, sensor_inputs
+from cogmap_env.mapping.sensor_models import cone_model, nearest_cone_cell_model, sensor_inputs
 from cogmap_env.mapping.sensor_network import (
     SensorNetwork,
     load_default,
@@ -19,6 +19,7 @@ __all__ = [
     "cone_model",
     "load_default",
     "corner_graph_from_points",
+    "nearest_cone_cell_model",
     "sensor_inputs",
     "train",
 ]

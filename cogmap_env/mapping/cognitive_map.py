@@ -21,7 +21,7 @@ from cogmap_env.mapping.edge_points import EdgePointMap
 from cogmap_env.mapping.line_fitting import Rectifier
 from cogmap_env.mapping.local_grid import LocalGrid
 from cogmap_env.mapping.partitions import FREE, Partitions, outline_rectangles
-from cogmap_env.mapping.sensor_models import CellModel, cone_model
+from cogmap_env.mapping.sensor_models import CellModel, nearest_cone_cell_model
 from cogmap_env.mapping.topological_graph import build_graph
 from cogmap_env.robot import SONAR_POSES
 
@@ -39,7 +39,7 @@ class CognitiveMap:
 
     def __init__(
         self,
-        sensor_model: CellModel = cone_model,
+        sensor_model: CellModel = nearest_cone_cell_model,
         epsilon: float = 0.05,
         p_clear: float = 0.15,
         fit_every: int = 50,

@@ -19,7 +19,12 @@ import math
 import numba
 import numpy as np
 
-from cogmap_env.mapping.sensor_models import SONAR_GEOMETRY, CellModel, _sensor_inputs, cone_model
+from cogmap_env.mapping.sensor_models import (
+    SONAR_GEOMETRY,
+    CellModel,
+    _sensor_inputs,
+    nearest_cone_cell_model,
+)
 
 
 def bayes_update(l_prev: np.ndarray | float, p: np.ndarray | float, l0: float = 0.0) -> np.ndarray:
@@ -94,13 +99,13 @@ def _resample(grid, old, new, res):
 class LocalGrid:
     """Robot-centred log-odds grid (``logodds`` [iy, ix] in the anchor frame, x forward).
 
-    ``sensor_model``: callable (s1, s2, theta, d) -> P (default: :func:`cone_model`).
+    ``sensor_model``: callable (s1, s2, theta, d) -> P (default: :func:`nearest_cone_cell_model`).
     ``clamp``: log-odds saturation so that cells can change their mind.
     """
 
     def __init__(
         self,
-        sensor_model: CellModel = cone_model,
+        sensor_model: CellModel = nearest_cone_cell_model,
         size: int = 14,
         resolution: float = 0.1,
         clamp: float = 4.0,

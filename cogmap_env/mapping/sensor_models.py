@@ -25,7 +25,7 @@ class CellModel(Protocol):
     ) -> np.ndarray: ...
 
 
-def cone_model(
+def nearest_cone_cell_model(
     s1: np.ndarray,
     s2: np.ndarray,
     theta: np.ndarray,
@@ -37,7 +37,8 @@ def cone_model(
     p_occ: float = 0.75,
     max_range: float = SONAR_MAX_RANGE,
 ) -> np.ndarray:
-    """Classic cone model (Moravec & Elfes, simplified) on the nearest sonar only.
+    """P(occupied) of local-grid cells from the classic cone (Moravec & Elfes, simplified) of
+    the nearest sonar only: the default `CellModel` of the paper's local grid.
 
     Inside the cone (``|theta| < half_cone``): free (``p_free``) when ``d < s1 - band``,
     occupied (``p_occ``) when ``|d - s1| <= band`` unless the reading is max range (no echo:
@@ -53,6 +54,10 @@ def cone_model(
         band, half_cone, p_free, p_occ, max_range, out.reshape(-1),
     )  # fmt: skip
     return out
+
+
+#: The name nearest_cone_cell_model had before issue 19.
+cone_model = nearest_cone_cell_model
 
 
 @numba.njit(cache=True)

@@ -307,7 +307,7 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
 
 #: Verification thresholds for two sonar occupancy grids, calibrated on real env maps of the
 #: default Pioneer sonar (see benchmarks/merging.py). On grids built for merging
-#: (``robot_map_model.MergingConeModel``) correct transforms of well-explored pairs score
+#: (``robot_map_model.NarrowClearingModel``) correct transforms of well-explored pairs score
 #: acceptance 0.94-0.98, wall agreement 0.78-0.91 and 1000-1800 agreeing wall cells; wrong
 #: ones (other worlds, wrong poses, maps bent by odometry drift) reach acceptance 0.943 at
 #: wall agreement 0.72, or 1395 wall cells at acceptance 0.932, and in symmetric rooms the

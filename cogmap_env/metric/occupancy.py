@@ -9,7 +9,7 @@ their positions in the frame.
 Labels (`labels()`): FREE_LABEL (0) where L < FREE_LOGODDS (p < 0.3), OCCUPIED_LABEL (1)
 where L > OCCUPIED_LOGODDS (p > 0.7), UNKNOWN_LABEL (-1) otherwise.
 
-`ConeModel` is the Moravec & Elfes sonar cone (the env's default inverse sensor model is
+`ElfesConeModel` is the Moravec & Elfes sonar cone (the env's default inverse sensor model is
 `cogmap_env.metric.beam_model.BeamModel`): for a reading
 r, cells inside the 30 deg cone nearer than r - band get `l_free`, cells within +/- band of r
 get `l_occ` (unless the reading is at maximum range: then the cone up to r is only cleared),
@@ -343,7 +343,7 @@ def _row_spans(sx, sy, lines, r2, iy0, iy1, oy, res, ox, inv_res, nx, lo_out, hi
         hi_out[k] = np.int64(b) if ok else 0
 
 
-#: Layout of the ConeModel parameter vector passed to the kernels.
+#: Layout of the ElfesConeModel parameter vector passed to the kernels.
 (
     _L_FREE,
     _L_OCC,
@@ -479,7 +479,8 @@ def _mark_run(explored, truth, iy, a, b, bit):
 def _cone_update(L, ox, oy, res, pose, ranges, sonar_poses, cone, truth, explored, bit):
     """Apply all sonar cones of one robot to log-odds L; return the tracked counts.
 
-    `cone` is ConeModel.params. Per row of a cone, the cells nearer than r - band form one run
+    `cone` is ElfesConeModel.params. Per row of a cone, the cells nearer than r - band form one
+    run
     (free), the cells of the echo band the runs on either side of it (occupied); only the
     rows the sector spans are visited.
     With `truth` of L's shape (else an empty array), returns how many truth-FREE cells got a
@@ -607,7 +608,7 @@ class SensorModel(Protocol):
     ) -> int: ...
 
 
-class ConeModel:
+class ElfesConeModel:
     """Moravec & Elfes sonar cone model (compiled; all sonars of a robot in one call).
 
     Args:
@@ -778,7 +779,7 @@ def replay_readings(
     grid: OccupancyGrid, poses: np.ndarray, ranges: np.ndarray, model: SensorModel
 ) -> None:
     """Apply a history of readings `ranges` (T, 16) (m) taken at `poses` (T, 3) (grid
-    frame) to `grid`, grown first to hold them all (one compiled call for a ConeModel)."""
+    frame) to `grid`, grown first to hold them all (one compiled call for an ElfesConeModel)."""
     if not len(poses):
         return
     poses = np.ascontiguousarray(poses, dtype=np.float64)
@@ -786,7 +787,7 @@ def replay_readings(
     r = model.reach(ranges.max(axis=0))
     lo, hi = poses[:, :2].min(axis=0) - r, poses[:, :2].max(axis=0) + r
     grid.ensure(lo[0], lo[1], hi[0], hi[1])
-    if isinstance(model, ConeModel):
+    if isinstance(model, ElfesConeModel):
         ox, oy = grid.origin
         _replay_cones(
             grid.logodds, ox, oy, grid.resolution, poses, ranges, model.sonar_poses, model.params
@@ -799,7 +800,10 @@ def replay_readings(
         model.update(grid.logodds, grid.origin, grid.resolution, pose, rr)
 
 
-DEFAULT_MODEL = ConeModel()
+#: The name ElfesConeModel had before issue 19 (README, saved configs).
+ConeModel = ElfesConeModel
+
+DEFAULT_MODEL = ElfesConeModel()
 
 
 # --------------------------------------------------------------------------- observations

@@ -1,22 +1,22 @@
 """Inverse sonar model for the per-robot grids that map merging consumes.
 
-The env's default :class:`~cogmap_env.metric.occupancy.ConeModel` clears the whole 30 deg cone up to
-each reading and marks the whole echo arc. With the Pioneer sonar (5 rays per cone, no echo
-above 22.5 deg incidence) that paints free space through walls seen at grazing incidence (a
+The classic cone, :class:`~cogmap_env.metric.occupancy.ElfesConeModel`, clears the whole 30 deg
+cone up to each reading and marks the whole echo arc. With the Pioneer sonar (5 rays per cone,
+no echo above 22.5 deg incidence) that paints free space through walls seen at grazing incidence (a
 reading is the nearest *echo*, often from a wall behind the grazing one) and draws walls as
 thick arcs, so the grids' corners and overlaps are too poor to merge.
 
-:class:`MergingConeModel` is two compiled cone updates per reading set:
+:class:`NarrowClearingModel` is two compiled cone updates per reading set:
 
 * clearing: only the central ``clear_cone`` of each beam (the part nearest the beam axis,
   where the reading's echo most likely comes from), only by echoes (no-echo readings, mostly
   specular misses, clear nothing);
 * echo: a ``echo_cone`` wide arc at the reading that never raises cells already labelled free
-  ("explaining away", ``ConeModel(protect_free=True)``), so arcs crossing known floor thin
+  ("explaining away", ``ElfesConeModel(protect_free=True)``), so arcs crossing known floor thin
   down to the wall.
 
 Measured on paper_two_robots (wall / frontier / random, exact odometry, 6 grids) against the
-plain ConeModel: free cells on reachable floor 81 % (70 %), outside the world 14 % (23 %),
+plain ElfesConeModel: free cells on reachable floor 81 % (70 %), outside the world 14 % (23 %),
 occupied cells within one cell of a wall 73 % (58 %), corners per grid 22 (7); same-world
 default-sensor pairs merged correctly 4 of 55 (env grids: 0 to 2, one of them wrong), no
 false merge (benchmarks/merging.py). Narrower clearing (6 deg) or a narrower echo arc (15-20
@@ -32,11 +32,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from cogmap_env.metric.occupancy import ConeModel, OccupancyGrid, replay_readings
+from cogmap_env.metric.occupancy import ElfesConeModel, OccupancyGrid, replay_readings
 from cogmap_env.robot import SONAR_CONE, SONAR_POSES
 
 
-class MergingConeModel:
+class NarrowClearingModel:
     """A sensor model (``occupancy.SensorModel``) for robot grids meant for merging.
 
     Args:
@@ -60,7 +60,7 @@ class MergingConeModel:
         protect_free: bool = True,
         sonar_poses: np.ndarray = SONAR_POSES,
     ) -> None:
-        self.clear = ConeModel(
+        self.clear = ElfesConeModel(
             l_free=l_free,
             l_occ=0.0,
             band=band,
@@ -69,7 +69,7 @@ class MergingConeModel:
             clear_range=0.0,
             sonar_poses=sonar_poses,
         )
-        self.echo = ConeModel(
+        self.echo = ElfesConeModel(
             l_free=0.0,
             l_occ=l_occ,
             band=band,
@@ -100,6 +100,10 @@ class MergingConeModel:
         return gain + self.echo.update(L, origin, res, pose, ranges, *extra)
 
 
+#: The name NarrowClearingModel had before issue 19 (README measurements, benchmarks).
+MergingConeModel = NarrowClearingModel
+
+
 def replay_robot_maps(
     poses: np.ndarray,
     ranges: np.ndarray,
@@ -108,8 +112,8 @@ def replay_robot_maps(
     half_size: float = 8.0,
 ) -> list[OccupancyGrid]:
     """Per-robot grids from histories ``poses`` (N, T, 3) (odometry frame) and ``ranges``
-    (N, T, 16) (m); default model :class:`MergingConeModel`."""
-    model = model if model is not None else MergingConeModel()
+    (N, T, 16) (m); default model :class:`NarrowClearingModel`."""
+    model = model if model is not None else NarrowClearingModel()
     grids = []
     for i in range(len(poses)):
         grid = OccupancyGrid.centred((0.0, 0.0), half_size, resolution, frame=f"odom:{i}")
@@ -120,6 +124,6 @@ def replay_robot_maps(
 
 def mapper_robot_maps(mapper: object, model: object | None = None) -> list[OccupancyGrid]:
     """Each robot's grid for merging, rebuilt from a ``MetricMapper``'s history of (odometry
-    pose, ranges) with ``model`` (default :class:`MergingConeModel`)."""
+    pose, ranges) with ``model`` (default :class:`NarrowClearingModel`)."""
     poses, ranges = mapper.history()
     return replay_robot_maps(poses, ranges, model, mapper.resolution)

@@ -7,7 +7,7 @@ fused into robot 0's frame by log-odds addition, and that map is placed in the w
 0's TRUE start pose (the only ground truth used, as for the known-pose metric, DESIGN.md
 section 4). Robots that did not merge contribute nothing, so a failed merge lowers coverage
 instead of doubling walls. With the default Pioneer sonar, the plain cone-model grids are too
-poor to pass the grid thresholds; grids built with ``robot_map_model.MergingConeModel`` merge
+poor to pass the grid thresholds; grids built with ``robot_map_model.NarrowClearingModel`` merge
 (benchmarks/merging.py).
 """
 
