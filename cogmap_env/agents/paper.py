@@ -51,6 +51,7 @@ from cogmap_env.agents.reactive import (
 from cogmap_env.mapping.cognitive_map import CognitiveMap
 from cogmap_env.mapping.corners import extract_corner_map
 from cogmap_env.mapping.topological_graph import shortest_path, waypoints
+from cogmap_env.merging.geometry import from_frame, to_frame
 from cogmap_env.observation import POSE, SONAR, TURN_RATE
 from cogmap_env.robot import SONAR_POSES
 
@@ -66,9 +67,7 @@ def echo_point(pose: np.ndarray, k: int, r: float) -> np.ndarray:
     """Where sonar `k` reading `r` (m) placed its echo, on its axis, in the frame of
     `pose` (x, y m, theta rad)."""
     x, y, h = SONAR_POSES[k]
-    px, py = x + r * math.cos(h), y + r * math.sin(h)
-    c, s = math.cos(pose[2]), math.sin(pose[2])
-    return np.array([pose[0] + c * px - s * py, pose[1] + s * px + c * py])
+    return from_frame(pose, [(x + r * math.cos(h), y + r * math.sin(h))])[0]
 
 
 @numba.njit(cache=True)
@@ -698,18 +697,14 @@ class PaperRobot:
         if parts is None:
             return []
         graph = cmap.topological_graph()
-        c, s = math.cos(cmap.theta), math.sin(cmap.theta)
-        here_r = (c * pose[0] + s * pose[1], -s * pose[0] + c * pose[1])
+        rectified = (0.0, 0.0, cmap.theta)  # the cognitive map's axis-aligned frame
+        here_r = to_frame(rectified, pose[:2])[0]
         here = parts.locate(*here_r)
         if here is None or here not in graph:
             return []
         trail = np.vstack([cmap.trail, self.shared.trail])
-        trail_r = np.column_stack(
-            [c * trail[:, 0] + s * trail[:, 1], -s * trail[:, 0] + c * trail[:, 1]]
-        )
-        failed = [
-            np.array([c * p[0] + s * p[1], -s * p[0] + c * p[1]]) for p in self.failed_targets
-        ]
+        trail_r = to_frame(rectified, trail)
+        failed = list(to_frame(rectified, self.failed_targets))
         best: tuple[float, list[int]] | None = None
         for node, data in graph.nodes(data=True):
             if data["kind"] != "free" or node == here or data["area"] < 1.0:
@@ -736,8 +731,7 @@ class PaperRobot:
         if best is None:
             return []
         pts = waypoints(graph, best[1], start=here_r)
-        back = np.column_stack([c * pts[:, 0] - s * pts[:, 1], s * pts[:, 0] + c * pts[:, 1]])
-        return [p for p in back[1:]]
+        return list(from_frame(rectified, pts)[1:])
 
 
 class PaperAgent(ControllerTeam):

@@ -6,6 +6,9 @@ A transform ``(x, y, theta)`` maps a point ``p`` of frame B into frame A as
 
 from __future__ import annotations
 
+import math
+from collections.abc import Sequence
+
 import numpy as np
 
 Transform = tuple[float, float, float]
@@ -41,6 +44,25 @@ def invert(t_ab: Transform) -> Transform:
     x, y, theta = t_ab
     bx, by = -(rotation(-theta) @ (x, y))
     return (float(bx), float(by), float(wrap(-theta)))
+
+
+def to_frame(frame: Sequence[float], points: np.ndarray) -> np.ndarray:
+    """Points (K, 2) (m) of the parent frame expressed in ``frame`` (x, y m, theta rad): the
+    inverse of `from_frame`. Element by element with `math.cos` (the agents' arithmetic),
+    where `apply` is a matrix product: the two may differ in the last bit."""
+    c, s = math.cos(frame[2]), math.sin(frame[2])
+    d = np.asarray(points, dtype=np.float64).reshape(-1, 2) - frame[:2]
+    return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+
+
+def from_frame(frame: Sequence[float], points: np.ndarray) -> np.ndarray:
+    """Points (K, 2) (m) given in ``frame`` (x, y m, theta rad) expressed in its parent, element
+    by element like `to_frame`."""
+    c, s = math.cos(frame[2]), math.sin(frame[2])
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    return np.column_stack(
+        [frame[0] + c * p[:, 0] - s * p[:, 1], frame[1] + s * p[:, 0] + c * p[:, 1]]
+    )
 
 
 def fit_rigid(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None = None) -> Transform:
