@@ -1,6 +1,6 @@
 """Do the baselines stall? Coverage, collisions, distance and the longest stall per episode.
 
-Worlds: the issue-17 worlds (`tests/agents/stall_worlds.py`: open hall, pillar hall, two rooms, ring
+Worlds: the issue-17 worlds (`worlds/stall_worlds.py`: open hall, pillar hall, two rooms, ring
 corridor, cluttered room), generated worlds of each family and, with ``--bundled``, the
 bundled maps. Per policy and world family: mean net coverage at the end, wall collisions,
 distance (m), the longest stretch of steps without a new coverage maximum (``stall``) and
@@ -25,7 +25,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import cogmap_env
 from cogmap_env.agents import make_policy
-from tests.agents.stall_worlds import WORLDS
+from cogmap_env.worlds.stall_worlds import WORLDS
 
 FAMILIES = ("rooms", "obstacles", "maze")
 

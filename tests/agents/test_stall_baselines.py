@@ -17,7 +17,7 @@ from cogmap_env.agents.frontier import Frontier
 from cogmap_env.agents.reactive import SafetyFilter
 from cogmap_env.agents.shield import Shield
 from cogmap_env.agents.wall_follower import WallFollowerController
-from tests.agents.stall_worlds import (
+from cogmap_env.worlds.stall_worlds import (
     cluttered_room,
     open_hall,
     pillar_hall,
