@@ -1,7 +1,7 @@
 """Worlds and ground truth: the `World` geometry and raster (`world`), seeded generators
 (`generators`), ROS map_server and bitmap maps (`map_server`), default start poses
-(`starts`), the bundled real maps (`bundled`) and the catalogue of names (`catalog`,
-`load_world`).
+(`starts`), the bundled real maps (`bundled`), the catalogue of names (`catalog`,
+`load_world`) and the worlds where baselines stall (`stall_worlds`, issue 17).
 
 `world` is the stage's bottom: the generators and the map reader build Worlds, so `World`'s
 convenience constructors (`World.generate`, `from_map_server`, `from_bitmap`,
