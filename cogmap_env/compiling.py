@@ -7,6 +7,17 @@ in well under a second. `install_notice` (called on ``import cogmap_env``) print
 stderr when the first of this package's kernels actually compiles, so a cold start is never
 silent; nothing is printed when the cache is warm. `cogmap_env.harness.warm_up.warm_up`
 (``cogmap compile``) compiles everything once, e.g. right after installing.
+
+Where kernels that call each other live: numba checks a cached kernel only against its own
+file, so a kernel that calls another file's kernel keeps the callee's old code until its own
+file changes. The rule: a kernel calls kernels of its own file or of its own stage folder
+(``sim/``, ``metric/``, ``mapping/``, ``agents/``...; the package root's files are one
+folder), imported by name, never a kernel of another folder; so after editing a kernel,
+touch the ``.py`` files of its folder (``touch cogmap_env/sim/*.py``) and every kernel that
+may hold the old code recompiles. Today's cross-file calls: ``sim/`` (sonar -> raycast,
+batch -> sonar and odometry), ``metric/`` (beam_model -> occupancy, batch -> beam_model),
+``mapping/`` (local_grid -> sensor_models). `tests/test_kernel_layout.py` checks the rule
+from the source.
 """
 
 from __future__ import annotations

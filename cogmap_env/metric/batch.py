@@ -4,8 +4,8 @@
 step) to each of M worlds, whose arrays of differing shapes (merged log-odds, truth,
 explored bits, ray stamps, histories) come in numba typed lists and whose small state
 (label counts, poses, gains) lies in world-major (M * N, ...) rows. Each world's numbers
-are those of its own `MetricMapper.update`. After editing `step_beams` (or what it calls),
-touch this file: numba checks a cached kernel against its own file only.
+are those of its own `MetricMapper.update`. After editing a kernel of `metric/`, touch the
+folder's files (`cogmap_env.compiling`, "Where kernels that call each other live").
 """
 
 from __future__ import annotations

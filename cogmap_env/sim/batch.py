@@ -2,10 +2,10 @@
 
 Robots are rows of (M * N, ...) arrays, world-major: rows ``k * N .. k * N + N - 1`` are the
 N robots of world k. Each kernel applies the single-world kernel it mirrors to each world's
-rows in turn, so every world's numbers are bit-identical to a single env's. After editing
-`cogmap_env.sim.sonar._read`, `cogmap_env.sim.odometry._integrate` (or what they call),
-touch this file: numba checks a cached
-kernel against its own file only.
+rows in turn, so every world's numbers are bit-identical to a single env's. They call
+`cogmap_env.sim.sonar._read` and `cogmap_env.sim.odometry._integrate`: after editing a
+kernel of `sim/`, touch the folder's files (`cogmap_env.compiling`, "Where kernels that call
+each other live").
 """
 
 from __future__ import annotations
