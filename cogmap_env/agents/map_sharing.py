@@ -154,7 +154,7 @@ class MapSharing:
                     continue
                 b_to_a = compose(to_a, self.transforms[b])
                 trails.append(apply(b_to_a, robots[b].cmap.trail))
-                centres = (np.array(list(robots[b].visits), dtype=float) + 0.5) * self.cell
+                centres = (np.array(list(robots[b].memory.visits), dtype=float) + 0.5) * self.cell
                 for x, y in apply(b_to_a, centres) if len(centres) else ():
                     cells.add((int(x // self.cell), int(y // self.cell)))
                 for loop in robots[b].loops:

@@ -37,6 +37,7 @@ import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam
 from cogmap_env.agents.map_sharing import MapSharing, Shared
+from cogmap_env.agents.paper_state import EscapeState, FollowState, MapMemory
 from cogmap_env.agents.pose_estimate import PoseEstimate
 from cogmap_env.agents.reactive import (
     FRONT,
@@ -237,7 +238,9 @@ class Loop:
 
 @dataclass
 class PaperRobot:
-    """One robot's state machine and cognitive map."""
+    """One robot's state machine and cognitive map; the rest of its state is grouped by
+    concern (`cogmap_env.agents.paper_state`): `follow`, `escape`, `memory`, and `shared`
+    (what teammates mapped)."""
 
     config: PaperConfig
     rng: np.random.Generator
@@ -245,40 +248,14 @@ class PaperRobot:
     state: str = EXPLORE
     timer: int = 0
     heading: float | None = None
-    follow_path: list[np.ndarray] = field(default_factory=list)
-    #: Side-pair echo points (odometry frame, m) of the boundary being followed.
-    follow_echoes: list[np.ndarray] = field(default_factory=list)
-    #: Path length (m) at each follow-path point, and the echoes recorded by then.
-    follow_arc: list[float] = field(default_factory=list)
-    follow_marks: list[int] = field(default_factory=list)
-    follow_length: float = 0.0
-    #: Consecutive follow steps on a teammate's trail, and on a boundary already closed.
-    follow_shared: int = 0
-    follow_retraced: int = 0
-    #: Steps into the current follow, times it was taken up again after being held, and
-    #: whether the escape under way takes it up again.
-    follow_steps: int = 0
-    follow_resumes: int = 0
-    resume_follow: bool = False
     loops: list[Loop] = field(default_factory=list)
     route: list[np.ndarray] = field(default_factory=list)
-    visits: dict[tuple[int, int], int] = field(default_factory=dict)
-    history: list[tuple[float, float, float]] = field(default_factory=list)
-    escape_turn: float = 1.0
-    follower: WallFollowing | None = None
     safety: SafetyFilter = field(default_factory=lambda: SafetyFilter(margin=SAFETY_MARGIN))
-    #: Consecutive steps the map's points held the robot still; steps left relaxed.
-    map_blocked: int = 0
-    map_relaxed: int = 0
-    failed_targets: list[np.ndarray] = field(default_factory=list)
+    follow: FollowState = field(default_factory=FollowState)
+    escape: EscapeState = field(default_factory=EscapeState)
+    memory: MapMemory = field(default_factory=MapMemory)
     #: What linked teammates mapped (their trails, visited cells, obstacle boundaries).
     shared: Shared = field(default_factory=Shared)
-    #: The closed loops' paths and boundaries (stacked), rebuilt when a loop ends.
-    _closed: tuple[np.ndarray, np.ndarray] | None = None
-    #: The follow path as an array, refreshed when a longer prefix is needed.
-    _path_array: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
-    _lines_of: object = None
-    _line_points: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     #: The pose estimate (odometry re-integrated along the corrected heading).
     estimate: PoseEstimate = field(init=False)
@@ -291,6 +268,36 @@ class PaperRobot:
         """The pose estimate (x, y m, theta rad; start frame)."""
         return self.estimate.pose
 
+    # the names these had before the state was grouped (tests and scripts read them)
+    @property
+    def follow_path(self) -> list[np.ndarray]:
+        """`follow.path`: the points (m, odometry frame) of the follow under way."""
+        return self.follow.path
+
+    @property
+    def follow_arc(self) -> list[float]:
+        """`follow.arc`: path length (m) at each follow-path point."""
+        return self.follow.arc
+
+    @property
+    def follow_marks(self) -> list[int]:
+        """`follow.marks`: side echoes recorded by each follow-path point."""
+        return self.follow.marks
+
+    @property
+    def follow_length(self) -> float:
+        """`follow.length`: the follow path's length (m)."""
+        return self.follow.length
+
+    @follow_length.setter
+    def follow_length(self, value: float) -> None:
+        self.follow.length = value
+
+    @property
+    def map_relaxed(self) -> int:
+        """`memory.relaxed`: steps left with the map's points counted farther away."""
+        return self.memory.relaxed
+
     # ------------------------------------------------------------------ step
     def act(self, obs: np.ndarray) -> np.ndarray:
         sonar = np.asarray(obs[SONAR], dtype=np.float64)
@@ -301,12 +308,12 @@ class PaperRobot:
         self.timer += 1
         if self._stuck(pose) and self.state != ESCAPE:
             # held in a follow: back off, turn away from the boundary and take it up again
-            self.resume_follow = self.state == FOLLOW and self.follow_resumes < 3
+            self.escape.resume_follow = self.state == FOLLOW and self.follow.resumes < 3
             self._enter(ESCAPE)
-            if self.resume_follow:
-                self.escape_turn = -side_sign(self.config.follow_side)
+            if self.escape.resume_follow:
+                self.escape.turn = -side_sign(self.config.follow_side)
             else:
-                self.escape_turn = 1.0 if self.rng.random() < 0.5 else -1.0
+                self.escape.turn = 1.0 if self.rng.random() < 0.5 else -1.0
         handler = {
             EXPLORE: self._explore,
             FOLLOW: self._follow,
@@ -317,7 +324,7 @@ class PaperRobot:
         action = handler(sonar, pose)
         # escaping, trust only what the sonars saw: a drifted map can wall the robot in
         extra = None if self.state == ESCAPE else self._obstacle_points(pose)
-        if extra is not None and self.map_relaxed:
+        if extra is not None and self.memory.relaxed:
             # held still by the map: its points count `map_slack` m farther away
             d = extra - pose[:2]
             extra = extra + self.config.map_slack * d / np.maximum(np.hypot(*d.T), 1e-6)[:, None]
@@ -331,8 +338,8 @@ class PaperRobot:
         map's points count `map_slack` m farther away for `map_relaxed_steps` (the map has
         drifted where the robot stands, but a real corner stays an obstacle)."""
         cfg = self.config
-        if self.map_relaxed:
-            self.map_relaxed -= 1
+        if self.memory.relaxed:
+            self.memory.relaxed -= 1
             return
         held = (
             used_map
@@ -340,23 +347,23 @@ class PaperRobot:
             and abs(out[0]) < 0.05
             and abs(out[1]) < 0.05
         )
-        self.map_blocked = self.map_blocked + 1 if held else 0
-        if self.map_blocked >= cfg.map_block_steps:
-            self.map_blocked = 0
-            self.map_relaxed = cfg.map_relaxed_steps
+        self.memory.blocked = self.memory.blocked + 1 if held else 0
+        if self.memory.blocked >= cfg.map_block_steps:
+            self.memory.blocked = 0
+            self.memory.relaxed = cfg.map_relaxed_steps
 
     def _obstacle_points(self, pose: np.ndarray, reach: float = 1.0) -> np.ndarray:
         """Remembered obstacle points (K, 2) near the robot: the map's edge points and its
         lines (sampled, extended past their ends to cover corners that sonar misses when
         approached diagonally)."""
         cm = self.cmap.last_corner_map
-        if cm is not None and cm is not self._lines_of:
-            self._lines_of = cm
+        if cm is not None and cm is not self.memory.lines_of:
+            self.memory.lines_of = cm
             pts = [np.zeros((0, 2))]
             for ln in cm.lines:
                 t = np.arange(ln.t0 - 0.1, ln.t1 + 0.1 + 1e-9, 0.05)
                 pts.append(ln.centre + t[:, None] * ln.direction)
-            self._line_points = np.vstack(pts)
+            self.memory.line_points = np.vstack(pts)
         e = self.cmap.edges
         return _points_near(
             e.count,
@@ -369,24 +376,24 @@ class PaperRobot:
             float(pose[0]),
             float(pose[1]),
             reach,
-            self._line_points,
+            self.memory.line_points,
         )
 
     def _enter(self, state: str) -> None:
         self.state = state
         self.timer = 0
-        self.history.clear()
+        self.escape.history.clear()
 
     def _visit(self, pose: np.ndarray) -> None:
         key = (int(pose[0] // self.config.visit_cell), int(pose[1] // self.config.visit_cell))
-        self.visits[key] = self.visits.get(key, 0) + 1
+        self.memory.visits[key] = self.memory.visits.get(key, 0) + 1
 
     def _stuck(self, pose: np.ndarray) -> bool:
         """Whether the robot has been held in place: it moved less than `stuck_distance` m
         in the last `stuck_steps` without turning (45 deg or more in all), or in the last
         `spin_steps` whatever it turned (turning in place cannot last longer)."""
         cfg = self.config
-        h = self.history
+        h = self.escape.history
         h.append((float(pose[0]), float(pose[1]), float(pose[2])))
         if len(h) > cfg.spin_steps:
             h.pop(0)
@@ -419,17 +426,17 @@ class PaperRobot:
 
     def _start_follow(self, pose: np.ndarray) -> None:
         self._enter(FOLLOW)
-        self.follower = self._new_follower()
-        self.follow_steps = 0
-        self.follow_resumes = 0
-        self.follow_path = [pose[:2].copy()]
-        self._path_array = np.zeros((0, 2))
-        self.follow_arc = [0.0]
-        self.follow_marks = [0]
-        self.follow_echoes = []
-        self.follow_length = 0.0
-        self.follow_shared = 0
-        self.follow_retraced = 0
+        self.follow.follower = self._new_follower()
+        self.follow.steps = 0
+        self.follow.resumes = 0
+        self.follow.path = [pose[:2].copy()]
+        self.follow.path_array = np.zeros((0, 2))
+        self.follow.arc = [0.0]
+        self.follow.marks = [0]
+        self.follow.echoes = []
+        self.follow.length = 0.0
+        self.follow.shared_steps = 0
+        self.follow.retraced = 0
 
     def _new_follower(self) -> WallFollowing:
         cfg = self.config
@@ -447,37 +454,39 @@ class PaperRobot:
 
     def _follow(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
         cfg = self.config
-        self.follow_steps += 1
-        last = self.follow_path[-1]
+        self.follow.steps += 1
+        last = self.follow.path[-1]
         step = math.dist(last, pose[:2])
         loop_from = None
         if step > 0.05:
-            self.follow_path.append(pose[:2].copy())
-            self.follow_length += step
-            self.follow_arc.append(self.follow_length)
-            self.follow_marks.append(len(self.follow_echoes))
+            self.follow.path.append(pose[:2].copy())
+            self.follow.length += step
+            self.follow.arc.append(self.follow.length)
+            self.follow.marks.append(len(self.follow.echoes))
             loop_from = self._cycle_start(pose)
         closed = loop_from is not None
-        self.follower.axis = self.cmap.rectifier.theta
-        action, event = self.follower.step(sonar, pose)
+        self.follow.follower.axis = self.cmap.rectifier.theta
+        action, event = self.follow.follower.step(sonar, pose)
         if event == "follow":
             self._record_side_echoes(sonar, pose)
-        self.follow_shared = self.follow_shared + 1 if self._on_shared_trail(pose) else 0
-        self.follow_retraced = self.follow_retraced + 1 if self._on_closed_loop(pose) else 0
+        self.follow.shared_steps = (
+            self.follow.shared_steps + 1 if self._on_shared_trail(pose) else 0
+        )
+        self.follow.retraced = self.follow.retraced + 1 if self._on_closed_loop(pose) else 0
         mapped = (
-            self.follow_shared >= cfg.shared_follow_steps
-            or self.follow_retraced >= cfg.retrace_steps
+            self.follow.shared_steps >= cfg.shared_follow_steps
+            or self.follow.retraced >= cfg.retrace_steps
         )
         lost = event == "lost"
-        if closed or mapped or lost or self.follow_steps > cfg.follow_timeout:
-            path = np.array(self.follow_path[loop_from or 0 :])
-            corners = self._loop_corners(path, self.follow_marks[loop_from]) if closed else None
+        if closed or mapped or lost or self.follow.steps > cfg.follow_timeout:
+            path = np.array(self.follow.path[loop_from or 0 :])
+            corners = self._loop_corners(path, self.follow.marks[loop_from]) if closed else None
             why = "closed" if closed else "mapped" if mapped else "lost" if lost else "timeout"
             loop = Loop(path, closed, cfg.follow_side, corners, cfg.follow_distance, why)
             self.loops.append(loop)
             if loop.around_obstacle and cfg.outline_obstacles:
                 self.cmap.add_obstacle_outline(loop.boundary)
-            self._closed = None
+            self.memory.closed = None
             self._enter(PLAN)
             return np.zeros(2)
         return action
@@ -488,19 +497,19 @@ class PaperRobot:
         (to the start, or, around a room left through no door, to a later point). The cycle
         must enclose `min_loop_area` m^2 or more."""
         cfg = self.config
-        n = bisect.bisect_right(self.follow_arc, self.follow_length - cfg.loop_min_length)
+        n = bisect.bisect_right(self.follow.arc, self.follow.length - cfg.loop_min_length)
         if n == 0:
             return None
-        if len(self._path_array) < n:
-            self._path_array = np.asarray(self.follow_path)
-        p = self._path_array[:n]
+        if len(self.follow.path_array) < n:
+            self.follow.path_array = np.asarray(self.follow.path)
+        p = self.follow.path_array[:n]
         near = np.flatnonzero(
             (p[:, 0] - pose[0]) ** 2 + (p[:, 1] - pose[1]) ** 2 < cfg.loop_close_distance**2
         )
         if not len(near):
             return None
         first = int(near[0])
-        cycle = np.asarray(self.follow_path[first:])
+        cycle = np.asarray(self.follow.path[first:])
         if abs(side_area(cycle, cfg.follow_side)) < cfg.min_loop_area:
             return None  # the path curled on itself
         return first
@@ -510,13 +519,13 @@ class PaperRobot:
         `shared_path_radius` m of that loop's path, and the point `follow_distance` m to
         its follow side is as near that loop's boundary (a box beside a wall keeps the
         robot near the room loop's path, but its face is far from the room's walls)."""
-        if self._closed is None:
+        if self.memory.closed is None:
             closed = [lp for lp in self.loops if lp.closed]
-            self._closed = (
+            self.memory.closed = (
                 np.vstack([np.zeros((0, 2))] + [lp.path for lp in closed]),
                 np.vstack([np.zeros((0, 2))] + [lp.boundary for lp in closed]),
             )
-        paths, boundaries = self._closed
+        paths, boundaries = self.memory.closed
         radius = self.config.shared_path_radius
         if not _any_within(paths, pose, radius):
             return False
@@ -535,7 +544,7 @@ class PaperRobot:
         for k in SIDE_PAIRS[self.config.follow_side]:
             if sonar[k] < reach:
                 echo = echo_point(pose, int(k), float(sonar[k]))
-                self.follow_echoes.append(echo)
+                self.follow.echoes.append(echo)
                 if self.config.echo_weight:
                     self.cmap.edges.add(echo, self.config.echo_weight)
 
@@ -543,7 +552,7 @@ class PaperRobot:
         """The convex corners (K, 2) of the boundary just followed around `path`: lines
         fitted to the side pair's echoes of that boundary alone (from `first_echo` on: one
         revolution of drift, no cone-smeared corner echoes, no other wall to merge with)."""
-        echoes = self.follow_echoes[first_echo:]
+        echoes = self.follow.echoes[first_echo:]
         if len(echoes) < 4:
             return np.zeros((0, 2))
         cm = self.cmap
@@ -567,7 +576,7 @@ class PaperRobot:
             self.route.pop(0)
         if not self.route or self.timer > cfg.goto_timeout:
             if self.route:
-                self.failed_targets.append(self.route[-1])
+                self.memory.failed_targets.append(self.route[-1])
             self.route = []
             self.heading = self._open_heading(sonar, pose)
             self._enter(EXPLORE)
@@ -587,14 +596,14 @@ class PaperRobot:
             # turn toward the side with more room (a wedged robot cannot turn the other way)
             left, right = float(sonar[0:3].min()), float(sonar[5:8].min())
             if abs(left - right) > 0.1:
-                self.escape_turn = 1.0 if left > right else -1.0
+                self.escape.turn = 1.0 if left > right else -1.0
         if self.timer < 25:
-            return np.array([0.0, self.escape_turn])
-        if self.resume_follow:
-            self.resume_follow = False
-            self.follow_resumes += 1
+            return np.array([0.0, self.escape.turn])
+        if self.escape.resume_follow:
+            self.escape.resume_follow = False
+            self.follow.resumes += 1
             self._enter(FOLLOW)
-            self.follower = self._new_follower()
+            self.follow.follower = self._new_follower()
             return np.zeros(2)
         self.heading = self._open_heading(sonar, pose)
         self.route = []
@@ -649,7 +658,7 @@ class PaperRobot:
             for d in np.arange(0.5, reach + 1e-9, cell):
                 x, y = pose[0] + d * math.cos(h), pose[1] + d * math.sin(h)
                 key = (int(x // cell), int(y // cell))
-                novelty += key not in self.visits and key not in self.shared.cells
+                novelty += key not in self.memory.visits and key not in self.shared.cells
             score = novelty + 0.2 * reach + self.rng.uniform(0.0, 0.5)
             if self._unmapped_echo(sonar, pose, near or [k]):
                 score += self.config.obstacle_bonus
@@ -704,7 +713,7 @@ class PaperRobot:
             return []
         trail = np.vstack([cmap.trail, self.shared.trail])
         trail_r = to_frame(rectified, trail)
-        failed = list(to_frame(rectified, self.failed_targets))
+        failed = list(to_frame(rectified, self.memory.failed_targets))
         best: tuple[float, list[int]] | None = None
         for node, data in graph.nodes(data=True):
             if data["kind"] != "free" or node == here or data["area"] < 1.0:
