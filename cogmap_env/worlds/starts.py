@@ -1,25 +1,42 @@
 """Default start poses of a world: spread over the largest region a robot can drive around in.
 
-Generated worlds (`cogmap_env.worlds.generators`) and image maps (`cogmap_env.worlds.map_server`)
-get their default starts (World.starts; n robots use the first n) from `find_starts`.
+Generated worlds (`World.generate`) and image maps (`World.from_mask`) get their default
+starts (World.starts; n robots use the first n) from `find_starts`, which World's
+constructors call: this module sits below `cogmap_env.worlds.world` and takes any `Geometry`.
 """
 
 from __future__ import annotations
 
 import math
+from typing import Any, Protocol
 
 import numpy as np
 from scipy import ndimage
 
 from cogmap_env.robot import BODY_RADIUS
-from cogmap_env.worlds.world import SOLID, START_CLEARANCE, World, WorldError
+from cogmap_env.worlds.limits import SOLID, START_CLEARANCE, WorldError
+
+
+class Geometry(Protocol):
+    """What `find_starts` reads of a world (`cogmap_env.worlds.world.World`)."""
+
+    source: str
+
+    def raster(self, resolution: float = 0.1) -> Any:
+        """The ground-truth raster (`GroundTruth`: labels, origin, resolution m)."""
+        ...
+
+    def clearance(self, x: float, y: float) -> float:
+        """Distance (m) from (x, y) to the nearest solid boundary."""
+        ...
+
 
 #: Number of default starts each generated or loaded world carries.
 N_STARTS = 4
 
 
 def find_starts(
-    world: World,
+    world: Geometry,
     n: int = N_STARTS,
     clearance: float = START_CLEARANCE,
     rng: np.random.Generator | None = None,

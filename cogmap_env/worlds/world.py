@@ -3,15 +3,17 @@
 A `World` is a closed rectangular area (`bounds`, metres) with solid axis-aligned rectangles
 and solid polygons inside it. The enclosing walls' inner faces lie exactly on `bounds`.
 Worlds come from dicts, YAML/JSON files, the built-in catalogue (`cogmap_env.worlds.catalog`),
-generators and map loaders; all of them build this one class.
+generated layouts (`World.generate`) and image maps (`World.from_map_server`, `from_bitmap`);
+all of them build this one class. The generators' layouts and the map files are plain data
+(`layouts`, `map_files`, below this module), so that these constructors import nothing above
+it; `generators` and `map_server` hold their function forms.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -20,63 +22,27 @@ from scipy import ndimage
 
 from cogmap_env import safe_io
 from cogmap_env.robot import BODY_RADIUS
-
-#: Ground-truth raster labels.
-FREE = 0
-SOLID = 1
-UNREACHABLE = 2
-
-#: Minimum thickness of any solid part (m): nothing tunnels through it at full speed.
-MIN_THICKNESS = 0.05
-#: Thickness of the enclosing walls, outside `bounds` (m).
-WALL_THICKNESS = 0.2
-#: Default clearance of sampled start poses from anything solid (m).
-START_CLEARANCE = 0.3
-#: Least distance (m) between a start pose (the robot's rotation centre) and anything solid:
-#: the robot's footprint radius plus 2 cm. Checked for world-file starts and reset options.
-POSE_CLEARANCE = BODY_RADIUS + 0.02
-#: Least distance (m) between two robots' start poses: two footprint radii plus 2 cm.
-POSE_SEPARATION = 2 * BODY_RADIUS + 0.02
-
-# Size limits, checked before anything is allocated (README: "Trusted files and size limits").
-#: Longest side of a world's bounds (m): a 200 x 200 m world has 4 million 0.1 m map cells.
-MAX_WORLD_SIDE = 200.0
-#: Largest |coordinate| of anything in a world (m).
-MAX_COORDINATE = 10_000.0
-#: Most rectangles, polygons, vertices per polygon and start poses in one world.
-MAX_RECTANGLES = 100_000
-MAX_POLYGONS = 1_000
-MAX_POLYGON_VERTICES = 1_000
-MAX_STARTS = 64
-#: Most cells of any ground-truth raster (`World.raster`).
-MAX_RASTER_CELLS = 25_000_000
-#: Longest world name (characters).
-MAX_NAME_LENGTH = 200
-
-
-#: The functions behind `World`'s convenience constructors (`generate`, `from_map_server`,
-#: `from_bitmap`, `to_map_server`), by name. They live in the modules that build Worlds and
-#: so sit above this one (`generators`, `map_server`): `cogmap_env.worlds`, the stage's
-#: package, which Python runs before any of its modules, connects them with
-#: `connect_constructors`. This module imports neither (tests/test_layout.py).
-_CONSTRUCTORS: dict[str, Callable[..., Any]] = {}
-
-
-def connect_constructors(**functions: Callable[..., Any]) -> None:
-    """Install the functions behind World's convenience constructors (see _CONSTRUCTORS):
-    ``generate``, ``read_map_server``, ``read_bitmap``, ``write_map_server``."""
-    _CONSTRUCTORS.update(functions)
-
-
-def _constructor(name: str) -> Callable[..., Any]:
-    try:
-        return _CONSTRUCTORS[name]
-    except KeyError:
-        raise RuntimeError(f"World.{name}: not connected (import cogmap_env.worlds)") from None
-
-
-class WorldError(ValueError):
-    """A world description, file or pose is invalid; the message names what and where."""
+from cogmap_env.worlds import layouts, map_files
+from cogmap_env.worlds.limits import (  # re-exported: the schema's names live here too
+    FREE,
+    MAX_COORDINATE,
+    MAX_NAME_LENGTH,
+    MAX_POLYGON_VERTICES,
+    MAX_POLYGONS,
+    MAX_RASTER_CELLS,
+    MAX_RECTANGLES,
+    MAX_STARTS,
+    MAX_WORLD_SIDE,
+    MIN_THICKNESS,
+    POSE_CLEARANCE,
+    POSE_SEPARATION,
+    SOLID,
+    START_CLEARANCE,
+    UNREACHABLE,
+    WALL_THICKNESS,
+    WorldError,
+)
+from cogmap_env.worlds.starts import N_STARTS, find_starts
 
 
 @dataclass(frozen=True)
@@ -437,13 +403,76 @@ class World:
 
     @classmethod
     def generate(cls, family: str, seed: int | None = None, **params: Any) -> World:
-        """A generated world: "rooms", "obstacles" or "maze" (`cogmap_env.worlds.generators`)."""
-        return _constructor("generate")(family, seed, **params)
+        """A generated world: "rooms", "obstacles" or "maze" (`cogmap_env.worlds.layouts`).
+
+        Same family, seed (None: 0) and params give the same World (cached per process).
+        Raises WorldError for an unknown family or bad parameters.
+        """
+        if family not in layouts.FAMILIES:
+            raise WorldError(
+                f"unknown generator {family!r}; families are {sorted(layouts.FAMILIES)}"
+            )
+        return _generated(family, 0 if seed is None else int(seed), layouts.params_key(params))
 
     @classmethod
-    def from_map_server(cls, path: str | Path, starts: Any = None) -> World:
-        """A world from a ROS map_server YAML + image (`cogmap_env.worlds.map_server`)."""
-        return _constructor("read_map_server")(path, starts=starts)
+    def from_layout(cls, layout: layouts.Layout) -> World:
+        """A World from a generated layout, with `N_STARTS` default starts drawn from its
+        seed; a droppable layout loses its last rectangles until the starts fit."""
+        rects = list(layout.rectangles)
+        while True:
+            try:
+                world = cls.from_dict(
+                    {"name": layout.name, "bounds": list(layout.bounds), "rectangles": rects}
+                )
+                starts = find_starts(world, N_STARTS, rng=np.random.default_rng([layout.seed, 1]))
+                return world.with_starts(starts)
+            except WorldError:
+                if not layout.droppable or not rects:
+                    raise
+                rects.pop()
+
+    @classmethod
+    def from_mask(cls, mask: map_files.SolidMask, starts: Any = None) -> World:
+        """A World from an image map's solid mask: the solid pixels merged into rectangles
+        (`map_files.merge_rectangles`, grown `map_files.OVERLAP` m right and up), the bounds
+        the mask's extent from its origin. With `starts` None, four default starts are found
+        in the largest free region, with 0.3 m clearance from the robot body (relaxed to
+        0.15, then 0.05 m in cramped maps); else `starts` (S, 3) are checked and kept."""
+        solid, source = mask.solid, mask.source
+        ny, nx = solid.shape
+        if solid.all():
+            raise WorldError(f"{source}: the map has no free space")
+        rx, ry = mask.resolution
+        ox, oy = mask.origin
+        pix = map_files.merge_rectangles(solid).astype(np.float64)
+        rects = np.column_stack(
+            [ox + pix[:, 0] * rx, oy + pix[:, 1] * ry, ox + pix[:, 2] * rx, oy + pix[:, 3] * ry]
+        ) + [0.0, 0.0, map_files.OVERLAP, map_files.OVERLAP]
+        bounds = (float(ox), float(oy), float(ox + nx * rx), float(oy + ny * ry))
+        world = cls(name=mask.name, bounds=bounds, rectangles=rects, source=source)
+        if starts is None:
+            for clearance in (START_CLEARANCE, START_CLEARANCE / 2, 0.05):
+                try:
+                    return world.with_starts(find_starts(world, N_STARTS, clearance))
+                except WorldError:
+                    if clearance == 0.05:
+                        raise
+        return world.with_starts(world.check_starts(starts, "starts"))
+
+    @classmethod
+    def from_map_server(
+        cls,
+        path: str | Path,
+        starts: Any = None,
+        thin: float = map_files.THIN_WALL,
+        name: str | None = None,
+    ) -> World:
+        """A world from a ROS map_server YAML + image (`cogmap_env.worlds.map_files`).
+
+        Unknown pixels are solid; structures thinner than `thin` m are thickened (0
+        disables); `starts` (S, 3) overrides the automatically found start poses.
+        """
+        return cls.from_mask(map_files.map_server_mask(path, thin, name), starts)
 
     @classmethod
     def from_bitmap(
@@ -453,12 +482,21 @@ class World:
         size: tuple[float, float] | None = None,
         **options: Any,
     ) -> World:
-        """A world from a Stage-style bitmap, dark pixels solid (`cogmap_env.worlds.map_server`)."""
-        return _constructor("read_bitmap")(path, resolution=resolution, size=size, **options)
+        """A world from a Stage-style bitmap, dark pixels solid (`map_files.bitmap_mask`:
+        `resolution` m per pixel or `size` (w, h) m, `origin`, `threshold`, `thin`), with
+        `starts` as in `from_map_server`."""
+        starts = options.pop("starts", None)
+        return cls.from_mask(map_files.bitmap_mask(path, resolution, size, **options), starts)
 
     def to_map_server(self, path: str | Path, resolution: float = 0.05) -> Path:
-        """Write this world as a map_server YAML + PGM; returns the YAML path."""
-        return _constructor("write_map_server")(self, path, resolution)
+        """Write this world as a map_server YAML + PGM (trinary, no unknown) of `resolution`
+        m pixels; returns the YAML path. Reading it back gives the same rectangles' raster
+        when the solids are aligned to `resolution` and at least `map_files.THIN_WALL` thick.
+        """
+        if not resolution > 0:
+            raise WorldError(f"{self.name}: export resolution must be positive, got {resolution}")
+        solid = self.raster(resolution).labels == SOLID
+        return map_files.write_map_server_mask(solid, self.bounds[:2], resolution, path)
 
     def to_dict(self) -> dict[str, Any]:
         """The world as a plain mapping that `from_dict` reads back."""
@@ -711,3 +749,12 @@ class World:
                 if len(poses) == n:
                     return np.stack(poses)
         raise WorldError(f"{self.name}: cannot place {n} robots {separation} m apart")
+
+
+@lru_cache(maxsize=128)
+def _generated(family: str, seed: int, params: tuple) -> World:
+    """`World.generate`'s cache: the World of `family`, `seed` and `params` (a key)."""
+    try:
+        return World.from_layout(layouts.FAMILIES[family](seed, **dict(params)))
+    except TypeError as exc:
+        raise WorldError(f"generator {family!r}: {exc}") from None
