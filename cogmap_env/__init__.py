@@ -13,7 +13,7 @@ import gymnasium
 import pettingzoo
 
 from cogmap_env.cogmap_v0 import env, parallel_env, raw_env
-from cogmap_env.compiling import install_notice
+from cogmap_env.compiling import drop_stale_kernels, install_notice
 from cogmap_env.env import CogMapEnv
 from cogmap_env.info_keys import EPISODE_INFO
 from cogmap_env.vector_env import CogMapVectorEnv
@@ -55,4 +55,5 @@ def _register() -> None:
 
 
 _register()
+drop_stale_kernels()  # no kernel is loaded on import: before the first call
 install_notice()

@@ -69,3 +69,25 @@ def test_kernels_call_kernels_of_their_own_folder_only():
         if _folder(caller.rpartition(".")[0]) != _folder(callee.rpartition(".")[0])
     ]
     assert not across, "kernels calling another folder's kernels:\n" + "\n".join(across)
+
+
+def test_a_changed_folder_drops_its_cached_kernels(tmp_path: Path) -> None:
+    """`compiling.drop_stale_kernels` on a package of real files: a folder's cached kernels go
+    when one of its files changes, and only that folder's."""
+    from cogmap_env.compiling import drop_stale_kernels
+
+    pkg = tmp_path / "pkg"
+    for folder in (pkg, pkg / "sim", pkg / "metric"):
+        (folder / "__pycache__").mkdir(parents=True)
+        (folder / "__init__.py").write_text("")
+        (folder / "kernels.py").write_text("def kernel():\n    return 1\n")
+    cached = {
+        f: f / "__pycache__" / "kernels.kernel-1.py311.nbi" for f in (pkg / "sim", pkg / "metric")
+    }
+    drop_stale_kernels(pkg)  # first run: digests written
+    for path in cached.values():
+        path.write_bytes(b"cache")
+    assert drop_stale_kernels(pkg) == [] and all(p.exists() for p in cached.values())
+    (pkg / "sim" / "kernels.py").write_text("def kernel():\n    return 2\n")
+    assert drop_stale_kernels(pkg) == [pkg / "sim"]
+    assert not cached[pkg / "sim"].exists() and cached[pkg / "metric"].exists()

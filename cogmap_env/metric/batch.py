@@ -4,8 +4,7 @@
 step) to each of M worlds, whose arrays of differing shapes (merged log-odds, truth,
 explored bits, ray stamps, histories) come in numba typed lists and whose small state
 (label counts, poses, gains) lies in world-major (M * N, ...) rows. Each world's numbers
-are those of its own `MetricMapper.update`. After editing a kernel of `metric/`, touch the
-folder's files (`cogmap_env.compiling`, "Where kernels that call each other live").
+are those of its own `MetricMapper.update`.
 """
 
 from __future__ import annotations

@@ -3,9 +3,8 @@
 Robots are rows of (M * N, ...) arrays, world-major: rows ``k * N .. k * N + N - 1`` are the
 N robots of world k. Each kernel applies the single-world kernel it mirrors to each world's
 rows in turn, so every world's numbers are bit-identical to a single env's. They call
-`cogmap_env.sim.sonar._read` and `cogmap_env.sim.odometry._integrate`: after editing a
-kernel of `sim/`, touch the folder's files (`cogmap_env.compiling`, "Where kernels that call
-each other live").
+`cogmap_env.sim.sonar._read` and `cogmap_env.sim.odometry._integrate` (kernels of the same
+folder, `cogmap_env.compiling`).
 """
 
 from __future__ import annotations
