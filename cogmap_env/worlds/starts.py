@@ -31,6 +31,13 @@ class Geometry(Protocol):
         ...
 
 
+def wall_distance(free: np.ndarray, res: float) -> np.ndarray:
+    """Distance (m) from each cell's centre of a raster [iy, ix] to the nearest cell that is
+    not `free` or to the raster's edge (the world's bounds are walls), less half a cell."""
+    padded = np.pad(free, 1, constant_values=False)
+    return ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * res - res / 2
+
+
 #: Number of default starts each generated or loaded world carries.
 N_STARTS = 4
 
@@ -51,7 +58,7 @@ def find_starts(
     truth = world.raster(0.1)
     res = truth.resolution
     free = truth.labels != SOLID
-    dist = ndimage.distance_transform_edt(free) * res - res / 2
+    dist = wall_distance(free, res)
     drivable, count = ndimage.label(dist >= BODY_RADIUS)
     if count == 0:
         raise WorldError(f"{world.source}: no free space where a robot fits")

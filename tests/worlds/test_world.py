@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 import cogmap_env
+from cogmap_env.worlds.starts import find_starts
 from cogmap_env.worlds.world import FREE, SOLID, UNREACHABLE, World
 
 
@@ -95,3 +96,19 @@ def test_a_rectangle_past_the_bounds_keeps_its_inside_face() -> None:
     up = ring.echoes(np.array([[2.0, 4.0, 0.0]]))[0, 0]  # sonar 0 looks left: +y here...
     at_face = ring.echoes(np.array([[2.0, 4.0, np.pi / 2]]))[0, 0]  # ...-x here, at x = 1
     assert up > 3.5 and at_face < 1.0
+
+
+@pytest.mark.parametrize("family", ["rooms", "obstacles", "maze"])
+def test_the_first_start_found_has_the_most_clearance(family: str) -> None:
+    """`find_starts` (without an rng) counts the world's bounds as walls: its first pose is
+    (within a cell) the place farthest from anything solid, measured exactly from the
+    world's segments."""
+    world = World.generate(family, seed=7)
+    first = find_starts(world)[0]
+    truth = world.raster(0.1)
+    iy, ix = np.nonzero(truth.labels == FREE)
+    pick = np.random.default_rng(0).choice(len(ix), 400, replace=False)
+    xs = truth.origin[0] + (ix[pick] + 0.5) * truth.resolution
+    ys = truth.origin[1] + (iy[pick] + 0.5) * truth.resolution
+    best = max(world.clearance(x, y) for x, y in zip(xs, ys, strict=True))
+    assert world.clearance(first[0], first[1]) >= best - 0.1
