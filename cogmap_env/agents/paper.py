@@ -153,6 +153,10 @@ class PaperConfig:
     stuck_steps: int = 40
     stuck_distance: float = 0.05
     spin_steps: int = 150
+    #: Inverse sonar model of each robot's local grid (`CognitiveMap.sensor_model`):
+    #: "cone" (`mapping.sensor_models.cone_model`) or "network" (the paper's neural
+    #: interpretation, `mapping.sensor_network.network_model`).
+    sensor_model: str = "cone"
     #: Steps the map's remembered points may hold the robot still before the safety
     #: filter counts them `map_slack` m farther away, for `map_relaxed_steps`.
     map_block_steps: int = 12
@@ -751,7 +755,11 @@ class PaperAgent(ControllerTeam):
         self.sharing = MapSharing(
             cfg.share_maps, cfg.share_every, cfg.merge_every, cfg.meet_range, cfg.visit_cell
         )
-        super().__init__(lambda agent, rng: PaperRobot(self.config, rng))
+        super().__init__(
+            lambda agent, rng: PaperRobot(
+                self.config, rng, CognitiveMap(sensor_model=cfg.sensor_model)
+            )
+        )
 
     def reset(self, seed: int | None = None) -> None:
         super().reset(seed)

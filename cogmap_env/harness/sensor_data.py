@@ -11,6 +11,14 @@ Cells whose centre lies inside the robot's footprint are left out. With ``balanc
 cells of each world are subsampled to as many as its occupied cells: a model trained on a
 50/50 prior gives P(occupied | reading) whose log-odds is the reading's likelihood ratio, which
 is what eq. (1) adds with the prior 0.5. Everything is deterministic given ``seed``.
+
+Targets (``labels``): "solid" is the cell's true occupancy, whatever the sonar could sense.
+"visible" is what the local grid's eq. (1) needs from one reading: the true occupancy of a
+cell in the line of sight of its nearest sonar (no solid on the straight line from the
+transducer to where that line enters the cell), and 0.5 (no information) for a cell hidden
+behind something solid. With "solid", a network learns that cells behind an echo are
+usually solid (inside a wall or an obstacle) and eq. (1) adds that prior again at every
+step of 100 ms, which thickens every wall by its own far side.
 """
 
 from __future__ import annotations
@@ -24,11 +32,61 @@ from cogmap_env.mapping.local_grid import LocalGrid
 from cogmap_env.mapping.sensor_models import sensor_inputs
 from cogmap_env.mapping.sensor_network import _inside
 from cogmap_env.observation import SONAR
-from cogmap_env.robot import FOOTPRINT
+from cogmap_env.robot import FOOTPRINT, SONAR_POSES
 from cogmap_env.worlds.world import World
 
 #: (N, 2) robot-frame centres of the local-grid cells outside the robot body (m).
 CELLS = LocalGrid().cell_xy[~_inside(LocalGrid().cell_xy, FOOTPRINT)]
+#: Spacing (m) of the line-of-sight samples, and how far short of the cell centre (m) they
+#: stop (about where the line enters the 0.1 m cell).
+SIGHT_STEP = 0.02
+SIGHT_STOP = 0.06
+#: Target of a cell hidden from its sonar (labels="visible").
+HIDDEN = 0.5
+
+
+def sight_lines(cells: np.ndarray = CELLS) -> tuple[np.ndarray, np.ndarray]:
+    """Robot-frame sample points (K, 2) m on the line from each cell's nearest sonar (the
+    sonar of ``sensor_inputs``) to the cell, and the cell index (K,) of each sample.
+
+    The samples run every SIGHT_STEP m from the transducer to SIGHT_STOP m short of the cell
+    centre (none for a cell that close)."""
+    inp = sensor_inputs(np.full(len(SONAR_POSES), 1.0), cells)
+    # the nearest sonar sits at d from the cell, theta off its axis: back along that line
+    pts, owner = [], []
+    for i, (x, y) in enumerate(cells):
+        d = inp[i, 3]
+        k = _nearest_sonar(x, y, inp[i, 2], d)
+        sx, sy = SONAR_POSES[k, 0], SONAR_POSES[k, 1]
+        n = int(max(0.0, d - SIGHT_STOP) / SIGHT_STEP)
+        t = np.arange(n) * SIGHT_STEP / max(d, 1e-9)
+        pts.append(np.column_stack([sx + t * (x - sx), sy + t * (y - sy)]))
+        owner.append(np.full(n, i))
+    return np.vstack(pts), np.concatenate(owner).astype(np.int64)
+
+
+def _nearest_sonar(x: float, y: float, theta: float, d: float) -> int:
+    """The sonar at distance ``d`` (m) from cell (x, y) that sees it ``theta`` rad off axis."""
+    sx, sy, sh = SONAR_POSES.T
+    bx = x - d * np.cos(sh + theta)
+    by = y - d * np.sin(sh + theta)
+    return int(np.argmin(np.hypot(bx - sx, by - sy)))
+
+
+def visible_targets(
+    world: World, pose: np.ndarray, solid: np.ndarray, lines: tuple[np.ndarray, np.ndarray]
+) -> np.ndarray:
+    """Targets (N,) float32 of the cells at true ``pose`` (x, y m, theta rad): ``solid``
+    (N,) bool where the cell is in its sonar's line of sight, HIDDEN where not.
+
+    ``lines``: :func:`sight_lines` of the same cells."""
+    pts, owner = lines
+    c, s = np.cos(pose[2]), np.sin(pose[2])
+    wx = pose[0] + c * pts[:, 0] - s * pts[:, 1]
+    wy = pose[1] + s * pts[:, 0] + c * pts[:, 1]
+    blocked = np.zeros(len(solid), bool)
+    blocked[owner[world.solid_at(wx, wy)]] = True
+    return np.where(blocked, HIDDEN, solid.astype(np.float32)).astype(np.float32)
 
 
 def world_samples(
@@ -38,13 +96,21 @@ def world_samples(
     sonar: str | dict = "pioneer",
     every: int = 5,
     world_seed: int | None = None,
+    labels: str = "solid",
+    policy: str = "random",
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Unbalanced samples of one world: inputs (M, 4) float32 and labels (M,) uint8.
+    """Unbalanced samples of one world: inputs (M, 4) float32 and labels (M,): uint8 0/1
+    for ``labels="solid"``, float32 0 / 0.5 / 1 for "visible" (see the module docstring).
 
-    One robot, random start (from ``seed``), ``steps`` env steps of a random walk, a record
+    One robot, random start (from ``seed``), ``steps`` env steps of a ``policy`` ("random":
+    the random walk; "paper": the paper agent, which drives along boundaries), a record
     every ``every`` steps. ``world_seed`` builds generated worlds.
     """
     import cogmap_env
+    from cogmap_env.agents.paper import PaperAgent
+
+    if labels not in ("solid", "visible"):
+        raise ValueError(f"labels must be 'solid' or 'visible', got {labels!r}")
 
     env = cogmap_env.parallel_env(
         world=world,
@@ -55,14 +121,15 @@ def world_samples(
         world_seed=world_seed,
         random_starts=True,
     )
-    policy = RandomWalk()
+    team = {"random": RandomWalk, "paper": PaperAgent}[policy]()
     obs, infos = env.reset(seed=seed)
-    policy.reset(seed)
+    team.reset(seed)
     base = env.unwrapped
     truth_world = base.world
+    lines = sight_lines() if labels == "visible" else None
     xs, ys = [], []
     for step in range(1, steps + 1):
-        obs, _, term, trunc, infos = env.step(policy.act(obs, infos))
+        obs, _, term, trunc, infos = env.step(team.act(obs, infos))
         if not obs:
             break
         if step % every:
@@ -72,20 +139,25 @@ def world_samples(
         wx = x + c * CELLS[:, 0] - s * CELLS[:, 1]
         wy = y + s * CELLS[:, 0] + c * CELLS[:, 1]
         xs.append(sensor_inputs(obs["robot_0"][SONAR], CELLS))
-        ys.append(truth_world.solid_at(wx, wy))
+        solid = truth_world.solid_at(wx, wy)
+        ys.append(solid if lines is None else visible_targets(truth_world, (x, y, th), solid, lines))
     env.close()
+    dtype = np.uint8 if lines is None else np.float32
     if not xs:
-        return np.zeros((0, 4), np.float32), np.zeros(0, np.uint8)
-    return np.vstack(xs).astype(np.float32), np.concatenate(ys).astype(np.uint8)
+        return np.zeros((0, 4), np.float32), np.zeros(0, dtype)
+    return np.vstack(xs).astype(np.float32), np.concatenate(ys).astype(dtype)
 
 
-def _balanced(labels: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-    """Sorted indices keeping every occupied sample and as many free ones, drawn at random."""
+def _balanced(labels: np.ndarray, rng: np.random.Generator, hidden: float = 1.0) -> np.ndarray:
+    """Sorted indices keeping every occupied sample and as many free ones, and of the hidden
+    ones (target HIDDEN) ``hidden`` times as many, drawn at random."""
     occ = np.flatnonzero(labels == 1)
-    free = np.flatnonzero(labels == 0)
-    if len(free) > len(occ):
-        free = rng.choice(free, size=len(occ), replace=False)
-    return np.sort(np.concatenate([occ, free]))
+    keep = [occ]
+    for value, share in ((0, 1.0), (HIDDEN, hidden)):
+        idx = np.flatnonzero(labels == value)
+        n = int(round(share * len(occ)))
+        keep.append(rng.choice(idx, size=n, replace=False) if len(idx) > n else idx)
+    return np.sort(np.concatenate(keep))
 
 
 def generate_samples(
@@ -96,6 +168,9 @@ def generate_samples(
     every: int = 5,
     balance: bool = True,
     return_groups: bool = False,
+    labels: str = "solid",
+    policy: str = "random",
+    hidden_share: float = 1.0,
 ) -> tuple[np.ndarray, ...]:
     """Samples from several worlds: inputs (M, 4) float32, labels (M,) uint8.
 
@@ -109,16 +184,21 @@ def generate_samples(
         balance: subsample each world's free cells to its number of occupied cells.
         return_groups: also return the index (M,) int32 of each sample's world in
             ``worlds`` (for splits by world).
+        labels: "solid" (true occupancy) or "visible" (true occupancy in the sonar's line
+            of sight, 0.5 behind something solid).
+        policy: the robot's driver, "random" or "paper" (see :func:`world_samples`).
+        hidden_share: with ``balance``, hidden cells kept per occupied cell ("visible").
     """
     seeds = np.random.SeedSequence(seed).generate_state(2 * len(worlds) + 1)
     rng = np.random.default_rng(int(seeds[-1]))
     xs, ys, gs = [], [], []
     for i, world in enumerate(worlds):
         x, y = world_samples(
-            world, steps_per_world, int(seeds[2 * i]), sonar, every, int(seeds[2 * i + 1])
-        )
+            world, steps_per_world, int(seeds[2 * i]), sonar, every, int(seeds[2 * i + 1]),
+            labels, policy,
+        )  # fmt: skip
         if balance:
-            keep = _balanced(y, rng)
+            keep = _balanced(y, rng, hidden_share)
             x, y = x[keep], y[keep]
         xs.append(x)
         ys.append(y)

@@ -25,13 +25,29 @@ from cogmap_env.mapping.sensor_models import CellModel, cone_model
 from cogmap_env.mapping.topological_graph import build_graph
 from cogmap_env.robot import SONAR_POSES
 
-__all__ = ["CognitiveMap", "corner_graph_from_points"]
+__all__ = ["CognitiveMap", "corner_graph_from_points", "named_sensor_model"]
+
+#: Names of the local grid's sensor models (:func:`named_sensor_model`).
+SENSOR_MODELS = ("cone", "network")
+
+
+def named_sensor_model(name: str) -> CellModel:
+    """The local-grid sensor model called ``name``: "cone" (:func:`cone_model`) or
+    "network" (the paper's neural interpretation, shipped weights)."""
+    if name == "cone":
+        return cone_model
+    if name == "network":
+        from cogmap_env.mapping.sensor_network import load_default
+
+        return load_default()
+    raise ValueError(f"unknown sensor model {name!r}; choose one of {SENSOR_MODELS}")
 
 
 class CognitiveMap:
     """The cognitive map of one robot.
 
-    ``sensor_model``: inverse sonar model of the local grid; ``epsilon``: cells with
+    ``sensor_model``: inverse sonar model of the local grid (a callable or a name of
+    :data:`SENSOR_MODELS`); ``epsilon``: cells with
     P(occupied) > 1 - epsilon are edge points; ``p_clear``: local cells below it erase edge
     points; ``fit_every``: steps between line/corner/partition rebuilds; ``min_hits``:
     observations an edge point needs; ``line_resolution``: raster (m) of the line search.
@@ -39,7 +55,7 @@ class CognitiveMap:
 
     def __init__(
         self,
-        sensor_model: CellModel = cone_model,
+        sensor_model: CellModel | str = cone_model,
         epsilon: float = 0.05,
         p_clear: float = 0.15,
         fit_every: int = 50,
@@ -48,6 +64,8 @@ class CognitiveMap:
         edge_resolution: float = 0.05,
         trail_spacing: float = 0.1,
     ) -> None:
+        if isinstance(sensor_model, str):
+            sensor_model = named_sensor_model(sensor_model)
         self.grid = LocalGrid(sensor_model)
         self.edges = EdgePointMap(edge_resolution)
         self.rectifier = Rectifier()

@@ -6,6 +6,11 @@ one layer of logistic hidden units, one logistic output; trained by stochastic g
 descent on the cross-entropy with the paper's settings: initial weights uniform in
 +/-0.001, learning rate 0.01, momentum 0.01, weight decay 0.001, weights clipped to
 magnitude 1.75. Weights are saved to / loaded from .npz without pickles.
+
+A network may code the no-echo reading apart (``no_echo``): a reading of the sonar's maximum
+range (nothing echoed, possibly a wall lost to specular reflection) enters as ``no_echo`` m
+instead of being clipped like a far echo. As a sensor model (``__call__``) the forward pass is
+compiled (numba) for the 196 cells of one local-grid update.
 """
 
 from __future__ import annotations
@@ -17,7 +22,7 @@ from pathlib import Path
 import numba
 import numpy as np
 
-from cogmap_env.robot import SONAR_MIN_RANGE
+from cogmap_env.robot import SONAR_MAX_RANGE, SONAR_MIN_RANGE
 
 #: Fixed input bounds (s1 m, s2 m, theta rad, d m) for the [0, 1] scaling of a network trained
 #: on local-grid cells: every cell centre lies within 0.76 m and 0.76 rad of its nearest sonar,
@@ -39,10 +44,17 @@ def cross_entropy(p: np.ndarray, labels: np.ndarray) -> float:
     return float(-np.mean(y * np.log(p) + (1 - y) * np.log(1 - p)))
 
 
+#: Readings at or above this (m) are no-echo readings.
+NO_ECHO_AT = SONAR_MAX_RANGE - 1e-6
+
+
 @dataclass
 class SensorNetwork:
     """Weights ``w1`` (H, 4), ``b1`` (H,), ``w2`` (H,), ``b2`` (scalar) and input bounds
-    ``low``/``high`` (4,) in the units of (s1 m, s2 m, theta rad, d m)."""
+    ``low``/``high`` (4,) in the units of (s1 m, s2 m, theta rad, d m).
+
+    ``no_echo``: the value (m) a no-echo reading (>= NO_ECHO_AT) of s1 or s2 enters as, before
+    the scaling (None: as it is, clipped to ``high`` like any far echo)."""
 
     w1: np.ndarray
     b1: np.ndarray
@@ -50,10 +62,14 @@ class SensorNetwork:
     b2: float
     low: np.ndarray
     high: np.ndarray
+    no_echo: float | None = None
 
     def normalise(self, inputs: np.ndarray) -> np.ndarray:
         """Inputs (N, 4) scaled to [0, 1] (clipped)."""
-        x = (np.asarray(inputs, dtype=np.float64) - self.low) / (self.high - self.low)
+        x = np.array(inputs, dtype=np.float64, ndmin=2)
+        if self.no_echo is not None:
+            x[:, :2] = np.where(x[:, :2] >= NO_ECHO_AT, self.no_echo, x[:, :2])
+        x = (x - self.low) / (self.high - self.low)
         return np.clip(x, 0.0, 1.0)
 
     def predict(self, inputs: np.ndarray) -> np.ndarray:
@@ -64,21 +80,66 @@ class SensorNetwork:
     def __call__(
         self, s1: np.ndarray, s2: np.ndarray, theta: np.ndarray, d: np.ndarray
     ) -> np.ndarray:
-        """The network as a sensor model (see sensor_models.SensorModel)."""
-        return self.predict(np.column_stack([s1, s2, theta, d]))
+        """The network as a sensor model (see sensor_models.CellModel): P(occupied) of
+        equal-shape (s1 m, s2 m, theta rad, d m) arrays, by the compiled forward pass."""
+        d = np.asarray(d, dtype=np.float64)
+        out = np.empty(d.shape)
+        flat = [np.ascontiguousarray(v, dtype=np.float64).reshape(-1) for v in (s1, s2, theta)]
+        _forward(
+            *flat, d.reshape(-1), self.w1, self.b1, self.w2, float(self.b2), self.low,
+            self.high, np.inf if self.no_echo is None else float(self.no_echo), out.reshape(-1),
+        )  # fmt: skip
+        return out
 
     def save(self, path: str | Path) -> None:
-        """Write the weights and input bounds to an .npz file."""
+        """Write the weights and input bounds to an .npz file (``no_echo`` as nan when
+        None)."""
         np.savez(
             path, w1=self.w1, b1=self.b1, w2=self.w2, b2=np.array(self.b2),
             low=self.low, high=self.high,
+            no_echo=np.array(np.nan if self.no_echo is None else self.no_echo),
         )  # fmt: skip
 
     @classmethod
     def load(cls, path: str | Path) -> SensorNetwork:
-        """Read a network written by :meth:`save`."""
+        """Read a network written by :meth:`save` (no pickles; a file without ``no_echo``
+        codes no-echo readings like far echoes)."""
         with np.load(path, allow_pickle=False) as z:
-            return cls(z["w1"], z["b1"], z["w2"], float(z["b2"]), z["low"], z["high"])
+            no_echo = float(z["no_echo"]) if "no_echo" in z.files else np.nan
+            return cls(
+                np.ascontiguousarray(z["w1"], np.float64), np.ascontiguousarray(z["b1"], np.float64),
+                np.ascontiguousarray(z["w2"], np.float64), float(z["b2"]),
+                np.ascontiguousarray(z["low"], np.float64),
+                np.ascontiguousarray(z["high"], np.float64),
+                None if np.isnan(no_echo) else no_echo,
+            )  # fmt: skip
+
+
+@numba.njit(cache=True)
+def _forward(s1, s2, theta, d, w1, b1, w2, b2, low, high, no_echo, out):
+    """P(occupied) of each cell: the network's forward pass on raw inputs (see normalise);
+    no-echo readings (>= NO_ECHO_AT) enter as ``no_echo`` unless it is inf."""
+    n_h = w1.shape[0]
+    x = np.empty(4)
+    for i in range(d.shape[0]):
+        x[0] = s1[i]
+        x[1] = s2[i]
+        x[2] = theta[i]
+        x[3] = d[i]
+        if no_echo < np.inf:
+            for m in range(2):
+                if x[m] >= SONAR_MAX_RANGE - 1e-6:
+                    x[m] = no_echo
+        for m in range(4):
+            v = (x[m] - low[m]) / (high[m] - low[m])
+            x[m] = min(1.0, max(0.0, v))
+        z = b2
+        for j in range(n_h):
+            a = b1[j]
+            for m in range(4):
+                a += w1[j, m] * x[m]
+            z += w2[j] / (1.0 + np.exp(-a))
+        out[i] = 1.0 / (1.0 + np.exp(-z))
 
 
 @numba.njit(cache=True)
@@ -143,15 +204,19 @@ def train(
     init: float = 0.001,
     low: np.ndarray | None = None,
     high: np.ndarray | None = None,
+    no_echo: float | None = None,
 ) -> SensorNetwork:
-    """Train a network on raw ``inputs`` (N, 4) and 0/1 ``labels`` (N,).
+    """Train a network on raw ``inputs`` (N, 4) and targets ``labels`` (N,) in [0, 1]
+    (0/1, or 0.5 for "no information").
 
     SGD over shuffled samples (``batch_size`` 1: online, the paper's way), reproducible
     from ``seed``. ``low``/``high``: input bounds for the [0, 1] scaling (default: the
-    inputs' min and max). Weight decay applies to weights, not biases; all parameters are
-    clipped to ``+/-clip``.
+    inputs' min and max). ``no_echo``: see :class:`SensorNetwork`. Weight decay applies to
+    weights, not biases; all parameters are clipped to ``+/-clip``.
     """
-    x_raw = np.asarray(inputs, dtype=np.float64)
+    x_raw = np.array(inputs, dtype=np.float64)
+    if no_echo is not None:
+        x_raw[:, :2] = np.where(x_raw[:, :2] >= NO_ECHO_AT, no_echo, x_raw[:, :2])
     y = np.asarray(labels, dtype=np.float64)
     lo = x_raw.min(axis=0) if low is None else np.asarray(low, dtype=np.float64)
     hi = x_raw.max(axis=0) if high is None else np.asarray(high, dtype=np.float64)
@@ -166,6 +231,7 @@ def train(
         hi,
     )
     b2 = np.array([rng.uniform(-init, init)])
+    net.no_echo = no_echo
     order = np.array([rng.permutation(len(y)) for _ in range(epochs)]).reshape(epochs, len(y))
     x = net.normalise(x_raw)
     _sgd(x, y, order, net.w1, net.b1, net.w2, b2, lr, momentum, decay, clip, batch_size)

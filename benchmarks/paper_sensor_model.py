@@ -1,0 +1,165 @@
+"""The paper agent with each local-grid sensor model (printed, not asserted).
+
+Per episode (2 robots, same world, seed and start poses for every model): the env's
+``coverage`` and ``map_coverage`` at the end, the median error (m) of the final maps' convex
+corners to the nearest true corner (maps placed by the true start poses), and the cost (us)
+of one local-grid update on the episode's own scans (best of 5 passes over the first 300
+scans of robot 0, replayed through a fresh grid). Means per world family and over all.
+
+    .venv/bin/python benchmarks/paper_sensor_model.py [--models cone,network] [--steps 3000]
+        [--world-seeds 3] [--json out.jsonl]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+
+import numpy as np
+
+import cogmap_env
+from cogmap_env.agents.paper import PaperAgent, PaperConfig
+from cogmap_env.mapping.cognitive_map import named_sensor_model
+from cogmap_env.mapping.local_grid import LocalGrid
+from cogmap_env.merging.geometry import apply
+from cogmap_env.observation import POSE, SONAR
+
+BUILT_IN = ["paper_single", "paper_two_robots"]
+FAMILIES = ["generated:obstacles", "generated:rooms", "generated:maze"]
+
+
+def corner_error(env, team: PaperAgent) -> float:
+    """Median distance (m) of the maps' convex corners to the nearest true rectangle corner
+    (nan when the world has no rectangles or the maps no convex corner)."""
+    rects = env.world.rectangles
+    if not len(rects):
+        return math.nan
+    truth = np.array(
+        [c for x0, y0, x1, y1 in rects for c in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))]
+    )
+    errs: list[float] = []
+    for i, cmap in enumerate(team.maps().values()):
+        pts = np.array([c.pos for c in cmap.corner_map().corners if c.kind == "convex"])
+        if not len(pts):
+            continue
+        w = apply(env.start_poses[i], pts)
+        d = np.hypot(w[:, None, 0] - truth[None, :, 0], w[:, None, 1] - truth[None, :, 1])
+        errs.extend(d.min(axis=1).tolist())
+    return float(np.median(errs)) if errs else math.nan
+
+
+def update_cost(model_name: str, scans: list[tuple[np.ndarray, np.ndarray]]) -> float:
+    """Best mean wall time (us) of one LocalGrid.update over ``scans`` (ranges, odometry)."""
+    model = named_sensor_model(model_name)
+    best = math.inf
+    for _ in range(5):
+        grid = LocalGrid(model)
+        grid.update(*scans[0])
+        t = time.perf_counter()
+        for ranges, pose in scans:
+            grid.update(ranges, pose)
+        best = min(best, (time.perf_counter() - t) / len(scans))
+    return best * 1e6
+
+
+def episode(world: str, world_seed: int | None, model: str, steps: int, n: int = 2) -> dict:
+    """One paper-agent episode with the local-grid sensor model ``model``."""
+    env = cogmap_env.parallel_env(world=world, world_seed=world_seed, n_robots=n, max_cycles=steps)
+    team = PaperAgent(PaperConfig(sensor_model=model))
+    obs, infos = env.reset(seed=0)
+    team.reset(0)
+    scans: list[tuple[np.ndarray, np.ndarray]] = []
+    t0 = time.perf_counter()
+    while env.agents:
+        if len(scans) < 300 and "robot_0" in obs:
+            o = obs["robot_0"]
+            scans.append((np.array(o[SONAR], np.float64), np.array(o[POSE], np.float64)))
+        obs, _, _, _, infos = env.step(team.act(obs, infos))
+    seconds = time.perf_counter() - t0
+    m = env.unwrapped.episode_metrics()
+    row = {
+        "world": world,
+        "seed": world_seed,
+        "model": model,
+        "coverage": float(m["coverage"]),
+        "map_coverage": float(m["map_coverage"]),
+        "corner_m": corner_error(env.unwrapped, team),
+        "us_update": update_cost(model, scans),
+        "episode_s": seconds,
+    }
+    env.close()
+    return row
+
+
+def family(world: str) -> str:
+    """The row label of a world: its family for generated worlds, else its name."""
+    return world if world in BUILT_IN else world.split(":")[1]
+
+
+def summary(rows: list[dict]) -> None:
+    """Means per family and over all episodes, per model."""
+    models = sorted({r["model"] for r in rows})
+    groups = ["built-in"] + [family(f) for f in FAMILIES] + ["all"]
+    print(f"{'family':<12}{'model':<9}{'n':>3}{'coverage':>10}{'map_cov':>9}{'corner m':>10}"
+          f"{'us/upd':>8}")  # fmt: skip
+    for g in groups:
+        for model in models:
+            sel = [
+                r
+                for r in rows
+                if r["model"] == model
+                and (g == "all" or (g == "built-in" and r["world"] in BUILT_IN)
+                     or family(r["world"]) == g)
+            ]  # fmt: skip
+            if not sel:
+                continue
+            corners = np.array([r["corner_m"] for r in sel], float)
+            ok = np.isfinite(corners)
+            print(
+                f"{g:<12}{model:<9}{len(sel):>3}{np.mean([r['coverage'] for r in sel]):10.3f}"
+                f"{np.mean([r['map_coverage'] for r in sel]):9.3f}"
+                f"{(corners[ok].mean() if ok.any() else math.nan):10.3f}"
+                f"{np.median([r['us_update'] for r in sel]):8.1f}"
+            )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--models", default="cone,network")
+    ap.add_argument("--steps", type=int, default=3000)
+    ap.add_argument("--world-seeds", type=int, default=3, help="generated worlds per family")
+    ap.add_argument("--first-seed", type=int, default=0)
+    ap.add_argument("--families", default=",".join(["built-in", *FAMILIES]))
+    ap.add_argument("--json", default=None, help="also append each row to this file")
+    args = ap.parse_args()
+    fams = args.families.split(",")
+    cases: list[tuple[str, int | None]] = []
+    if "built-in" in fams:
+        cases += [(w, None) for w in BUILT_IN]
+    for fam in FAMILIES:
+        if fam in fams:
+            seeds = range(args.first_seed, args.first_seed + args.world_seeds)
+            cases += [(fam, s) for s in seeds]
+    rows = []
+    print(f"{'world':<22}{'ws':>3} {'model':<9}{'coverage':>9}{'map_cov':>9}{'corner m':>9}"
+          f"{'us/upd':>8}{'s':>6}")  # fmt: skip
+    for world, ws in cases:
+        for model in args.models.split(","):
+            r = episode(world, ws, model, args.steps)
+            rows.append(r)
+            print(
+                f"{world:<22}{'' if ws is None else ws:>3} {model:<9}{r['coverage']:9.3f}"
+                f"{r['map_coverage']:9.3f}{r['corner_m']:9.3f}{r['us_update']:8.1f}"
+                f"{r['episode_s']:6.1f}",
+                flush=True,
+            )
+            if args.json:
+                with open(args.json, "a") as f:
+                    f.write(json.dumps(r) + "\n")
+    summary(rows)
+
+
+if __name__ == "__main__":
+    main()
