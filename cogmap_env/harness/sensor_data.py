@@ -140,7 +140,9 @@ def world_samples(
         wy = y + s * CELLS[:, 0] + c * CELLS[:, 1]
         xs.append(sensor_inputs(obs["robot_0"][SONAR], CELLS))
         solid = truth_world.solid_at(wx, wy)
-        ys.append(solid if lines is None else visible_targets(truth_world, (x, y, th), solid, lines))
+        if lines is not None:
+            solid = visible_targets(truth_world, np.array([x, y, th]), solid, lines)
+        ys.append(solid)
     env.close()
     dtype = np.uint8 if lines is None else np.float32
     if not xs:

@@ -106,13 +106,17 @@ class SensorNetwork:
         codes no-echo readings like far echoes)."""
         with np.load(path, allow_pickle=False) as z:
             no_echo = float(z["no_echo"]) if "no_echo" in z.files else np.nan
+            keys = ("w1", "b1", "w2", "low", "high")
+            arr = {k: np.ascontiguousarray(z[k], np.float64) for k in keys}
             return cls(
-                np.ascontiguousarray(z["w1"], np.float64), np.ascontiguousarray(z["b1"], np.float64),
-                np.ascontiguousarray(z["w2"], np.float64), float(z["b2"]),
-                np.ascontiguousarray(z["low"], np.float64),
-                np.ascontiguousarray(z["high"], np.float64),
+                arr["w1"],
+                arr["b1"],
+                arr["w2"],
+                float(z["b2"]),
+                arr["low"],
+                arr["high"],
                 None if np.isnan(no_echo) else no_echo,
-            )  # fmt: skip
+            )
 
 
 @numba.njit(cache=True)
