@@ -4,7 +4,8 @@ Per episode (2 robots, same world, seed and start poses for every model): the en
 ``coverage`` and ``map_coverage`` at the end, the median error (m) of the final maps' convex
 corners to the nearest true corner (maps placed by the true start poses), and the cost (us)
 of one local-grid update on the episode's own scans (best of 5 passes over the first 300
-scans of robot 0, replayed through a fresh grid). Means per world family and over all.
+scans of robot 0, replayed through a fresh grid, every model in turn on the same scans, so
+that the models are timed under the same load). Means per world family and over all.
 
     .venv/bin/python benchmarks/paper_sensor_model.py [--models cone,network] [--steps 3000]
         [--world-seeds 3] [--json out.jsonl]
@@ -20,9 +21,10 @@ import time
 import numpy as np
 
 import cogmap_env
-from cogmap_env.agents.paper import PaperAgent, PaperConfig
-from cogmap_env.mapping.cognitive_map import named_sensor_model
+from cogmap_env.agents.paper import PaperAgent, PaperConfig, PaperRobot
+from cogmap_env.mapping.cognitive_map import CognitiveMap, named_sensor_model
 from cogmap_env.mapping.local_grid import LocalGrid
+from cogmap_env.mapping.sensor_network import SensorNetwork
 from cogmap_env.merging.geometry import apply
 from cogmap_env.observation import POSE, SONAR
 
@@ -50,24 +52,45 @@ def corner_error(env, team: PaperAgent) -> float:
     return float(np.median(errs)) if errs else math.nan
 
 
-def update_cost(model_name: str, scans: list[tuple[np.ndarray, np.ndarray]]) -> float:
-    """Best mean wall time (us) of one LocalGrid.update over ``scans`` (ranges, odometry)."""
-    model = named_sensor_model(model_name)
-    best = math.inf
+def sensor_model(name: str):
+    """A sensor model by name (`named_sensor_model`) or a network's .npz path."""
+    return SensorNetwork.load(name) if name.endswith(".npz") else named_sensor_model(name)
+
+
+def make_team(model: str) -> PaperAgent:
+    """The paper agent whose robots' local grids use sensor model ``model`` (a name or a
+    network's .npz path)."""
+    if not model.endswith(".npz"):
+        return PaperAgent(PaperConfig(sensor_model=model))
+    team = PaperAgent(PaperConfig())
+    net = SensorNetwork.load(model)
+    team._make = lambda agent, rng: PaperRobot(team.config, rng, CognitiveMap(sensor_model=net))
+    return team
+
+
+def update_costs(models: list[str], scans: list[tuple[np.ndarray, np.ndarray]]) -> dict[str, float]:
+    """Best mean wall time (us) of one LocalGrid.update over ``scans`` (ranges m, odometry
+    pose) per sensor model, the models taking turns (5 passes each)."""
+    built = {name: sensor_model(name) for name in models}
+    best = dict.fromkeys(models, math.inf)
     for _ in range(5):
-        grid = LocalGrid(model)
-        grid.update(*scans[0])
-        t = time.perf_counter()
-        for ranges, pose in scans:
-            grid.update(ranges, pose)
-        best = min(best, (time.perf_counter() - t) / len(scans))
-    return best * 1e6
+        for name, model in built.items():
+            grid = LocalGrid(model)
+            grid.update(*scans[0])
+            t = time.perf_counter()
+            for ranges, pose in scans:
+                grid.update(ranges, pose)
+            best[name] = min(best[name], (time.perf_counter() - t) / len(scans))
+    return {name: 1e6 * v for name, v in best.items()}
 
 
-def episode(world: str, world_seed: int | None, model: str, steps: int, n: int = 2) -> dict:
-    """One paper-agent episode with the local-grid sensor model ``model``."""
+def episode(
+    world: str, world_seed: int | None, model: str, steps: int, models: list[str], n: int = 2
+) -> dict:
+    """One paper-agent episode with the local-grid sensor model ``model``; its update cost
+    is timed against the other ``models`` on the same scans."""
     env = cogmap_env.parallel_env(world=world, world_seed=world_seed, n_robots=n, max_cycles=steps)
-    team = PaperAgent(PaperConfig(sensor_model=model))
+    team = make_team(model)
     obs, infos = env.reset(seed=0)
     team.reset(0)
     scans: list[tuple[np.ndarray, np.ndarray]] = []
@@ -86,7 +109,7 @@ def episode(world: str, world_seed: int | None, model: str, steps: int, n: int =
         "coverage": float(m["coverage"]),
         "map_coverage": float(m["map_coverage"]),
         "corner_m": corner_error(env.unwrapped, team),
-        "us_update": update_cost(model, scans),
+        "us_update": update_costs(sorted(set(models) | {model}), scans)[model],
         "episode_s": seconds,
     }
     env.close()
@@ -133,6 +156,7 @@ def main() -> None:
     ap.add_argument("--first-seed", type=int, default=0)
     ap.add_argument("--families", default=",".join(["built-in", *FAMILIES]))
     ap.add_argument("--json", default=None, help="also append each row to this file")
+    ap.add_argument("--also-time", default="cone", help="models timed, not run, with each")
     args = ap.parse_args()
     fams = args.families.split(",")
     cases: list[tuple[str, int | None]] = []
@@ -147,7 +171,8 @@ def main() -> None:
           f"{'us/upd':>8}{'s':>6}")  # fmt: skip
     for world, ws in cases:
         for model in args.models.split(","):
-            r = episode(world, ws, model, args.steps)
+            timed = args.models.split(",") + [m for m in args.also_time.split(",") if m]
+            r = episode(world, ws, model, args.steps, timed)
             rows.append(r)
             print(
                 f"{world:<22}{'' if ws is None else ws:>3} {model:<9}{r['coverage']:9.3f}"

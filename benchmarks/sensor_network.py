@@ -1,9 +1,14 @@
-"""The shipped neural sonar model vs the cone model: held-out quality and inference cost.
+"""The shipped neural sonar models vs the cone model: held-out quality and inference cost.
 
-Quality: cross-entropy (nats) and ROC-AUC on balanced local-grid cells freshly generated
-(`cogmap_env.harness.sensor_data`) in generated worlds not used in training. Cost: one
-LocalGrid update (196 cells: inputs, model, Bayes step) and one metric-map update through
-`network_sensor_model()` (best of several repeats, one core).
+Quality, on cells freshly generated (`cogmap_env.harness.sensor_data`, paper agent and
+random walk) in generated worlds not used in training: cross-entropy (nats) and ROC-AUC on
+the cells in their sonar's line of sight (true occupancy), mean |log-odds| of one reading
+on the cells hidden behind something solid (0 is right: the reading says nothing of them).
+Models: the local-grid network (`load_grid_network`, gain 1 here: one reading), the first
+network (`load_default`, trained on the true occupancy behind the echo too) and the cone
+model. Cost: one LocalGrid update (196 cells: inputs, model, Bayes step) per model, the
+models taking turns on the same scans (best of several repeats, one core).
+
 Run: .venv/bin/python benchmarks/sensor_network.py [--steps 1500] [--seed 987]
 """
 
@@ -14,16 +19,15 @@ import time
 
 import numpy as np
 
-from cogmap_env.harness.sensor_data import generate_samples
+from cogmap_env.harness.sensor_data import HIDDEN, generate_samples
 from cogmap_env.mapping.local_grid import LocalGrid
 from cogmap_env.mapping.sensor_models import cone_model
 from cogmap_env.mapping.sensor_network import (
     cross_entropy,
     load_default,
+    load_grid_network,
     roc_auc,
 )
-from cogmap_env.metric.network_model import network_sensor_model
-from cogmap_env.metric.occupancy import ConeModel, OccupancyGrid, update_grid
 
 WORLDS = ["generated:rooms", "generated:obstacles", "generated:maze"]
 
@@ -45,28 +49,42 @@ def main() -> None:
     p.add_argument("--steps", type=int, default=1500, help="env steps per held-out world")
     p.add_argument("--seed", type=int, default=987)
     args = p.parse_args()
-    net = load_default()
-    x, y = generate_samples(WORLDS, args.steps, args.seed)
-    p_net, p_cone = net.predict(x), cone_model(*x.T.astype(np.float64))
-    print(f"held-out cells: {len(y)} (balanced) from {len(WORLDS)} unseen worlds")
-    print(
-        f"cross-entropy: network {cross_entropy(p_net, y):.4f}  cone {cross_entropy(p_cone, y):.4f}"
-    )
-    print(f"ROC-AUC:       network {roc_auc(p_net, y):.4f}  cone {roc_auc(p_cone, y):.4f}")
-
+    grid_net = load_grid_network()
+    one_reading = load_grid_network()
+    one_reading.gain = 1.0
+    models = {"grid network": one_reading, "first network": load_default(), "cone": cone_model}
+    xs, ys = [], []
+    for i, policy in enumerate(("paper", "random")):
+        x, y = generate_samples(WORLDS, args.steps, args.seed + i, labels="visible", policy=policy)
+        xs.append(x)
+        ys.append(y)
+    x, y = np.vstack(xs), np.concatenate(ys)
+    known = y != HIDDEN
+    print(f"held-out cells: {len(y)} from {2 * len(WORLDS)} unseen worlds ({known.sum()} seen)")
+    for name, model in models.items():
+        prob = np.asarray(model(*x.T.astype(np.float64)))
+        q = np.clip(prob[~known], 1e-7, 1 - 1e-7)
+        print(
+            f"{name:<14} cross-entropy {cross_entropy(prob[known], y[known]):.4f}  "
+            f"ROC-AUC {roc_auc(prob[known], y[known]):.4f}  "
+            f"hidden |log-odds| {np.mean(np.abs(np.log(q / (1 - q)))):.3f}"
+        )
     rng = np.random.default_rng(0)
-    ranges = rng.uniform(0.3, 3.0, 16)
-    pose = np.array([0.0, 0.0, 0.3])
-    for name, model in (("network", net), ("cone", cone_model)):
-        grid = LocalGrid(model)
-        us = best_time(lambda g=grid: g.update(ranges, pose)) * 1e6
-        print(f"LocalGrid update ({name}): {us:.1f} us")
-    us = best_time(lambda: net.predict(grid.inputs)) * 1e6
-    print(f"  of which network predict (196 cells): {us:.1f} us")
-    for name, model in (("network", network_sensor_model()), ("cone", ConeModel())):
-        occ = OccupancyGrid.centred((0.0, 0.0), 6.0)
-        us = best_time(lambda m=model, o=occ: update_grid(o, pose, ranges, m)) * 1e6
-        print(f"metric-map update, one robot ({name}): {us:.1f} us")
+    poses = [np.array([0.01 * k, 0.0, 0.3 + 0.02 * k]) for k in range(50)]
+    scans = [(rng.uniform(0.3, 3.0, 16), pose) for pose in poses]
+    grids = {"network": LocalGrid(grid_net), "first network": LocalGrid(models["first network"]),
+             "cone": LocalGrid(cone_model)}  # fmt: skip
+    best = dict.fromkeys(grids, np.inf)
+    for _ in range(5):
+        for name, grid in grids.items():
+
+            def run(g=grid) -> None:
+                for ranges, pose in scans:
+                    g.update(ranges, pose)
+
+            best[name] = min(best[name], best_time(run, repeats=1, number=20) / len(scans))
+    for name, t in best.items():
+        print(f"LocalGrid update ({name}): {t * 1e6:.1f} us")
 
 
 if __name__ == "__main__":

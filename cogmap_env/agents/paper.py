@@ -48,7 +48,7 @@ from cogmap_env.agents.reactive import (
     heading_error,
     keep_off_flanks,
 )
-from cogmap_env.mapping.cognitive_map import CognitiveMap
+from cogmap_env.mapping.cognitive_map import SENSOR_MODELS, CognitiveMap
 from cogmap_env.mapping.corners import extract_corner_map
 from cogmap_env.mapping.topological_graph import shortest_path, waypoints
 from cogmap_env.observation import POSE, SONAR, TURN_RATE
@@ -153,9 +153,10 @@ class PaperConfig:
     stuck_steps: int = 40
     stuck_distance: float = 0.05
     spin_steps: int = 150
-    #: Inverse sonar model of each robot's local grid (`CognitiveMap.sensor_model`):
-    #: "cone" (`mapping.sensor_models.cone_model`) or "network" (the paper's neural
-    #: interpretation, `mapping.sensor_network.network_model`).
+    #: Inverse sonar model of each robot's local grid, a name of
+    #: `mapping.cognitive_map.SENSOR_MODELS`: "cone" (`mapping.sensor_models.cone_model`),
+    #: "network" (the paper's neural interpretation, `sensor_network.load_grid_network`) or
+    #: "solid_network" (the first network, for comparison).
     sensor_model: str = "cone"
     #: Steps the map's remembered points may hold the robot still before the safety
     #: filter counts them `map_slack` m farther away, for `map_relaxed_steps`.
@@ -752,6 +753,10 @@ class PaperAgent(ControllerTeam):
 
     def __init__(self, config: PaperConfig | None = None) -> None:
         self.config = cfg = config or PaperConfig()
+        if cfg.sensor_model not in SENSOR_MODELS:
+            raise ValueError(
+                f"sensor_model must be one of {SENSOR_MODELS}, got {cfg.sensor_model!r:.60}"
+            )
         self.sharing = MapSharing(
             cfg.share_maps, cfg.share_every, cfg.merge_every, cfg.meet_range, cfg.visit_cell
         )

@@ -16,9 +16,12 @@ Targets (``labels``): "solid" is the cell's true occupancy, whatever the sonar c
 "visible" is what the local grid's eq. (1) needs from one reading: the true occupancy of a
 cell in the line of sight of its nearest sonar (no solid on the straight line from the
 transducer to where that line enters the cell), and 0.5 (no information) for a cell hidden
-behind something solid. With "solid", a network learns that cells behind an echo are
-usually solid (inside a wall or an obstacle) and eq. (1) adds that prior again at every
-step of 100 ms, which thickens every wall by its own far side.
+behind something solid, and for a solid cell whose nearest sonar returned no echo: that
+sonar did not sense it (specular loss). With "solid", a network learns that cells behind an
+echo are usually solid (inside a wall or an obstacle) and eq. (1) adds that prior again at
+every step of 100 ms, which thickens every wall by its own far side. Without the no-echo
+rule, a network learns that a no-echo reading beside a short one is often a wall seen at a
+grazing angle and marks occupied the doorways the robot drives past.
 """
 
 from __future__ import annotations
@@ -30,7 +33,7 @@ import numpy as np
 from cogmap_env.agents.random_walk import RandomWalk
 from cogmap_env.mapping.local_grid import LocalGrid
 from cogmap_env.mapping.sensor_models import sensor_inputs
-from cogmap_env.mapping.sensor_network import _inside
+from cogmap_env.mapping.sensor_network import NO_ECHO_AT, _inside
 from cogmap_env.observation import SONAR
 from cogmap_env.robot import FOOTPRINT, SONAR_POSES
 from cogmap_env.worlds.world import World
@@ -74,10 +77,15 @@ def _nearest_sonar(x: float, y: float, theta: float, d: float) -> int:
 
 
 def visible_targets(
-    world: World, pose: np.ndarray, solid: np.ndarray, lines: tuple[np.ndarray, np.ndarray]
+    world: World,
+    pose: np.ndarray,
+    solid: np.ndarray,
+    lines: tuple[np.ndarray, np.ndarray],
+    s1: np.ndarray | None = None,
 ) -> np.ndarray:
     """Targets (N,) float32 of the cells at true ``pose`` (x, y m, theta rad): ``solid``
-    (N,) bool where the cell is in its sonar's line of sight, HIDDEN where not.
+    (N,) bool where the cell is in its sonar's line of sight, HIDDEN where not, and HIDDEN
+    for a solid cell whose nearest sonar's reading ``s1`` (N,) m is a no-echo reading.
 
     ``lines``: :func:`sight_lines` of the same cells."""
     pts, owner = lines
@@ -86,6 +94,8 @@ def visible_targets(
     wy = pose[1] + s * pts[:, 0] + c * pts[:, 1]
     blocked = np.zeros(len(solid), bool)
     blocked[owner[world.solid_at(wx, wy)]] = True
+    if s1 is not None:
+        blocked |= solid & (np.asarray(s1) >= NO_ECHO_AT)
     return np.where(blocked, HIDDEN, solid.astype(np.float32)).astype(np.float32)
 
 
@@ -141,7 +151,8 @@ def world_samples(
         xs.append(sensor_inputs(obs["robot_0"][SONAR], CELLS))
         solid = truth_world.solid_at(wx, wy)
         if lines is not None:
-            solid = visible_targets(truth_world, np.array([x, y, th]), solid, lines)
+            pose = np.array([x, y, th])
+            solid = visible_targets(truth_world, pose, solid, lines, xs[-1][:, 0])
         ys.append(solid)
     env.close()
     dtype = np.uint8 if lines is None else np.float32

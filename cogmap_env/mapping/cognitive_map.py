@@ -28,17 +28,21 @@ from cogmap_env.robot import SONAR_POSES
 __all__ = ["CognitiveMap", "corner_graph_from_points", "named_sensor_model"]
 
 #: Names of the local grid's sensor models (:func:`named_sensor_model`).
-SENSOR_MODELS = ("cone", "network")
+SENSOR_MODELS = ("network", "cone", "solid_network")
 
 
 def named_sensor_model(name: str) -> CellModel:
-    """The local-grid sensor model called ``name``: "cone" (:func:`cone_model`) or
-    "network" (the paper's neural interpretation, shipped weights)."""
+    """The local-grid sensor model called ``name``: "network" (the paper's neural
+    interpretation trained for the local grid, `sensor_network.load_grid_network`), "cone"
+    (:func:`cone_model`) or "solid_network" (the first shipped network,
+    `sensor_network.load_default`, kept for comparison)."""
+    from cogmap_env.mapping.sensor_network import load_default, load_grid_network
+
     if name == "cone":
         return cone_model
     if name == "network":
-        from cogmap_env.mapping.sensor_network import load_default
-
+        return load_grid_network()
+    if name == "solid_network":
         return load_default()
     raise ValueError(f"unknown sensor model {name!r}; choose one of {SENSOR_MODELS}")
 

@@ -69,6 +69,14 @@ def _bayes_step(logodds, p, clamp):
 
 
 @numba.njit(cache=True)
+def _evidence_step(logodds, evidence, clamp):
+    """In-place eq. (1) (prior 0.5) from the readings' log-odds ``evidence``, saturated at
+    +/-clamp."""
+    for i in range(logodds.shape[0]):
+        logodds[i] = min(clamp, max(-clamp, logodds[i] + evidence[i]))
+
+
+@numba.njit(cache=True)
 def _resample(grid, old, new, res):
     """Previous grid (anchor ``old``) read at the cell centres of anchor ``new``; 0 outside."""
     n = grid.shape[0]
@@ -94,8 +102,9 @@ def _resample(grid, old, new, res):
 class LocalGrid:
     """Robot-centred log-odds grid (``logodds`` [iy, ix] in the anchor frame, x forward).
 
-    ``sensor_model``: callable (s1, s2, theta, d) -> P (default: :func:`cone_model`).
-    ``clamp``: log-odds saturation so that cells can change their mind.
+    ``sensor_model``: callable (s1, s2, theta, d) -> P (default: :func:`cone_model`); one
+    with a ``log_odds(inputs (N, 4)) -> (N,)`` method (a SensorNetwork) gives the log-odds
+    straight. ``clamp``: log-odds saturation so that cells can change their mind.
     """
 
     def __init__(
@@ -160,6 +169,10 @@ class LocalGrid:
         _cells_and_inputs(
             self.anchor, pose, self.cell_xy, ranges, *SONAR_GEOMETRY, self._world, self._robot, inp
         )
+        log_odds = getattr(self.sensor_model, "log_odds", None)
+        if log_odds is not None:
+            _evidence_step(self.logodds.reshape(-1), log_odds(inp), self.clamp)
+            return
         p = np.asarray(self.sensor_model(inp[:, 0], inp[:, 1], inp[:, 2], inp[:, 3]), np.float64)
         _bayes_step(self.logodds.reshape(-1), p, self.clamp)
 

@@ -31,6 +31,13 @@ from cogmap_env.robot import SONAR_MAX_RANGE, SONAR_MIN_RANGE
 #: cross-entropy 0.59 instead of 0.49.)
 INPUT_LOW = np.array([SONAR_MIN_RANGE, SONAR_MIN_RANGE, -0.8, 0.0])
 INPUT_HIGH = np.array([1.0, 1.0, 0.8, 0.8])
+#: With a no-echo code (SensorNetwork.no_echo), echo readings are clipped to FAR_ECHO m
+#: ("free up to the cell" for every cell of the local grid) and a no-echo reading enters as
+#: GRID_NO_ECHO m, apart from them (a wall lost to specular reflection gives no echo); the
+#: input bounds of such a network.
+FAR_ECHO = 1.0
+GRID_NO_ECHO = 1.2
+GRID_INPUT_HIGH = np.array([GRID_NO_ECHO, GRID_NO_ECHO, 0.8, 0.8])
 
 
 def _sigmoid(z: np.ndarray) -> np.ndarray:
@@ -53,8 +60,11 @@ class SensorNetwork:
     """Weights ``w1`` (H, 4), ``b1`` (H,), ``w2`` (H,), ``b2`` (scalar) and input bounds
     ``low``/``high`` (4,) in the units of (s1 m, s2 m, theta rad, d m).
 
-    ``no_echo``: the value (m) a no-echo reading (>= NO_ECHO_AT) of s1 or s2 enters as, before
-    the scaling (None: as it is, clipped to ``high`` like any far echo)."""
+    ``no_echo``: the value (m, above FAR_ECHO) a no-echo reading (>= NO_ECHO_AT) of s1 or s2
+    enters as before the scaling, the echo readings being clipped to FAR_ECHO (None: every
+    reading as it is, clipped to ``high`` by the scaling). ``gain``: the log-odds
+    the network gives are multiplied by it (P = sigmoid(gain * z)); below 1 it discounts a
+    reading that eq. (1) fuses with the next one, 100 ms later and mostly the same."""
 
     w1: np.ndarray
     b1: np.ndarray
@@ -63,19 +73,32 @@ class SensorNetwork:
     low: np.ndarray
     high: np.ndarray
     no_echo: float | None = None
+    gain: float = 1.0
 
     def normalise(self, inputs: np.ndarray) -> np.ndarray:
         """Inputs (N, 4) scaled to [0, 1] (clipped)."""
         x = np.array(inputs, dtype=np.float64, ndmin=2)
         if self.no_echo is not None:
-            x[:, :2] = np.where(x[:, :2] >= NO_ECHO_AT, self.no_echo, x[:, :2])
+            s = x[:, :2]
+            x[:, :2] = np.where(s >= NO_ECHO_AT, self.no_echo, np.minimum(s, FAR_ECHO))
         x = (x - self.low) / (self.high - self.low)
         return np.clip(x, 0.0, 1.0)
 
     def predict(self, inputs: np.ndarray) -> np.ndarray:
         """P(occupied) (N,) for raw inputs (N, 4) = (s1, s2, theta, d)."""
         h = _sigmoid(self.normalise(inputs) @ self.w1.T + self.b1)
-        return _sigmoid(h @ self.w2 + self.b2)
+        return _sigmoid(self.gain * (h @ self.w2 + self.b2))
+
+    def log_odds(self, inputs: np.ndarray) -> np.ndarray:
+        """Log-odds of occupancy (N,), gain included, for raw inputs (N, 4) = (s1 m, s2 m,
+        theta rad, d m), by the compiled forward pass (what LocalGrid adds by eq. (1))."""
+        x = np.ascontiguousarray(inputs, dtype=np.float64).reshape(-1, 4)
+        out = np.empty(x.shape[0])
+        _forward(
+            x, self.w1, self.b1, self.w2, float(self.b2), self.low, self.high,
+            np.inf if self.no_echo is None else float(self.no_echo), float(self.gain), out,
+        )  # fmt: skip
+        return out
 
     def __call__(
         self, s1: np.ndarray, s2: np.ndarray, theta: np.ndarray, d: np.ndarray
@@ -83,29 +106,26 @@ class SensorNetwork:
         """The network as a sensor model (see sensor_models.CellModel): P(occupied) of
         equal-shape (s1 m, s2 m, theta rad, d m) arrays, by the compiled forward pass."""
         d = np.asarray(d, dtype=np.float64)
-        out = np.empty(d.shape)
-        flat = [np.ascontiguousarray(v, dtype=np.float64).reshape(-1) for v in (s1, s2, theta)]
-        _forward(
-            *flat, d.reshape(-1), self.w1, self.b1, self.w2, float(self.b2), self.low,
-            self.high, np.inf if self.no_echo is None else float(self.no_echo), out.reshape(-1),
-        )  # fmt: skip
-        return out
+        x = np.column_stack([np.ravel(v) for v in (s1, s2, theta, d)])
+        return _sigmoid(self.log_odds(x)).reshape(d.shape)
 
     def save(self, path: str | Path) -> None:
-        """Write the weights and input bounds to an .npz file (``no_echo`` as nan when
-        None)."""
+        """Write the weights, input bounds, ``no_echo`` (nan when None) and ``gain`` to an
+        .npz file."""
         np.savez(
             path, w1=self.w1, b1=self.b1, w2=self.w2, b2=np.array(self.b2),
             low=self.low, high=self.high,
             no_echo=np.array(np.nan if self.no_echo is None else self.no_echo),
+            gain=np.array(float(self.gain)),
         )  # fmt: skip
 
     @classmethod
     def load(cls, path: str | Path) -> SensorNetwork:
         """Read a network written by :meth:`save` (no pickles; a file without ``no_echo``
-        codes no-echo readings like far echoes)."""
+        codes no-echo readings like far echoes, one without ``gain`` has gain 1)."""
         with np.load(path, allow_pickle=False) as z:
             no_echo = float(z["no_echo"]) if "no_echo" in z.files else np.nan
+            gain = float(z["gain"]) if "gain" in z.files else 1.0
             keys = ("w1", "b1", "w2", "low", "high")
             arr = {k: np.ascontiguousarray(z[k], np.float64) for k in keys}
             return cls(
@@ -116,34 +136,47 @@ class SensorNetwork:
                 arr["low"],
                 arr["high"],
                 None if np.isnan(no_echo) else no_echo,
+                gain,
             )
 
 
-@numba.njit(cache=True)
-def _forward(s1, s2, theta, d, w1, b1, w2, b2, low, high, no_echo, out):
-    """P(occupied) of each cell: the network's forward pass on raw inputs (see normalise);
-    no-echo readings (>= NO_ECHO_AT) enter as ``no_echo`` unless it is inf."""
+#: The compiled forward pass reads the logistic function of the hidden units from a table:
+#: LOGISTIC_POINTS + 1 values over [-LOGISTIC_SPAN, LOGISTIC_SPAN], linearly interpolated
+#: (within 2e-5 of it; saturated beyond), which costs less than an exp per unit and cell.
+LOGISTIC_SPAN = 16.0
+LOGISTIC_POINTS = 2048
+_LOGISTIC = _sigmoid(np.linspace(-LOGISTIC_SPAN, LOGISTIC_SPAN, LOGISTIC_POINTS + 1))
+
+
+@numba.njit(cache=True, fastmath=True)
+def _forward(x, w1, b1, w2, b2, low, high, no_echo, gain, out):
+    """Log-odds ``gain * z`` of each row of raw inputs ``x`` (N, 4) (see normalise);
+    no-echo readings (>= NO_ECHO_AT) enter as ``no_echo``, the others clipped to FAR_ECHO,
+    unless ``no_echo`` is inf."""
     n_h = w1.shape[0]
-    x = np.empty(4)
-    for i in range(d.shape[0]):
-        x[0] = s1[i]
-        x[1] = s2[i]
-        x[2] = theta[i]
-        x[3] = d[i]
-        if no_echo < np.inf:
-            for m in range(2):
-                if x[m] >= SONAR_MAX_RANGE - 1e-6:
-                    x[m] = no_echo
+    lut = _LOGISTIC
+    top = lut.shape[0] - 1
+    per_unit = top / (2.0 * LOGISTIC_SPAN)
+    v = np.empty(4)
+    for i in range(x.shape[0]):
         for m in range(4):
-            v = (x[m] - low[m]) / (high[m] - low[m])
-            x[m] = min(1.0, max(0.0, v))
+            u = x[i, m]
+            if m < 2 and no_echo < np.inf:
+                u = no_echo if u >= SONAR_MAX_RANGE - 1e-6 else min(u, FAR_ECHO)
+            v[m] = min(1.0, max(0.0, (u - low[m]) / (high[m] - low[m])))
         z = b2
         for j in range(n_h):
-            a = b1[j]
-            for m in range(4):
-                a += w1[j, m] * x[m]
-            z += w2[j] / (1.0 + np.exp(-a))
-        out[i] = 1.0 / (1.0 + np.exp(-z))
+            a = b1[j] + w1[j, 0] * v[0] + w1[j, 1] * v[1] + w1[j, 2] * v[2] + w1[j, 3] * v[3]
+            t = (a + LOGISTIC_SPAN) * per_unit
+            if t <= 0.0:
+                h = lut[0]
+            elif t >= top:
+                h = lut[top]
+            else:
+                k = int(t)
+                h = lut[k] + (t - k) * (lut[k + 1] - lut[k])
+            z += w2[j] * h
+        out[i] = gain * z
 
 
 @numba.njit(cache=True)
@@ -218,9 +251,7 @@ def train(
     inputs' min and max). ``no_echo``: see :class:`SensorNetwork`. Weight decay applies to
     weights, not biases; all parameters are clipped to ``+/-clip``.
     """
-    x_raw = np.array(inputs, dtype=np.float64)
-    if no_echo is not None:
-        x_raw[:, :2] = np.where(x_raw[:, :2] >= NO_ECHO_AT, no_echo, x_raw[:, :2])
+    x_raw = np.asarray(inputs, dtype=np.float64)
     y = np.asarray(labels, dtype=np.float64)
     lo = x_raw.min(axis=0) if low is None else np.asarray(low, dtype=np.float64)
     hi = x_raw.max(axis=0) if high is None else np.asarray(high, dtype=np.float64)
@@ -233,9 +264,9 @@ def train(
         0.0,
         lo,
         hi,
+        no_echo,
     )
     b2 = np.array([rng.uniform(-init, init)])
-    net.no_echo = no_echo
     order = np.array([rng.permutation(len(y)) for _ in range(epochs)]).reshape(epochs, len(y))
     x = net.normalise(x_raw)
     _sgd(x, y, order, net.w1, net.b1, net.w2, b2, lr, momentum, decay, clip, batch_size)
@@ -256,12 +287,26 @@ def roc_auc(scores: np.ndarray, labels: np.ndarray) -> float:
     return float((ranks[y].sum() - n_pos * (n_pos + 1) / 2) / (n_pos * n_neg))
 
 
-def load_default() -> SensorNetwork:
-    """The network shipped with the package (``cogmap_env/data/sensor_network.npz``, trained
-    by ``baselines/train_sensor_network.py``); usable as a LocalGrid/CognitiveMap sensor
-    model: ``CognitiveMap(sensor_model=load_default())``."""
-    with resources.as_file(resources.files("cogmap_env") / "data" / "sensor_network.npz") as p:
+def _shipped(name: str) -> SensorNetwork:
+    with resources.as_file(resources.files("cogmap_env") / "data" / name) as p:
         return SensorNetwork.load(p)
+
+
+def load_default() -> SensorNetwork:
+    """The first network shipped with the package (``cogmap_env/data/sensor_network.npz``:
+    targets the cells' true occupancy, behind the echo included; the paper's SGD settings;
+    no-echo readings as far echoes), the model of the env's
+    `cogmap_env.metric.network_model`. For the local grid see :func:`load_grid_network`."""
+    return _shipped("sensor_network.npz")
+
+
+def load_grid_network() -> SensorNetwork:
+    """The local-grid network shipped with the package
+    (``cogmap_env/data/grid_sensor_network.npz``, trained by
+    ``baselines/train_sensor_network.py`` with its defaults: line-of-sight targets, no-echo
+    readings coded apart, log-odds gain for eq. (1)): the paper agent's and CognitiveMap's
+    ``"network"`` sensor model."""
+    return _shipped("grid_sensor_network.npz")
 
 
 def _inside(xy: np.ndarray, poly: np.ndarray) -> np.ndarray:
