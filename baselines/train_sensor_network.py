@@ -11,7 +11,10 @@ their own input value; the paper's SGD (logistic units, cross-entropy, online up
 with momentum 0.9, no weight decay and a loose weight cap, since the paper's cap of 1.75 on
 inputs scaled to [0, 1] cannot draw the echo's 0.1 m edge. ``--gain`` scales the log-odds
 the network gives (fused by eq. (1) every 100 ms, successive readings are far from
-independent). Compared with the classic cone model on the held-out cells: cross-entropy
+independent). Each world's cells are balanced: every occupied cell, 1.4 times as many free
+ones (a reading's log-odds shift by -0.34 toward free: fewer false edge points where a
+neighbour's echo arcs across a doorway) and 1.7 times as many hidden ones.
+Compared with the classic cone model on the held-out cells: cross-entropy
 (nats) and ROC-AUC on the visible cells, mean |log-odds| on the hidden ones (0 is right).
 
     python baselines/train_sensor_network.py --seed 0 --out cogmap_env/data/grid_sensor_network.npz
@@ -65,6 +68,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--sonar", default="pioneer", help="sonar preset of the env")
     p.add_argument("--labels", default="visible", choices=["visible", "solid"])
     p.add_argument("--policies", default="paper,random", help="drivers, each in every world")
+    p.add_argument("--free-share", type=float, default=1.4, help="free cells per occupied")
+    p.add_argument("--hidden-share", type=float, default=1.7, help="hidden cells per occupied")
     p.add_argument("--hidden", type=int, default=12, help="logistic hidden units")
     p.add_argument("--epochs", type=int, default=20)
     p.add_argument("--lr", type=float, default=0.02)
@@ -80,7 +85,7 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument(
         "--no-echo", type=_optional, default=GRID_NO_ECHO, help="input value (m) of no echo"
     )
-    p.add_argument("--gain", type=float, default=0.5, help="log-odds scale of the output")
+    p.add_argument("--gain", type=float, default=0.7, help="log-odds scale of the output")
     p.add_argument("--out", type=Path, default=Path("runs/grid_sensor_network.npz"))
     args = p.parse_args(argv)
     if args.paper_settings:
@@ -114,7 +119,8 @@ def samples(worlds: list[str], seed: int, args: argparse.Namespace) -> tuple[np.
     for i, seed_i in enumerate(np.random.SeedSequence(seed).generate_state(len(policies))):
         x, y = generate_samples(
             worlds, args.steps, int(seed_i), args.sonar, args.every,
-            labels=args.labels, policy=policies[i],
+            labels=args.labels, policy=policies[i], hidden_share=args.hidden_share,
+            free_share=args.free_share,
         )  # fmt: skip
         xs.append(x)
         ys.append(y)

@@ -1,6 +1,7 @@
 """The paper agent with each local-grid sensor model (printed, not asserted).
 
-Per episode (2 robots, same world, seed and start poses for every model): the env's
+Per episode (2 robots, same world, seed and start poses for every model; the built-in
+worlds with reset seeds 0 .. --env-seeds - 1, the generated ones with reset seed 0): the env's
 ``coverage`` and ``map_coverage`` at the end, the median error (m) of the final maps' convex
 corners to the nearest true corner (maps placed by the true start poses), and the cost (us)
 of one local-grid update on the episode's own scans (best of 5 passes over the first 300
@@ -85,14 +86,20 @@ def update_costs(models: list[str], scans: list[tuple[np.ndarray, np.ndarray]]) 
 
 
 def episode(
-    world: str, world_seed: int | None, model: str, steps: int, models: list[str], n: int = 2
+    world: str,
+    world_seed: int | None,
+    model: str,
+    steps: int,
+    models: list[str],
+    n: int = 2,
+    env_seed: int = 0,
 ) -> dict:
     """One paper-agent episode with the local-grid sensor model ``model``; its update cost
     is timed against the other ``models`` on the same scans."""
     env = cogmap_env.parallel_env(world=world, world_seed=world_seed, n_robots=n, max_cycles=steps)
     team = make_team(model)
-    obs, infos = env.reset(seed=0)
-    team.reset(0)
+    obs, infos = env.reset(seed=env_seed)
+    team.reset(env_seed)
     scans: list[tuple[np.ndarray, np.ndarray]] = []
     t0 = time.perf_counter()
     while env.agents:
@@ -105,13 +112,15 @@ def episode(
     row = {
         "world": world,
         "seed": world_seed,
+        "env_seed": env_seed,
         "model": model,
         "coverage": float(m["coverage"]),
         "map_coverage": float(m["map_coverage"]),
         "corner_m": corner_error(env.unwrapped, team),
-        "us_update": update_costs(sorted(set(models) | {model}), scans)[model],
+        "us_all": update_costs(sorted(set(models) | {model}), scans),
         "episode_s": seconds,
     }
+    row["us_update"] = row["us_all"][model]
     env.close()
     return row
 
@@ -157,27 +166,31 @@ def main() -> None:
     ap.add_argument("--families", default=",".join(["built-in", *FAMILIES]))
     ap.add_argument("--json", default=None, help="also append each row to this file")
     ap.add_argument("--also-time", default="cone", help="models timed, not run, with each")
+    ap.add_argument(
+        "--env-seeds", type=int, default=1, help="reset seeds 0.. of the built-in worlds"
+    )
     args = ap.parse_args()
     fams = args.families.split(",")
-    cases: list[tuple[str, int | None]] = []
+    cases: list[tuple[str, int | None, int]] = []
     if "built-in" in fams:
-        cases += [(w, None) for w in BUILT_IN]
+        cases += [(w, None, e) for w in BUILT_IN for e in range(args.env_seeds)]
     for fam in FAMILIES:
         if fam in fams:
             seeds = range(args.first_seed, args.first_seed + args.world_seeds)
-            cases += [(fam, s) for s in seeds]
+            cases += [(fam, s, 0) for s in seeds]
     rows = []
     print(f"{'world':<22}{'ws':>3} {'model':<9}{'coverage':>9}{'map_cov':>9}{'corner m':>9}"
           f"{'us/upd':>8}{'s':>6}")  # fmt: skip
-    for world, ws in cases:
+    for world, ws, env_seed in cases:
         for model in args.models.split(","):
             timed = args.models.split(",") + [m for m in args.also_time.split(",") if m]
-            r = episode(world, ws, model, args.steps, timed)
+            r = episode(world, ws, model, args.steps, timed, env_seed=env_seed)
             rows.append(r)
             print(
-                f"{world:<22}{'' if ws is None else ws:>3} {model:<9}{r['coverage']:9.3f}"
+                f"{world:<22}{env_seed if ws is None else ws:>3} {model:<9}{r['coverage']:9.3f}"
                 f"{r['map_coverage']:9.3f}{r['corner_m']:9.3f}{r['us_update']:8.1f}"
-                f"{r['episode_s']:6.1f}",
+                f"{r['episode_s']:6.1f}  timed with: "
+                + " ".join(f"{k.split('/')[-1]} {v:.1f}" for k, v in r["us_all"].items()),
                 flush=True,
             )
             if args.json:

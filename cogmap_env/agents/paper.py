@@ -154,10 +154,10 @@ class PaperConfig:
     stuck_distance: float = 0.05
     spin_steps: int = 150
     #: Inverse sonar model of each robot's local grid, a name of
-    #: `mapping.cognitive_map.SENSOR_MODELS`: "cone" (`mapping.sensor_models.cone_model`),
-    #: "network" (the paper's neural interpretation, `sensor_network.load_grid_network`) or
+    #: `mapping.cognitive_map.SENSOR_MODELS`: "network" (the paper's neural interpretation,
+    #: `sensor_network.load_grid_network`), "cone" (`mapping.sensor_models.cone_model`) or
     #: "solid_network" (the first network, for comparison).
-    sensor_model: str = "cone"
+    sensor_model: str = "network"
     #: Steps the map's remembered points may hold the robot still before the safety
     #: filter counts them `map_slack` m farther away, for `map_relaxed_steps`.
     map_block_steps: int = 12

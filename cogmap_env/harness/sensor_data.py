@@ -113,11 +113,12 @@ def world_samples(
     for ``labels="solid"``, float32 0 / 0.5 / 1 for "visible" (see the module docstring).
 
     One robot, random start (from ``seed``), ``steps`` env steps of a ``policy`` ("random":
-    the random walk; "paper": the paper agent, which drives along boundaries), a record
+    the random walk; "paper": the paper agent mapping with the cone model, which drives
+    along boundaries), a record
     every ``every`` steps. ``world_seed`` builds generated worlds.
     """
     import cogmap_env
-    from cogmap_env.agents.paper import PaperAgent
+    from cogmap_env.agents.paper import PaperAgent, PaperConfig
 
     if labels not in ("solid", "visible"):
         raise ValueError(f"labels must be 'solid' or 'visible', got {labels!r}")
@@ -131,7 +132,9 @@ def world_samples(
         world_seed=world_seed,
         random_starts=True,
     )
-    team = {"random": RandomWalk, "paper": PaperAgent}[policy]()
+    # the paper agent maps with the cone model here: the data never depend on a network
+    drivers = {"random": RandomWalk, "paper": lambda: PaperAgent(PaperConfig(sensor_model="cone"))}
+    team = drivers[policy]()
     obs, infos = env.reset(seed=seed)
     team.reset(seed)
     base = env.unwrapped
@@ -161,12 +164,14 @@ def world_samples(
     return np.vstack(xs).astype(np.float32), np.concatenate(ys).astype(dtype)
 
 
-def _balanced(labels: np.ndarray, rng: np.random.Generator, hidden: float = 1.0) -> np.ndarray:
-    """Sorted indices keeping every occupied sample and as many free ones, and of the hidden
-    ones (target HIDDEN) ``hidden`` times as many, drawn at random."""
+def _balanced(
+    labels: np.ndarray, rng: np.random.Generator, hidden: float = 1.0, free: float = 1.0
+) -> np.ndarray:
+    """Sorted indices keeping every occupied sample, ``free`` times as many free ones and
+    ``hidden`` times as many hidden ones (target HIDDEN), drawn at random."""
     occ = np.flatnonzero(labels == 1)
     keep = [occ]
-    for value, share in ((0, 1.0), (HIDDEN, hidden)):
+    for value, share in ((0, free), (HIDDEN, hidden)):
         idx = np.flatnonzero(labels == value)
         n = int(round(share * len(occ)))
         keep.append(rng.choice(idx, size=n, replace=False) if len(idx) > n else idx)
@@ -184,6 +189,7 @@ def generate_samples(
     labels: str = "solid",
     policy: str = "random",
     hidden_share: float = 1.0,
+    free_share: float = 1.0,
 ) -> tuple[np.ndarray, ...]:
     """Samples from several worlds: inputs (M, 4) float32, labels (M,) uint8.
 
@@ -201,6 +207,8 @@ def generate_samples(
             of sight, 0.5 behind something solid).
         policy: the robot's driver, "random" or "paper" (see :func:`world_samples`).
         hidden_share: with ``balance``, hidden cells kept per occupied cell ("visible").
+        free_share: with ``balance``, free cells kept per occupied cell (above 1, every
+            reading's log-odds shift by -log(free_share) toward free).
     """
     seeds = np.random.SeedSequence(seed).generate_state(2 * len(worlds) + 1)
     rng = np.random.default_rng(int(seeds[-1]))
@@ -211,7 +219,7 @@ def generate_samples(
             labels, policy,
         )  # fmt: skip
         if balance:
-            keep = _balanced(y, rng, hidden_share)
+            keep = _balanced(y, rng, hidden_share, free_share)
             x, y = x[keep], y[keep]
         xs.append(x)
         ys.append(y)
