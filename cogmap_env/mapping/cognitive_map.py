@@ -51,10 +51,11 @@ class CognitiveMap:
     """The cognitive map of one robot.
 
     ``sensor_model``: inverse sonar model of the local grid (a callable or a name of
-    :data:`SENSOR_MODELS`; default the paper's neural interpretation, "network"); ``epsilon``: cells with
-    P(occupied) > 1 - epsilon are edge points; ``p_clear``: local cells below it erase edge
-    points; ``fit_every``: steps between line/corner/partition rebuilds; ``min_hits``:
-    observations an edge point needs; ``line_resolution``: raster (m) of the line search.
+    :data:`SENSOR_MODELS`; default the paper's neural interpretation, "network");
+    ``epsilon``: cells with P(occupied) > 1 - epsilon are edge points; ``p_clear``: local
+    cells below it erase edge points; ``fit_every``: steps between line/corner/partition
+    rebuilds; ``min_hits``: observations an edge point needs; ``line_resolution``: raster
+    (m) of the line search.
     """
 
     def __init__(

@@ -27,7 +27,9 @@ BOX = (1.0, 2.0, 3.0, 4.0)
 def _run(heading0: float):
     poses = box_loop(BOX, clearance=0.6, heading0=heading0, laps=1.4)
     odom = to_frame(poses, poses[0])  # ideal odometry, starting at (0, 0, 0)
-    cmap = CognitiveMap()
+    # the cone model: the line / corner pipeline under an idealised sonar the network (trained
+    # on the Pioneer sonar, cells whose centre is solid: faces 5 cm deep) never saw
+    cmap = CognitiveMap(sensor_model="cone")
     for pose, o in zip(poses, odom):
         cmap.update(ideal_sonar(pose, np.array([BOX])), o)
     x0, y0, x1, y1 = BOX

@@ -17,15 +17,16 @@ BOX_CORNERS = np.array([[3.0, 3.0], [5.0, 3.0], [5.0, 5.0], [3.0, 5.0]])
 START = np.array([3.5, 2.0, np.pi / 2])
 
 
-def _circle_box(sonar: str, steps: int = 1400) -> np.ndarray:
-    """Corner-graph positions (K, 2) in the world after ``steps`` (about two loops)."""
+def _circle_box(sonar: str, steps: int = 1400, sensor_model: str = "network") -> np.ndarray:
+    """Corner-graph positions (K, 2) in the world after ``steps`` (about two loops), the local
+    grid reading the sonar with ``sensor_model``."""
     env = cogmap_env.parallel_env(
         world=World.from_dict(WORLD), n_robots=1, sonar=sonar, odometry="none", max_cycles=steps
     )
     obs, infos = env.reset(seed=0, options={"start_poses": [START]})
     policy = WallFollower(side="left")
     policy.reset(0)
-    cmap = CognitiveMap()
+    cmap = CognitiveMap(sensor_model=sensor_model)
     for _ in range(steps):
         obs, _, _, _, infos = env.step(policy.act(obs, infos))
         o = obs["robot_0"]
@@ -44,7 +45,9 @@ def _errors(found: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def test_ideal_sonar_corners_within_10cm():
-    found = _circle_box("ideal")
+    # the cone model: the network learnt the Pioneer sonar, whose cells at a face are the
+    # ones whose centre is solid (5 cm deep); under the ideal sonar its box is 1.9 m wide
+    found = _circle_box("ideal", sensor_model="cone")
     assert len(found) == 4
     per_truth, per_found = _errors(found)
     assert per_truth.max() < 0.10 and per_found.max() < 0.10, per_truth
