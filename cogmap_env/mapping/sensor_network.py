@@ -3,14 +3,17 @@
 
 Inputs are scaled to [0, 1] by per-input ``low``/``high`` bounds (stored with the weights);
 one layer of logistic hidden units, one logistic output; trained by stochastic gradient
-descent on the cross-entropy with the paper's settings: initial weights uniform in
-+/-0.001, learning rate 0.01, momentum 0.01, weight decay 0.001, weights clipped to
-magnitude 1.75. Weights are saved to / loaded from .npz without pickles.
+descent on the cross-entropy, by default with the paper's settings: initial weights uniform
+in +/-0.001, learning rate 0.01, momentum 0.01, weight decay 0.001, weights clipped to
+magnitude 1.75 (the local-grid network, :func:`load_grid_network`, is trained with looser
+ones: `baselines/train_sensor_network.py`). Weights are saved to / loaded from .npz without
+pickles.
 
 A network may code the no-echo reading apart (``no_echo``): a reading of the sonar's maximum
 range (nothing echoed, possibly a wall lost to specular reflection) enters as ``no_echo`` m
-instead of being clipped like a far echo. As a sensor model (``__call__``) the forward pass is
-compiled (numba) for the 196 cells of one local-grid update.
+instead of being clipped like a far echo, and may scale its log-odds (``gain``). As a sensor
+model (``__call__``, ``log_odds``) the forward pass is compiled (numba) for the 196 cells of
+one local-grid update, the hidden units' logistic function read from a table.
 """
 
 from __future__ import annotations
