@@ -10,8 +10,9 @@ pose (``env.unwrapped.robot_poses()``), lies in something solid (``world.solid_a
 
 Cells whose centre lies inside the robot's footprint are left out. With ``balance`` the free
 cells of each world are subsampled to as many as its occupied cells (``free_share`` times
-as many): a model trained on a 50/50 prior gives P(occupied | reading) whose log-odds is the reading's likelihood ratio, which
-is what eq. (1) adds with the prior 0.5. Everything is deterministic given ``seed``.
+as many): a model trained on a 50/50 prior gives P(occupied | reading) whose log-odds is
+the reading's likelihood ratio, which is what eq. (1) adds with the prior 0.5. Everything is
+deterministic given ``seed``.
 
 Targets (``labels``): "solid" is the cell's true occupancy, whatever the sonar could sense.
 "visible" is what the local grid's eq. (1) needs from one reading: the true occupancy of a
