@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from cogmap_env.mapping.local_grid import LocalGrid
-from cogmap_env.mapping.sensor_models import cone_model, sensor_inputs
+from cogmap_env.mapping.sensor_models import nearest_cone_cell_model as cone_model
+from cogmap_env.mapping.sensor_models import sensor_inputs
 from cogmap_env.mapping.sensor_network import SensorNetwork, cross_entropy, train
 from tests.mapping.test_mapping_sonar_sim import ideal_sonar
 
