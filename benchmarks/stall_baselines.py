@@ -3,9 +3,10 @@
 Worlds: the issue-17 worlds (`tests/agents/stall_worlds.py`: open hall, pillar hall, two rooms, ring
 corridor, cluttered room), generated worlds of each family and, with ``--bundled``, the
 bundled maps. Per policy and world family: mean net coverage at the end, wall collisions,
-distance (m), the longest stretch of steps without a new coverage maximum (``stall``) and
-the share of episodes with a stall over 1,000 steps; for the paper agent the worst heading
-error of any robot's estimate after step 500 (deg).
+distance (m), the env's ``stalled`` (the longest stretch of steps without a new coverage
+maximum) and the share of episodes with a stall over 1,000 steps, ``map_coverage`` (the
+free-labelled share, nothing subtracted); for the paper agent the worst heading error of any
+robot's estimate after step 500 (deg).
 
 Run: .venv/bin/python benchmarks/stall_baselines.py [--steps 3000] [--seeds 0 1]
      [--policies paper,frontier,wall,random] [--world-seeds 2] [--bundled] [--workers 1]
@@ -24,22 +25,10 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 import cogmap_env
-from cogmap_env.agents import make_policy
+from cogmap_env.agents import make_policy, needs_start_poses, obs_mode_of
 from tests.agents.stall_worlds import WORLDS
 
 FAMILIES = ("rooms", "obstacles", "maze")
-
-
-def longest_stall(series: list[float], eps: float = 1e-4) -> int:
-    """Steps of the longest stretch with no new coverage maximum (by more than `eps`)."""
-    best, run, top = 0, 0, -math.inf
-    for c in series:
-        if c > top + eps:
-            top, run = c, 0
-        else:
-            run += 1
-            best = max(best, run)
-    return best
 
 
 def episode(job: tuple) -> dict:
@@ -50,11 +39,18 @@ def episode(job: tuple) -> dict:
         spec, ws = world.split("#")[0], int(world.split("#")[1])
     else:
         spec, ws = world, None
-    env = cogmap_env.parallel_env(world=spec, world_seed=ws, n_robots=robots, max_cycles=steps)
     policy = make_policy(policy_name)
+    env = cogmap_env.parallel_env(
+        world=spec,
+        world_seed=ws,
+        n_robots=robots,
+        max_cycles=steps,
+        obs_mode=obs_mode_of(policy),
+        share_start_poses=needs_start_poses(policy),
+    )
     obs, infos = env.reset(seed=seed)
     policy.reset(seed)
-    cov, head_err, info = [], 0.0, {}
+    head_err, info = 0.0, {}
     starts = np.array(env.unwrapped.start_poses)
     t = 0
     while env.agents:
@@ -62,7 +58,6 @@ def episode(job: tuple) -> dict:
         obs, _, _, _, infos = env.step(actions)
         t += 1
         info = next(iter(infos.values()))
-        cov.append(float(info["coverage"]))
         if policy_name == "paper" and t > 500 and t % 10 == 0:
             truth = env.unwrapped.robot_poses()
             for i, a in enumerate(env.unwrapped.possible_agents):
@@ -76,9 +71,10 @@ def episode(job: tuple) -> dict:
         "family": family,
         "seed": seed,
         "coverage": float(ep["coverage"]),
+        "map_coverage": float(ep["map_coverage"]),
         "collisions": float(ep.get("wall_collisions", ep["collisions"])),
         "distance": float(ep["distance"]),
-        "stall": longest_stall(cov),
+        "stall": int(ep["stalled"]),
         "heading": head_err,
     }
 
@@ -116,10 +112,12 @@ def main() -> None:
         for r in rows:
             print(
                 f"{r['policy']:<9}{r['world']:<24}{r['seed']:>3}{r['coverage']:>7.3f}"
+                f"{r['map_coverage']:>7.3f}"
                 f"{r['collisions']:>5.0f}{r['distance']:>7.1f}{r['stall']:>6}{r['heading']:>6.1f}"
             )
     print(
-        f"{'policy':<9}{'family':<16}{'n':>3}{'cov':>7}{'coll':>6}{'dist':>7}{'stall':>7}"
+        f"{'policy':<9}{'family':<16}{'n':>3}{'cov':>7}{'mapcov':>7}{'coll':>6}{'dist':>7}"
+        f"{'stall':>7}"
         f"{'>1000':>7}{'head':>6}"
     )
     for p in args.policies.split(","):
@@ -130,6 +128,7 @@ def main() -> None:
             print(
                 f"{p:<9}{fam:<16}{len(sel):>3}"
                 f"{np.mean([r['coverage'] for r in sel]):>7.3f}"
+                f"{np.mean([r['map_coverage'] for r in sel]):>7.3f}"
                 f"{np.mean([r['collisions'] for r in sel]):>6.2f}"
                 f"{np.mean([r['distance'] for r in sel]):>7.1f}"
                 f"{np.mean([r['stall'] for r in sel]):>7.0f}"

@@ -28,6 +28,9 @@ from cogmap_env.worlds.world import START_CLEARANCE, World, WorldError
 MAP_RESOLUTION = 0.1
 #: Steps between two trail points kept for rendering.
 TRAIL_EVERY = 5
+#: A step gains coverage when the net coverage (share of the reachable free cells) exceeds
+#: its best so far in the episode by more than this; ``stalled`` counts steps without a gain.
+STALL_EPSILON = 1e-4
 
 #: Bound on odometry position estimates in the observation (m).
 ODOM_POSITION_LIMIT = 500.0
@@ -130,7 +133,8 @@ class CogMapEnv(ParallelEnv, EzPickle):
     ``start_pose`` with ``share_start_poses``. The last step of an episode adds
     ``"cogmap_episode"`` (`cogmap_env.info_keys.EPISODE_INFO`), the `episode_metrics` dict
     (obstacle_recall, false_free, wrong_free_area, accuracy, steps_to_50/90, map_coverage,
-    overlap, ...); it is not called "episode", the
+    overlap, stalled: steps of the longest stretch without a coverage gain, ...); it is not
+    called "episode", the
     key of Gymnasium's and SB3's episode-statistics wrappers.
 
     Args:
@@ -384,6 +388,10 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self._poses = poses
         self._ranges = self.sonar.read(poses, self._rng)
         self.mapper.update(self.odometry.estimate, self._ranges, poses, self.sonar.sight)
+        # the longest stall: best net coverage so far, steps since it rose, longest such run
+        self._stall_top = self.mapper.coverage
+        self._stall_run = 0
+        self._stall_longest = 0
         return self._observations(), self._infos()
 
     def _start_poses(self, requested: Any) -> np.ndarray:
@@ -427,6 +435,12 @@ class CogMapEnv(ParallelEnv, EzPickle):
         self.num_cycles += 1
         coverage = mapper.coverage
         self._coverage_series.append(coverage)
+        if coverage > self._stall_top + STALL_EPSILON:
+            self._stall_top, self._stall_run = coverage, 0
+        else:
+            self._stall_run += 1
+            if self._stall_run > self._stall_longest:
+                self._stall_longest = self._stall_run
         collisions = physics.collisions.tolist()
         new_collisions = [c - s for c, s in zip(collisions, self._collisions_seen, strict=True)]
         values = self.reward_config.rewards(gains.tolist(), new_collisions)
@@ -560,7 +574,9 @@ class CogMapEnv(ParallelEnv, EzPickle):
         reachable free cells labelled free, seen or not and nothing subtracted: what
         coverage was before 0.2), explored, accuracy, acceptance_index, steps_to_50,
         steps_to_90 (None if not reached), overlap, collisions, wall_collisions, distance
-        (m), steps, and the topological merge report (``merge_*``) when a merger runs.
+        (m), steps, stalled (steps of the longest stretch so far, the current one included, in
+        which net coverage never exceeded its earlier best, from the reset on, by more than
+        `STALL_EPSILON`), and the topological merge report (``merge_*``) when a merger runs.
         """
         m = self.mapper
         labels = m.merged_map().labels()
@@ -579,6 +595,7 @@ class CogMapEnv(ParallelEnv, EzPickle):
         summary["wall_collisions"] = int(self.physics.wall_collisions.sum())
         summary["distance"] = float(self.distance.sum())
         summary["steps"] = self.num_cycles
+        summary["stalled"] = self._stall_longest
         summary.update(self._merge_report)
         return summary
 

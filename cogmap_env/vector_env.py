@@ -35,6 +35,7 @@ from pymunk._chipmunk_cffi import lib as _cp
 from cogmap_env import robot
 from cogmap_env.env import (
     _COMMAND_SCALE,
+    STALL_EPSILON,
     CogMapEnv,
     _add_distance,
     _check_int,
@@ -184,6 +185,10 @@ class CogMapVectorEnv:
         self._origins = np.zeros((m, 2))
         self._hist_cap = np.zeros(m, dtype=np.int64)
         self._coverage_hist = np.zeros((m, min(self.max_cycles, 1024)))
+        # `CogMapEnv`'s longest-stall state per world: best coverage, current and longest run
+        self._stall_top = np.zeros(m)
+        self._stall_run = np.zeros(m, dtype=np.int64)
+        self._stall_longest = np.zeros(m, dtype=np.int64)
         per_step = (3 * n if self._odom_noisy else 0) + (16 * n if self._sonar_noisy else 0)
         self._block = np.zeros((m, DRAW_BLOCK, per_step))
         self._block_used = np.full(m, DRAW_BLOCK, dtype=np.int64)
@@ -263,6 +268,9 @@ class CogMapVectorEnv:
         self._sight[rows] = env.sonar.sight
         self._seen[rows] = env._collisions_seen
         self._steps[k] = mp.steps
+        self._stall_top[k] = env._stall_top
+        self._stall_run[k] = env._stall_run
+        self._stall_longest[k] = env._stall_longest
         self._explored_free[k] = mp._explored_free
         self._n_free[k] = mp._n_free
         self._origins[k] = mp._merged.origin
@@ -289,6 +297,9 @@ class CogMapVectorEnv:
         mp._explored_free = int(self._explored_free[k])
         env.num_cycles = t - 1
         env._coverage_series = self._coverage_hist[k, : t - 1].tolist()
+        env._stall_top = float(self._stall_top[k])
+        env._stall_run = int(self._stall_run[k])
+        env._stall_longest = int(self._stall_longest[k])
         env._collisions_seen = self._seen[rows].tolist()
         env._poses = self._poses[rows].copy()
         env._ranges = self._ranges[rows].copy()
@@ -443,6 +454,7 @@ class CogMapVectorEnv:
         idle = active is not self._all and not active.all()
         live = np.flatnonzero(active) if idle else self._world_index
         self._coverage_hist[live, cycles[live] - 1] = coverage[live]
+        self._update_stalls(coverage, live)
         collisions = self._wall + self._robot
         new = collisions - self._seen
         self._seen = collisions
@@ -470,6 +482,15 @@ class CogMapVectorEnv:
         if len(done):
             self._autoreset(done.tolist(), obs, infos)
         return obs, rewards, terminated, truncated, infos
+
+    def _update_stalls(self, coverage: np.ndarray, live: np.ndarray) -> None:
+        """`CogMapEnv.step`'s stall count for the worlds `live` (indices), coverage (M,)."""
+        c = coverage[live]
+        gain = c > self._stall_top[live] + STALL_EPSILON
+        self._stall_top[live] = np.where(gain, c, self._stall_top[live])
+        run = np.where(gain, 0, self._stall_run[live] + 1)
+        self._stall_run[live] = run
+        self._stall_longest[live] = np.maximum(self._stall_longest[live], run)
 
     def _step_physics(self, targets: np.ndarray, active: np.ndarray) -> np.ndarray:
         """`Physics.step` then `Physics.poses` of every active world, in one loop: the same

@@ -45,8 +45,11 @@ COLUMNS = [
     "merge_accepted",
     "collisions",
     "distance",
+    "stalled",
     "agent_ms_per_step",
 ]
+#: Steps without a coverage gain beyond which an episode counts as stalled (issue 17).
+STALL_LIMIT = 1000
 #: Columns averaged in the Markdown table.
 TABLE_COLUMNS = [
     *[f"coverage_at_{s}" for s in COVERAGE_STEPS],
@@ -58,6 +61,8 @@ TABLE_COLUMNS = [
     "merge_accepted",
     "collisions",
     "distance",
+    "stalled",
+    "stalled_over_1000",
 ]
 
 
@@ -209,6 +214,7 @@ def run_job(job: Job) -> tuple[dict[str, Any], list[float], Any]:
     row["merge_accepted"] = m.get("merge_accepted")
     row["collisions"] = m.get("collisions")
     row["distance"] = m.get("distance")
+    row["stalled"] = m.get("stalled")
     row["agent_ms_per_step"] = 1000.0 * result.agent_seconds / max(result.steps, 1)
     from cogmap_env.map_figure import MapFigureParts
 
@@ -232,10 +238,21 @@ def _mean(values: list[Any]) -> str:
     return f"{statistics.fmean(nums):.3g}"
 
 
+def _derived(row: dict[str, Any], column: str) -> Any:
+    """A table cell's value for one row: a CSV column, or ``stalled_over_1000`` (1.0 when the
+    episode's longest stall exceeds `STALL_LIMIT` steps: its mean is the share of episodes)."""
+    if column == "stalled_over_1000":
+        stalled = row.get("stalled")
+        return None if stalled is None or stalled == "" else float(float(stalled) > STALL_LIMIT)
+    return row[column]
+
+
 def markdown_table(rows: list[dict[str, Any]]) -> str:
     """Means per (policy, robots) over all worlds and episodes, as a Markdown table.
 
     A "(k/n)" suffix means only k of n episodes had a value (e.g. reached 90 % coverage).
+    ``stalled`` is the mean longest stall (steps), ``stalled_over_1000`` the share of
+    episodes whose longest stall exceeded 1,000 steps.
     """
     groups: dict[tuple[str, int], list[dict]] = defaultdict(list)
     for r in rows:
@@ -243,7 +260,8 @@ def markdown_table(rows: list[dict[str, Any]]) -> str:
     head = ["policy", "robots", "episodes", *TABLE_COLUMNS]
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for (policy, n), rs in sorted(groups.items()):
-        cells = [policy, str(n), str(len(rs))] + [_mean([r[c] for r in rs]) for c in TABLE_COLUMNS]
+        means = [_mean([_derived(r, c) for r in rs]) for c in TABLE_COLUMNS]
+        cells = [policy, str(n), str(len(rs)), *means]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 

@@ -41,6 +41,7 @@ LOGGED_METRICS = (
     "collisions",
     "wall_collisions",
     "distance",
+    "stalled",
 )
 #: Name the env is registered under in Ray's registry.
 ENV_NAME = "cogmap_env_parallel"

@@ -14,7 +14,7 @@ from tqdm import tqdm
 from cogmap_env.info_keys import EPISODE_INFO
 
 #: End-of-episode metrics logged to TensorBoard (keys of the env's "cogmap_episode" info).
-EPISODE_KEYS = ("coverage", "coverage_area", "accuracy", "collisions", "distance")
+EPISODE_KEYS = ("coverage", "coverage_area", "accuracy", "collisions", "distance", "stalled")
 
 
 class StopAt(BaseCallback):

@@ -38,8 +38,10 @@ def test_eval_command_writes_csv_and_table(tmp_path, capsys):
         r["seed"] for r in rows if r["policy"] == "wall"
     }
     assert all(0.0 <= float(r["coverage"]) <= 1.0 and r["steps"] == "40" for r in rows)
+    assert all(0 <= int(r["stalled"]) <= 40 for r in rows)  # the episode's longest stall
     table = (out / "results.md").read_text()
     assert table.splitlines()[0].startswith("| policy | robots | episodes | coverage_at_500")
+    assert table.splitlines()[0].endswith("| stalled | stalled_over_1000 |")
     assert "| random | 1 | 2 |" in table and "| wall | 2 | 2 |" in table
     assert (out / "coverage.png").stat().st_size > 0
     assert "results.csv" in capsys.readouterr().out
