@@ -172,6 +172,11 @@ class FrontierConfig:
     noecho_floor: float = -1.5
     #: Steps of wandering toward open space when frontiers remain but none is reachable.
     wander_steps: int = 10
+    #: After this many plans in a row found no reachable frontier (a sonar map whose doors
+    #: are closed by echo arcs), wander like the random walk: a random heading held for
+    #: `long_wander` steps (range, drawn), then plan again.
+    failed_plans: int = 10
+    long_wander: tuple[int, int] = (20, 80)
 
 
 @dataclass
@@ -188,6 +193,7 @@ class _Robot:
     wander: int = 0
     wander_heading: float = 0.0
     finished: bool = False
+    failed: int = 0
     history: list[np.ndarray] = field(default_factory=list)
     excluded: list[np.ndarray] = field(default_factory=list)
     safety: SafetyFilter = field(default_factory=SafetyFilter)
@@ -255,7 +261,9 @@ class Frontier:
 
     # ------------------------------------------------------------------ policy API
     def reset(self, seed: int | None = None) -> None:
-        """Forget maps, goals and frames (the agent is deterministic; `seed` is unused)."""
+        """Forget maps, goals and frames; `seed` seeds the long wanders' random headings
+        (None: seed 0, so the agent stays deterministic)."""
+        self._rng = np.random.default_rng(0 if seed is None else seed)
         self._robots: dict[str, _Robot] = {}
         self._transforms: dict[str, np.ndarray] = {}
         self._manual = False
@@ -430,10 +438,16 @@ class Frontier:
                 # frontiers left but none to go to: wander to open space, retry old goals
                 r.finished = not len(cells)
                 if not r.finished:
+                    r.failed += 1
                     r.wander = cfg.wander_steps
                     r.wander_heading = math.nan
+                    if r.failed >= cfg.failed_plans:
+                        lo, hi = cfg.long_wander
+                        r.wander = int(self._rng.integers(lo, hi + 1))
+                        r.wander_heading = float(r.pose[2] + self._rng.uniform(-math.pi, math.pi))
                     r.excluded.clear()
                 continue
+            r.failed = 0
             idx = np.flatnonzero(ok)
             d2 = np.sum((centres[idx] - centroid[cluster[idx]]) ** 2, axis=1)
             order = idx[np.lexsort((d2, cluster[idx]))]

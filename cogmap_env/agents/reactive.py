@@ -355,6 +355,12 @@ class SafetyFilter:
     would be, for good: the robot then takes the moving command nearest the wanted one
     (the wanted one first) that gives up at most `slack` m of clearance and keeps
     `min_clearance` m; failing that, the candidate that keeps the most clearance.
+
+    Standing still is often the safe candidate nearest a command that keeps pressing into a
+    wall (a turn toward a box beside the robot), and a caller that repeats it would be held
+    for good: after `hold_steps` steps in a row held still against a command to move, the
+    nearest safe candidate that moves is taken instead (turning away, backing off), until
+    the wanted command is safe again.
     """
 
     def __init__(
@@ -364,9 +370,13 @@ class SafetyFilter:
         margin: float = 0.1,
         slack: float = 0.03,
         min_clearance: float = 0.03,
+        hold_steps: int = 20,
     ) -> None:
         self.memory, self.margin = memory, margin
         self.slack, self.min_clearance = slack, min_clearance
+        self.hold_steps = hold_steps
+        self.held = 0  # steps in a row held still against a command to move
+        self.unstick = False  # held too long: moving candidates first until `wanted` is safe
         self.steps = max(1, int(round(horizon / robot.CONTROL_PERIOD)))
         self._ring = np.full((memory, 16, 2), np.nan)
         self._next = 0
@@ -384,6 +394,7 @@ class SafetyFilter:
     def reset(self) -> None:
         self._ring[:] = np.nan
         self._command = np.zeros(2)
+        self.held, self.unstick = 0, False
 
     def _observe(self, sonar: np.ndarray, pose: np.ndarray, extra: np.ndarray | None):
         """Store this scan's echoes (odometry frame) and return the remembered and `extra`
@@ -430,6 +441,7 @@ class SafetyFilter:
                 robot.TURN_ACCELERATION * robot.CONTROL_PERIOD,
             )
             first = _rollouts(pts, self._planes, (wanted * self._scale)[None], *limits)
+            self.unstick &= bool(first[0] < need)
             if first[0] < need:
                 cand = self._candidates
                 low = _rollouts(pts, self._planes, cand * self._scale, *limits)
@@ -441,6 +453,9 @@ class SafetyFilter:
                     else:
                         moving = (cand[:, 0] != 0.0) | (cand[:, 1] != 0.0)
                         safe = np.nonzero((low >= floor) & moving)[0]
+                if safe is not None and len(safe) and self.unstick:
+                    moving = safe[(cand[safe, 0] != 0.0) | (cand[safe, 1] != 0.0)]
+                    safe = moving if len(moving) else safe
                 if safe is None:
                     choice = wanted
                 elif len(safe):
@@ -450,6 +465,11 @@ class SafetyFilter:
                     choice = cand[int(np.argmax(low))]
         else:
             self.clearance = math.inf
+            self.unstick = False
+        still = choice[0] == 0.0 and choice[1] == 0.0
+        self.held = self.held + 1 if still and np.any(np.abs(wanted) > 0.05) else 0
+        if self.held >= self.hold_steps:
+            self.unstick, self.held = True, 0
         dt = robot.CONTROL_PERIOD
         target = choice * self._scale
         self._command = np.array(

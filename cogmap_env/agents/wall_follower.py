@@ -26,14 +26,17 @@ class WallFollowerController:
     Drives straight until it meets a wall, then follows it with `reactive.WallFollowing`;
     when the wall is lost it drives straight until it meets another.
 
-    A boundary followed all the way round (the robot comes back within `loop_close` m of a
+    A boundary followed all the way round (the robot comes back within `loop_close` m, plus
+    `loop_drift` m per m driven since, for odometry drift, of a
     point of its follow path at least `loop_length` m back, the loop enclosing 1 m^2 or
     more) is closed: a right-hand follower around a free-standing box, or two followers on
     one box, would circle it for the rest of the episode. After `leave_after` laps (more
     laps map the boundary again; the box-mapping tests circle a box about three times) the
     robot leaves it: it turns away from the boundary by 45-135 deg (drawn) and drives
     straight for at least `leave_length` m (or 200 steps), re-aiming at the most open
-    direction when blocked, before it takes up the next wall it meets.
+    direction when blocked, before it takes up the next wall it meets. A boundary it has
+    left is remembered (its follow path, `done_cell` m cells, odometry frame): following it
+    again for `retrace_length` m, the robot leaves it again at once.
     """
 
     def __init__(
@@ -45,6 +48,10 @@ class WallFollowerController:
         loop_length: float = 3.0,
         leave_length: float = 2.0,
         leave_after: int = 4,
+        leave_distance: float = 40.0,
+        done_cell: float = 0.5,
+        retrace_length: float = 3.0,
+        loop_drift: float = 0.02,
     ) -> None:
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -60,7 +67,15 @@ class WallFollowerController:
         self._leave: tuple[np.ndarray, float] | None = None  # (from where, heading)
         self._leave_steps = 0
         self.leave_after = leave_after
+        self.leave_distance = leave_distance
         self._laps = 0
+        self._followed = 0.0  # m driven along the current boundary
+        self._last: np.ndarray | None = None
+        self.done_cell, self.retrace_length = done_cell, retrace_length
+        self.loop_drift = loop_drift
+        self._done: set[tuple[int, int]] = set()  # cells of the boundaries left
+        self._trace: list[np.ndarray] = []  # follow path of the current boundary
+        self._retrace = 0.0  # m followed in a row on a boundary left before
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         sonar, pose = obs[SONAR], np.asarray(obs[POSE], dtype=np.float64)
@@ -79,14 +94,26 @@ class WallFollowerController:
             self.found = near or front_distance(sonar) < self.distance + 0.3
             if not self.found:
                 return self.safety.filter(sonar, pose, np.array([0.8, 0.0]))
-            self._path, self._arc, self._laps = [], [], 0
+            self._path, self._arc, self._laps, self._followed = [], [], 0, 0.0
+            self._last, self._trace, self._retrace = None, [], 0.0
         action, event = self.follower.step(sonar, pose)
         self.found = event != "lost"
+        if self._last is not None:
+            step = math.dist(self._last, pose[:2])
+            self._followed += step
+            self._retrace = self._retrace + step if self._on_done(pose) else 0.0
+        self._last = pose[:2].copy()
+        self._trace.append(self._last)
         if self._closed(pose):
             self._laps += 1
             self._path, self._arc = [], []
-        if self._laps >= self.leave_after:
-            self._laps = 0
+        if (
+            self._laps >= self.leave_after
+            or (self._laps and self._followed >= self.leave_distance)
+            or self._retrace >= self.retrace_length
+        ):
+            self._done.update(self._cell(p) for p in self._trace)
+            self._laps, self._followed, self._retrace, self._trace = 0, 0.0, 0.0, []
             away = 1.0 if self.side == "right" else -1.0  # a turn away from the boundary
             heading = float(pose[2]) + away * self.rng.uniform(math.pi / 4, 3 * math.pi / 4)
             self._leave = (pose[:2].copy(), heading)
@@ -95,6 +122,19 @@ class WallFollowerController:
             self.follower = WallFollowing(self.side, self.distance)
             action = self._drive(sonar, pose, heading)
         return self.safety.filter(sonar, pose, action)
+
+    def _cell(self, point: np.ndarray) -> tuple[int, int]:
+        return (
+            int(math.floor(point[0] / self.done_cell)),
+            int(math.floor(point[1] / self.done_cell)),
+        )
+
+    def _on_done(self, pose: np.ndarray) -> bool:
+        """Whether `pose` lies on (within one cell of) a boundary the robot has left."""
+        if not self._done:
+            return False
+        cx, cy = self._cell(pose)
+        return any((cx + i, cy + j) in self._done for i in (-1, 0, 1) for j in (-1, 0, 1))
 
     def _closed(self, pose: np.ndarray) -> bool:
         """Record the follow path; whether it has just come round to an earlier point."""
@@ -108,7 +148,9 @@ class WallFollowerController:
         if not back:
             return False
         p = np.asarray(self._path[: back[-1] + 1])
-        near = np.flatnonzero(np.hypot(p[:, 0] - here[0], p[:, 1] - here[1]) < self.loop_close)
+        # odometry drifts along the lap: the tolerance grows by `loop_drift` m per m driven
+        reach = self.loop_close + self.loop_drift * (length - np.asarray(self._arc[: len(p)]))
+        near = np.flatnonzero(np.hypot(p[:, 0] - here[0], p[:, 1] - here[1]) < reach)
         if not len(near):
             return False
         cycle = np.asarray(self._path[int(near[0]) :])
