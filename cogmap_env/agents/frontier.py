@@ -19,7 +19,9 @@ progress for `stuck_steps` backs off, turns and abandons its goal. With no front
 its map the robot stops; while frontiers remain but none is reachable (a corner start in an
 open hall, where the grid holds a few cells; goals abandoned as stuck), it wanders for
 `wander_steps` toward the sonars' most open direction, forgets the abandoned goals and plans
-again.
+again; after `failed_plans` such plans in a row (a room whose door the echo arcs closed in
+its map) it wanders like the random walk, a random heading (from the reset seed) held for
+`long_wander` steps.
 
 No-echo readings (mostly the open space of a hall, sometimes a specular miss) clear the
 middle of their cone out to `noecho_clear` m and may label it free, stopping at the first

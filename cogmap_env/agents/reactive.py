@@ -358,9 +358,10 @@ class SafetyFilter:
 
     Standing still is often the safe candidate nearest a command that keeps pressing into a
     wall (a turn toward a box beside the robot), and a caller that repeats it would be held
-    for good: after `hold_steps` steps in a row held still against a command to move, the
-    nearest safe candidate that moves is taken instead (turning away, backing off), until
-    the wanted command is safe again.
+    for good: after `hold_steps` steps in a row held still against a command to move, for
+    the next `unstick_steps` steps an unsafe command gets the safe candidate that moves and
+    keeps the most clearance (within 5 mm; of those, the nearest): the robot turns away or
+    backs off.
     """
 
     def __init__(
@@ -370,13 +371,15 @@ class SafetyFilter:
         margin: float = 0.1,
         slack: float = 0.03,
         min_clearance: float = 0.03,
-        hold_steps: int = 20,
+        hold_steps: int = 30,
+        unstick_steps: int = 10,
     ) -> None:
         self.memory, self.margin = memory, margin
         self.slack, self.min_clearance = slack, min_clearance
         self.hold_steps = hold_steps
         self.held = 0  # steps in a row held still against a command to move
-        self.unstick = False  # held too long: moving candidates first until `wanted` is safe
+        self.unstick_steps = unstick_steps
+        self.unstick = 0  # steps left of taking moving candidates first (held too long)
         self.steps = max(1, int(round(horizon / robot.CONTROL_PERIOD)))
         self._ring = np.full((memory, 16, 2), np.nan)
         self._next = 0
@@ -394,7 +397,7 @@ class SafetyFilter:
     def reset(self) -> None:
         self._ring[:] = np.nan
         self._command = np.zeros(2)
-        self.held, self.unstick = 0, False
+        self.held, self.unstick = 0, 0
 
     def _observe(self, sonar: np.ndarray, pose: np.ndarray, extra: np.ndarray | None):
         """Store this scan's echoes (odometry frame) and return the remembered and `extra`
@@ -441,7 +444,6 @@ class SafetyFilter:
                 robot.TURN_ACCELERATION * robot.CONTROL_PERIOD,
             )
             first = _rollouts(pts, self._planes, (wanted * self._scale)[None], *limits)
-            self.unstick &= bool(first[0] < need)
             if first[0] < need:
                 cand = self._candidates
                 low = _rollouts(pts, self._planes, cand * self._scale, *limits)
@@ -455,7 +457,8 @@ class SafetyFilter:
                         safe = np.nonzero((low >= floor) & moving)[0]
                 if safe is not None and len(safe) and self.unstick:
                     moving = safe[(cand[safe, 0] != 0.0) | (cand[safe, 1] != 0.0)]
-                    safe = moving if len(moving) else safe
+                    if len(moving):  # the moving one that keeps the most clearance
+                        safe = moving[low[moving] >= low[moving].max() - 0.005]
                 if safe is None:
                     choice = wanted
                 elif len(safe):
@@ -465,11 +468,11 @@ class SafetyFilter:
                     choice = cand[int(np.argmax(low))]
         else:
             self.clearance = math.inf
-            self.unstick = False
+        self.unstick = max(self.unstick - 1, 0)
         still = choice[0] == 0.0 and choice[1] == 0.0
         self.held = self.held + 1 if still and np.any(np.abs(wanted) > 0.05) else 0
         if self.held >= self.hold_steps:
-            self.unstick, self.held = True, 0
+            self.unstick, self.held = self.unstick_steps, 0
         dt = robot.CONTROL_PERIOD
         target = choice * self._scale
         self._command = np.array(

@@ -101,3 +101,16 @@ WORLDS = {
     "ring_corridor": ring_corridor,
     "cluttered_room": cluttered_room,
 }
+
+
+def box_beside_start() -> World:
+    """A 6 x 6 m room, a 2.5 x 0.5 m box along the right side of a robot facing +x: its
+    right sonars read about 0.15 m, so every turn to the right swings it toward the box."""
+    return World.from_dict(
+        {
+            "name": "box_beside_start",
+            "bounds": [0, 0, 6, 6],
+            "rectangles": [[0.5, 2.05, 3.0, 2.7]],
+            "starts": [[1.0, 3.0, 0.0], [4.5, 5.0, math.pi], [4.5, 1.0, math.pi]],
+        }
+    )

@@ -17,7 +17,9 @@ from cogmap_env.agents.frontier import Frontier
 from cogmap_env.agents.reactive import SafetyFilter
 from cogmap_env.agents.shield import Shield
 from cogmap_env.agents.wall_follower import WallFollowerController
+from cogmap_env.observation import POSE, SONAR
 from tests.agents.stall_worlds import (
+    box_beside_start,
     cluttered_room,
     open_hall,
     pillar_hall,
@@ -132,6 +134,38 @@ def test_shield_does_not_pin_a_policy_to_a_wall():
             start = env.unwrapped.distance[0]
     moved_late = env.unwrapped.distance[0] - start
     assert moved_late > 3.0
+
+
+def test_safety_filter_does_not_hold_a_robot_still_for_good():
+    # a command that keeps turning toward a box 0.15 m beside the robot (the frontier
+    # agent's wander did so for 2,400 steps in generated:rooms#1): standing still was the
+    # nearest safe candidate every step; 0.18 m driven in 600 steps before, 5.6 m now
+    env = cogmap_env.parallel_env(world=box_beside_start(), n_robots=1, max_cycles=600)
+    obs, _ = env.reset(seed=0)
+    f = SafetyFilter()
+    for _ in range(600):
+        o = obs["robot_0"]
+        obs, *_ = env.step({"robot_0": f.filter(o[SONAR], o[POSE], np.array([0.6, -0.55]))})
+    assert env.unwrapped.distance[0] > 2.0
+    assert env.unwrapped.physics.wall_collisions.sum() == 0
+
+
+def test_wall_followers_leave_the_walls_of_an_open_hall():
+    # stalled: each follower drove round the 64 m of hall walls for the whole episode
+    # (coverage 0.079 / 0.112 at 3,000 steps, seeds 0 / 1: no gain on the second lap);
+    # now a closed lap is left and so is a wall it left before (0.17 at seed 0)
+    env, result = _episode(open_hall(), make_policy("wall"), steps=3000)
+    assert result.metrics["coverage"] > 0.13
+
+
+def test_shielded_ppo_is_not_pinned_in_the_ring_corridor():
+    # the bundled PPO explorer drives into the corridor walls (about 290 collisions in 3,000
+    # steps); behind the shield it stood still (1.4 m driven, coverage 0.025), now the
+    # shield turns it away after 30 steps held (41 m, 0.22 at 3,000 steps, seed 0)
+    env, result = _episode(ring_corridor(), make_policy("ppo:bundled?shield=1"), steps=3000)
+    assert sum(_per_robot_distance(env)) > 15.0
+    assert result.metrics["coverage"] > 0.1
+    assert result.metrics["wall_collisions"] == 0
 
 
 @pytest.mark.slow
