@@ -358,7 +358,10 @@ class SafetyFilter:
 
     Standing still is often the safe candidate nearest a command that keeps pressing into a
     wall (a turn toward a box beside the robot), and a caller that repeats it would be held
-    for good: after `hold_steps` steps in a row held still against a command to move, for
+    for good. With `hold_steps` set (the collision `Shield` of learned policies sets 30; the
+    scripted agents have their own stuck recovery, and there it traded their stalls for
+    collisions: a wall follower's 2 in generated:rooms#0 became 37), after `hold_steps`
+    steps in a row held still against a command to move, for
     the next `unstick_steps` steps an unsafe command gets the safe candidate that moves and
     keeps the most clearance (within 5 mm; of those, the nearest): the robot turns away or
     backs off.
@@ -371,7 +374,7 @@ class SafetyFilter:
         margin: float = 0.1,
         slack: float = 0.03,
         min_clearance: float = 0.03,
-        hold_steps: int = 30,
+        hold_steps: int | None = None,
         unstick_steps: int = 10,
     ) -> None:
         self.memory, self.margin = memory, margin
@@ -471,7 +474,7 @@ class SafetyFilter:
         self.unstick = max(self.unstick - 1, 0)
         still = choice[0] == 0.0 and choice[1] == 0.0
         self.held = self.held + 1 if still and np.any(np.abs(wanted) > 0.05) else 0
-        if self.held >= self.hold_steps:
+        if self.hold_steps is not None and self.held >= self.hold_steps:
             self.unstick, self.held = self.unstick_steps, 0
         dt = robot.CONTROL_PERIOD
         target = choice * self._scale

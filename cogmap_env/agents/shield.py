@@ -22,11 +22,18 @@ def vector_of(observation: Any) -> np.ndarray:
     return np.asarray(observation, dtype=np.float64)
 
 
+#: Steps the shield may hold a robot still against its policy's command to move before it
+#: turns it away (`SafetyFilter.hold_steps`): a learned policy that keeps driving into a wall
+#: was otherwise held there for the rest of the episode.
+HOLD_STEPS = 30
+
+
 class Shield:
     """One `SafetyFilter` per agent, created on first use; `filter` replaces unsafe actions.
 
     Actions are fractions of full speed and turn rate in [-1, 1] (the env's action space);
-    a safe action is kept as it is, an unsafe one becomes the nearest safe candidate.
+    a safe action is kept as it is, an unsafe one becomes the nearest safe candidate; a
+    robot held still `HOLD_STEPS` steps in a row is turned away or backed off.
     """
 
     def __init__(self) -> None:
@@ -46,7 +53,9 @@ class Shield:
             wanted = np.asarray(action, dtype=np.float64)
             if wanted.shape != (2,) or not np.all(np.isfinite(wanted)):
                 raise ValueError(f"{agent}: action must be 2 finite numbers, got {action!r}")
-            f = self._filters.setdefault(agent, SafetyFilter())
+            f = self._filters.get(agent)
+            if f is None:
+                f = self._filters[agent] = SafetyFilter(hold_steps=HOLD_STEPS)
             obs = vector_of(observations[agent])
             safe = f.filter(obs[SONAR], obs[POSE], wanted)
             out[agent] = safe.astype(np.float32)

@@ -142,7 +142,7 @@ def test_safety_filter_does_not_hold_a_robot_still_for_good():
     # nearest safe candidate every step; 0.18 m driven in 600 steps before, 5.6 m now
     env = cogmap_env.parallel_env(world=box_beside_start(), n_robots=1, max_cycles=600)
     obs, _ = env.reset(seed=0)
-    f = SafetyFilter()
+    f = SafetyFilter(hold_steps=30)  # the shield's setting
     for _ in range(600):
         o = obs["robot_0"]
         obs, *_ = env.step({"robot_0": f.filter(o[SONAR], o[POSE], np.array([0.6, -0.55]))})
