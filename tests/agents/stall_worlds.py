@@ -114,3 +114,21 @@ def box_beside_start() -> World:
             "starts": [[1.0, 3.0, 0.0], [4.5, 5.0, math.pi], [4.5, 1.0, math.pi]],
         }
     )
+
+
+def narrow_doors() -> World:
+    """Three 5 x 6 m rooms in a row joined by 0.9 m doors (0.15 m walls), robots starting in
+    the left room: sonar echo arcs close such a door in a robot's own map."""
+    return World.from_dict(
+        {
+            "name": "narrow_doors",
+            "bounds": [0, 0, 15.3, 6],
+            "rectangles": [
+                [5.0, 0.0, 5.15, 2.55],
+                [5.0, 3.45, 5.15, 6.0],
+                [10.15, 0.0, 10.3, 3.5],
+                [10.15, 4.4, 10.3, 6.0],
+            ],
+            "starts": [[1.0, 1.0, 0.0], [1.0, 5.0, 0.0], [2.5, 3.0, math.pi / 2]],
+        }
+    )
