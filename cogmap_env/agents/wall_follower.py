@@ -31,10 +31,8 @@ class WallFollowerController:
     point of its follow path at least `loop_length` m back, the loop enclosing 1 m^2 or
     more) is closed: a right-hand follower around a free-standing box, or two followers on
     one box, would circle it for the rest of the episode. After `leave_after` laps (more
-    laps map the boundary again; the box-mapping tests circle a box about three times), or
-    after one lap of `leave_distance` m or more (the walls of an open hall, 64 m round: a
-    second lap adds nothing, its sonars see the open floor only out to 5 m), the robot
-    leaves it: it turns away from the boundary by 45-135 deg (drawn) and drives
+    laps map the boundary again; the box-mapping tests circle a box about three times) the
+    robot leaves it: it turns away from the boundary by 45-135 deg (drawn) and drives
     straight for at least `leave_length` m (or 200 steps), re-aiming at the most open
     direction when blocked, before it takes up the next wall it meets. A boundary it has
     left is remembered (its follow path, `done_cell` m cells, odometry frame): following it
