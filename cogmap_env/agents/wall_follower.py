@@ -69,7 +69,7 @@ class WallFollowerController:
         self.leave_after = leave_after
         self.leave_distance = leave_distance
         self._laps = 0
-        self._lap = 0.0  # length (m) of the last closed lap
+        self._followed = 0.0  # m driven along the current boundary
         self._last: np.ndarray | None = None
         self.done_cell, self.retrace_length = done_cell, retrace_length
         self.loop_drift = loop_drift
@@ -94,12 +94,13 @@ class WallFollowerController:
             self.found = near or front_distance(sonar) < self.distance + 0.3
             if not self.found:
                 return self.safety.filter(sonar, pose, np.array([0.8, 0.0]))
-            self._path, self._arc, self._laps, self._lap = [], [], 0, 0.0
+            self._path, self._arc, self._laps, self._followed = [], [], 0, 0.0
             self._last, self._trace, self._retrace = None, [], 0.0
         action, event = self.follower.step(sonar, pose)
         self.found = event != "lost"
         if self._last is not None:
             step = math.dist(self._last, pose[:2])
+            self._followed += step
             self._retrace = self._retrace + step if self._on_done(pose) else 0.0
         self._last = pose[:2].copy()
         self._trace.append(self._last)
@@ -108,11 +109,11 @@ class WallFollowerController:
             self._path, self._arc = [], []
         if (
             self._laps >= self.leave_after
-            or (self._laps and self._lap >= self.leave_distance)
+            or (self._laps and self._followed >= self.leave_distance)
             or self._retrace >= self.retrace_length
         ):
             self._done.update(self._cell(p) for p in self._trace)
-            self._laps, self._lap, self._retrace, self._trace = 0, 0.0, 0.0, []
+            self._laps, self._followed, self._retrace, self._trace = 0, 0.0, 0.0, []
             away = 1.0 if self.side == "right" else -1.0  # a turn away from the boundary
             heading = float(pose[2]) + away * self.rng.uniform(math.pi / 4, 3 * math.pi / 4)
             self._leave = (pose[:2].copy(), heading)
@@ -155,10 +156,7 @@ class WallFollowerController:
         cycle = np.asarray(self._path[int(near[0]) :])
         x, y = cycle[:, 0], cycle[:, 1]
         area = 0.5 * abs(float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y)))
-        if area < 1.0:
-            return False
-        self._lap = length - self._arc[int(near[0])]
-        return True
+        return area >= 1.0
 
     @staticmethod
     def _drive(sonar: np.ndarray, pose: np.ndarray, heading: float) -> np.ndarray:
