@@ -27,13 +27,16 @@ class WallFollowerController:
     when the wall is lost it drives straight until it meets another.
 
     A boundary followed all the way round (the robot comes back within `loop_close` m, plus
-    `loop_drift` m per m driven since, for odometry drift, of a
-    point of its follow path at least `loop_length` m back, the loop enclosing 1 m^2 or
-    more) is closed: a right-hand follower around a free-standing box, or two followers on
-    one box, would circle it for the rest of the episode. After `leave_after` laps (more
-    laps map the boundary again; the box-mapping tests circle a box about three times) the
-    robot leaves it: it turns away from the boundary by 45-135 deg (drawn) and drives
-    straight for at least `leave_length` m (or 200 steps), re-aiming at the most open
+    `loop_drift` m per m driven since for odometry drift, of a point of its follow path at
+    least `loop_length` m back, the loop enclosing 1 m^2 or more) is closed: a right-hand
+    follower around a free-standing box, or two followers on one box, would circle it for
+    the rest of the episode. After `leave_after` laps (more laps map the boundary again; the
+    box-mapping tests circle a box about three times), or once it has closed it and followed
+    it `leave_distance` m in all (the walls of an open hall, 64 m round: a second lap adds
+    nothing, its sonars see the open floor only out to 5 m; leaving rooms, corridors and
+    clutter sooner gained 0.05-0.07 coverage there, and cost a maze with false closures
+    0.03), the robot leaves it: it turns away from the boundary by 45-135 deg (drawn) and
+    drives straight for at least `leave_length` m (or 200 steps), re-aiming at the most open
     direction when blocked, before it takes up the next wall it meets. A boundary it has
     left is remembered (its follow path, `done_cell` m cells, odometry frame): following it
     again for `retrace_length` m, the robot leaves it again at once.

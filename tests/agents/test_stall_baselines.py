@@ -21,6 +21,7 @@ from cogmap_env.observation import POSE, SONAR
 from tests.agents.stall_worlds import (
     box_beside_start,
     cluttered_room,
+    narrow_doors,
     open_hall,
     pillar_hall,
     ring_corridor,
@@ -51,6 +52,15 @@ def test_frontier_leaves_a_corner_start_in_an_open_hall():
         env, result = _episode(world, Frontier())
         assert min(_per_robot_distance(env)) > 20.0, world.name
         assert result.metrics["coverage"] > 0.3, world.name
+
+
+def test_frontier_leaves_a_room_whose_doors_its_map_closed():
+    # stalled: echo arcs closed the 0.9 m doors in each robot's own grid, every frontier
+    # left (slivers along the walls) was unreachable, the robots wandered in the first room
+    # for good (coverage 0.132 / 0.151, seeds 0 / 1); after 10 failed plans in a row they
+    # now wander like the random walk and get through (0.323 / 0.323)
+    _, result = _episode(narrow_doors(), Frontier(), steps=3000)
+    assert result.metrics["coverage"] > 0.22
 
 
 def test_frontier_grid_does_not_clear_through_a_held_wall():
