@@ -21,7 +21,7 @@ open hall, where the grid holds a few cells; goals abandoned as stuck), it wande
 `wander_steps` toward the sonars' most open direction, forgets the abandoned goals and plans
 again; after `failed_plans` such plans in a row (a room whose door the echo arcs closed in
 its map) it wanders like the random walk, a random heading (from the reset seed) held for
-`long_wander` steps.
+`long_wander_min` to `long_wander_max` steps.
 
 No-echo readings (mostly the open space of a hall, sometimes a specular miss) clear the
 middle of their cone out to `noecho_clear` m and may label it free, stopping at the first
@@ -176,9 +176,10 @@ class FrontierConfig:
     wander_steps: int = 10
     #: After this many plans in a row found no reachable frontier (a sonar map whose doors
     #: are closed by echo arcs), wander like the random walk: a random heading held for
-    #: `long_wander` steps (range, drawn), then plan again.
+    #: `long_wander_min` to `long_wander_max` steps (drawn), then plan again.
     failed_plans: int = 10
-    long_wander: tuple[int, int] = (20, 80)
+    long_wander_min: int = 20
+    long_wander_max: int = 80
 
 
 @dataclass
@@ -444,8 +445,8 @@ class Frontier:
                     r.wander = cfg.wander_steps
                     r.wander_heading = math.nan
                     if r.failed >= cfg.failed_plans:
-                        lo, hi = cfg.long_wander
-                        r.wander = int(self._rng.integers(lo, hi + 1))
+                        lo, hi = cfg.long_wander_min, cfg.long_wander_max
+                        r.wander = int(self._rng.integers(lo, max(lo, hi) + 1))
                         r.wander_heading = float(r.pose[2] + self._rng.uniform(-math.pi, math.pi))
                     r.excluded.clear()
                 continue
