@@ -358,13 +358,13 @@ class SafetyFilter:
 
     Standing still is often the safe candidate nearest a command that keeps pressing into a
     wall (a turn toward a box beside the robot), and a caller that repeats it would be held
-    for good. With `hold_steps` set (the collision `Shield` of learned policies sets 30; the
-    scripted agents have their own stuck recovery, and there it traded their stalls for
-    collisions: a wall follower's 2 in generated:rooms#0 became 37), after `hold_steps`
-    steps in a row held still against a command to move, for
-    the next `unstick_steps` steps an unsafe command gets the safe candidate that moves and
-    keeps the most clearance (within 5 mm; of those, the nearest): the robot turns away or
-    backs off.
+    for good. With `hold_steps` set (steps of 100 ms; the collision `Shield` of learned
+    policies sets 30, the scripted agents leave it None: they recover from being stuck
+    themselves, and there it traded stalls for collisions, a wall follower's 2 in
+    generated:rooms#0 becoming 37), after `hold_steps` steps in a row held still against a
+    command to move, an unsafe command gets, for the next `unstick_steps` steps, the safe
+    candidate that moves and keeps the most clearance (within 5 mm; of those, the nearest):
+    the robot turns away or backs off.
     """
 
     def __init__(
