@@ -355,6 +355,16 @@ class SafetyFilter:
     would be, for good: the robot then takes the moving command nearest the wanted one
     (the wanted one first) that gives up at most `slack` m of clearance and keeps
     `min_clearance` m; failing that, the candidate that keeps the most clearance.
+
+    Standing still is often the safe candidate nearest a command that keeps pressing into a
+    wall (a turn toward a box beside the robot), and a caller that repeats it would be held
+    for good. With `hold_steps` set (steps of 100 ms; the collision `Shield` of learned
+    policies sets 30, the scripted agents leave it None: they recover from being stuck
+    themselves, and there it traded stalls for collisions, a wall follower's 2 in
+    generated:rooms#0 becoming 37), after `hold_steps` steps in a row held still against a
+    command to move, an unsafe command gets, for the next `unstick_steps` steps, the safe
+    candidate that moves and keeps the most clearance (within 5 mm; of those, the nearest):
+    the robot turns away or backs off.
     """
 
     def __init__(
@@ -364,9 +374,15 @@ class SafetyFilter:
         margin: float = 0.1,
         slack: float = 0.03,
         min_clearance: float = 0.03,
+        hold_steps: int | None = None,
+        unstick_steps: int = 10,
     ) -> None:
         self.memory, self.margin = memory, margin
         self.slack, self.min_clearance = slack, min_clearance
+        self.hold_steps = hold_steps
+        self.held = 0  # steps in a row held still against a command to move
+        self.unstick_steps = unstick_steps
+        self.unstick = 0  # steps left of taking moving candidates first (held too long)
         self.steps = max(1, int(round(horizon / robot.CONTROL_PERIOD)))
         self._ring = np.full((memory, 16, 2), np.nan)
         self._next = 0
@@ -384,6 +400,7 @@ class SafetyFilter:
     def reset(self) -> None:
         self._ring[:] = np.nan
         self._command = np.zeros(2)
+        self.held, self.unstick = 0, 0
 
     def _observe(self, sonar: np.ndarray, pose: np.ndarray, extra: np.ndarray | None):
         """Store this scan's echoes (odometry frame) and return the remembered and `extra`
@@ -441,6 +458,10 @@ class SafetyFilter:
                     else:
                         moving = (cand[:, 0] != 0.0) | (cand[:, 1] != 0.0)
                         safe = np.nonzero((low >= floor) & moving)[0]
+                if safe is not None and len(safe) and self.unstick:
+                    moving = safe[(cand[safe, 0] != 0.0) | (cand[safe, 1] != 0.0)]
+                    if len(moving):  # the moving one that keeps the most clearance
+                        safe = moving[low[moving] >= low[moving].max() - 0.005]
                 if safe is None:
                     choice = wanted
                 elif len(safe):
@@ -450,6 +471,11 @@ class SafetyFilter:
                     choice = cand[int(np.argmax(low))]
         else:
             self.clearance = math.inf
+        self.unstick = max(self.unstick - 1, 0)
+        still = choice[0] == 0.0 and choice[1] == 0.0
+        self.held = self.held + 1 if still and np.any(np.abs(wanted) > 0.05) else 0
+        if self.hold_steps is not None and self.held >= self.hold_steps:
+            self.unstick, self.held = self.unstick_steps, 0
         dt = robot.CONTROL_PERIOD
         target = choice * self._scale
         self._command = np.array(
