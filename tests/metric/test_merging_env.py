@@ -26,11 +26,12 @@ from cogmap_env.metric.robot_map_model import mapper_robot_maps
 from cogmap_env.metric.topological_merger import TopologicalMerger
 
 
-def run(world: str, policy: str, n_robots: int, cycles: int, **kwargs):
-    """One episode; returns the env (unwrapped) and the last step's episode info."""
+def run(world: str, policy: str, n_robots: int, cycles: int, starts=None, **kwargs):  # noqa: ANN001
+    """One episode (from `starts`, (N, 3) world poses, if given); returns the env
+    (unwrapped) and the last step's episode info."""
     env = cogmap_env.parallel_env(world=world, n_robots=n_robots, max_cycles=cycles, **kwargs)
     team = make_policy(policy)
-    obs, infos = env.reset(seed=0)
+    obs, infos = env.reset(seed=0, options=None if starts is None else {"start_poses": starts})
     team.reset(0)
     while env.agents:
         obs, _, _, _, infos = env.step(team.act(obs, infos))
@@ -53,7 +54,8 @@ def other_world_maps():
 @pytest.fixture(scope="module")
 def pioneer_maps():
     """Default Pioneer sonar, exact odometry, wall follower: grids rebuilt for merging."""
-    env, _ = run("generated:obstacles", "wall", 2, 2000, world_seed=0, odometry="none")
+    starts = [[4.65, 6.25, np.pi / 2], [11.35, 0.65, np.pi / 2]]
+    env, _ = run("generated:obstacles", "wall", 2, 2000, starts, world_seed=0, odometry="none")
     return env, mapper_robot_maps(env.mapper)
 
 
