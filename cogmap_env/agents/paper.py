@@ -157,8 +157,9 @@ class PaperConfig:
     #: `mapping.cognitive_map.SENSOR_MODELS`: "network" (the paper's neural interpretation,
     #: `sensor_network.load_grid_network`), "cone"
     #: (`mapping.sensor_models.nearest_cone_cell_model`) or "solid_network" (the first
-    #: network, for comparison).
-    sensor_model: str = "network"
+    #: network, for comparison). The network maps as well, but its maps merged wrongly once
+    #: in 200 benchmark pairs (README), so the cone model stays the default.
+    sensor_model: str = "cone"
     #: Steps the map's remembered points may hold the robot still before the safety
     #: filter counts them `map_slack` m farther away, for `map_relaxed_steps`.
     map_block_steps: int = 12

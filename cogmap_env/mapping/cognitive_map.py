@@ -51,7 +51,8 @@ class CognitiveMap:
     """The cognitive map of one robot.
 
     ``sensor_model``: inverse sonar model of the local grid (a callable or a name of
-    :data:`SENSOR_MODELS`; default the paper's neural interpretation, "network");
+    :data:`SENSOR_MODELS`; default "cone", `nearest_cone_cell_model`: the network's maps
+    merged wrongly once in 200 benchmark pairs, README);
     ``epsilon``: cells with P(occupied) > 1 - epsilon are edge points; ``p_clear``: local
     cells below it erase edge points; ``fit_every``: steps between line/corner/partition
     rebuilds; ``min_hits``: observations an edge point needs; ``line_resolution``: raster
@@ -60,7 +61,7 @@ class CognitiveMap:
 
     def __init__(
         self,
-        sensor_model: CellModel | str = "network",
+        sensor_model: CellModel | str = "cone",
         epsilon: float = 0.05,
         p_clear: float = 0.15,
         fit_every: int = 50,

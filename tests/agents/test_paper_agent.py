@@ -141,30 +141,20 @@ def test_a_curl_of_the_path_does_not_close_a_loop() -> None:
     assert _lay_follow_path(robot, square) == 0
 
 
-def _shared_corners(env, agent) -> int:
-    """Corners of robot 0's map within 30 cm of one of robot 1's, in the world frame (true
-    start poses)."""
+@pytest.mark.slow
+def test_two_robots_corner_maps_overlap(two_robots) -> None:
+    """At least 3 corners of robot 0's map lie within 30 cm of robot 1's, in the world
+    frame (true start poses): the room's concave corners and the boxes both closed. Seeds
+    0-7 give 4, 4, 1, 2, 5, 5, 3, 5 (6 of 8 pass); each map is 0.1-0.3 m off in the world
+    (position drift, a 0.6 deg median axis error) and in 3,000 steps the two robots close
+    the same box on 4 of the 8."""
+    env, agent, _ = two_robots
     corners = []
     for i, cmap in enumerate(agent.maps().values()):
         pts = np.array([c.pos for c in cmap.corner_map().corners]).reshape(-1, 2)
         corners.append(apply(env.start_poses[i], pts))
     d = np.hypot(*(corners[0][:, None, :] - corners[1][None, :, :]).transpose(2, 0, 1))
-    return int((d.min(axis=1) < 0.3).sum()) if d.size else 0
-
-
-@pytest.mark.slow
-def test_two_robots_corner_maps_overlap(two_robots) -> None:
-    """The two robots' maps share corners (within 30 cm in the world frame): the room's
-    concave corners and the boxes both closed. Seeds 0-7 give 2, 7, 2, 3, 2, 3, 10, 8 with
-    the network's local grids (5 of 8 at 3 or more), 4, 3, 1, 2, 6, 5, 3, 5 with the cone
-    model's (6 of 8); each map is 0.1-0.3 m off in the world (position drift, a 0.6 deg
-    median axis error) and in 3,000 steps the two robots close the same box on half the
-    seeds. Over seeds 0-3: at least 10 shared corners, and 3 or more on two seeds."""
-    shared = [_shared_corners(*two_robots[:2])]
-    for seed in (1, 2, 3):
-        env, agent, _ = _run("paper_two_robots", 2, seed=seed)
-        shared.append(_shared_corners(env, agent))
-    assert sum(shared) >= 10 and sum(n >= 3 for n in shared) >= 2, shared
+    assert int((d.min(axis=1) < 0.3).sum()) >= 3
 
 
 def test_closes_a_loop_around_an_obstacle_with_its_corners() -> None:

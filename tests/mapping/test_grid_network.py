@@ -111,12 +111,12 @@ def test_line_of_sight_targets():
     ]
 
 
-def test_network_is_the_default_and_the_cone_model_selectable():
-    assert PaperConfig().sensor_model == "network"
-    assert isinstance(CognitiveMap().grid.sensor_model, SensorNetwork)
-    assert CognitiveMap(sensor_model="cone").grid.sensor_model is cone_model
+def test_cone_model_is_the_default_and_the_network_selectable():
+    assert PaperConfig().sensor_model == "cone"
+    assert CognitiveMap().grid.sensor_model is cone_model
+    assert isinstance(CognitiveMap(sensor_model="network").grid.sensor_model, SensorNetwork)
     env = cogmap_env.parallel_env(world="paper_single", n_robots=2, max_cycles=20)
-    for spec, kind in (("paper", SensorNetwork), ("paper?sensor_model=cone", type(cone_model))):
+    for spec, kind in (("paper", type(cone_model)), ("paper?sensor_model=network", SensorNetwork)):
         team = make_policy(spec)
         obs, infos = env.reset(seed=0)
         team.reset(0)
