@@ -17,7 +17,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -26,31 +28,13 @@ from cogmap_env.agents.paper import PaperAgent, PaperConfig, PaperRobot
 from cogmap_env.mapping.cognitive_map import CognitiveMap, named_sensor_model
 from cogmap_env.mapping.local_grid import LocalGrid
 from cogmap_env.mapping.sensor_network import SensorNetwork
-from cogmap_env.merging.geometry import apply
 from cogmap_env.observation import POSE, SONAR
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from paper_agent import _corner_error as corner_error  # noqa: E402  (the same per-episode median)
 
 BUILT_IN = ["paper_single", "paper_two_robots"]
 FAMILIES = ["generated:obstacles", "generated:rooms", "generated:maze"]
-
-
-def corner_error(env, team: PaperAgent) -> float:
-    """Median distance (m) of the maps' convex corners to the nearest true rectangle corner
-    (nan when the world has no rectangles or the maps no convex corner)."""
-    rects = env.world.rectangles
-    if not len(rects):
-        return math.nan
-    truth = np.array(
-        [c for x0, y0, x1, y1 in rects for c in ((x0, y0), (x1, y0), (x1, y1), (x0, y1))]
-    )
-    errs: list[float] = []
-    for i, cmap in enumerate(team.maps().values()):
-        pts = np.array([c.pos for c in cmap.corner_map().corners if c.kind == "convex"])
-        if not len(pts):
-            continue
-        w = apply(env.start_poses[i], pts)
-        d = np.hypot(w[:, None, 0] - truth[None, :, 0], w[:, None, 1] - truth[None, :, 1])
-        errs.extend(d.min(axis=1).tolist())
-    return float(np.median(errs)) if errs else math.nan
 
 
 def sensor_model(name: str):

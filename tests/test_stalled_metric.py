@@ -11,7 +11,7 @@ import cogmap_env
 from cogmap_env import CogMapEnv, CogMapVectorEnv
 from cogmap_env.agents import make_policy
 from cogmap_env.env import STALL_EPSILON
-from cogmap_env.harness.evaluation import markdown_table
+from cogmap_env.harness.evaluation import TABLE_COLUMNS, markdown_table
 from cogmap_env.info_keys import EPISODE_INFO
 
 
@@ -113,22 +113,7 @@ def test_evaluation_table_reports_the_stall_and_the_share_over_1000_steps():
     for r in rows:
         r.update({c: None for c in ("coverage_at_500", "coverage_at_1000", "coverage_at_3000")})
     table = markdown_table(
-        [
-            dict.fromkeys(
-                (
-                    "obstacle_recall",
-                    "false_free",
-                    "steps_to_50",
-                    "steps_to_90",
-                    "accuracy",
-                    "merge_accepted",
-                    "collisions",
-                    "distance",
-                ),
-            )
-            | r
-            for r in rows
-        ]
+        [dict.fromkeys(c for c in TABLE_COLUMNS if not c.startswith("stalled")) | r for r in rows]
     )
     head, _, line = table.splitlines()
     cells = [c.strip() for c in line.strip("|").split("|")]
