@@ -127,7 +127,7 @@ def test_every_policys_options_are_reachable():
         ("frontier?bogus=1", "unknown option 'bogus'"),
         ("random?speed=1", "random: unknown option 'speed'; options: none"),
         ("paper?stuck_steps=1.5", "stuck_steps='1.5' must be int"),
-        ("wall?side=up", "side must be 'left' or 'right'"),
+        ("wall?side=up", "side must be 'left', 'right' or 'alternate', got 'up'"),
         ("frontier?coordinate", "use key=value"),
     ],
 )

@@ -67,8 +67,8 @@ def _paper(config: Any = None, **fields: Any) -> Policy:
 
 
 def _wall(side: str = "right", distance: float = 0.55) -> Policy:
-    if side not in ("left", "right"):
-        raise ValueError(f"wall: side must be 'left' or 'right', got {side!r}")
+    if side not in ("left", "right", "alternate"):
+        raise ValueError(f"wall: side must be 'left', 'right' or 'alternate', got {side!r}")
     return WallFollower(side=side, distance=float(distance))
 
 

@@ -110,8 +110,7 @@ class ControllerTeam:
     def controller(self, agent: str) -> Controller:
         """The controller of `agent`, created on first use."""
         if agent not in self._controllers:
-            index = int(agent.rsplit("_", 1)[-1]) if agent.rsplit("_", 1)[-1].isdigit() else 0
-            child = np.random.SeedSequence(self._seed.entropy, spawn_key=(index,))
+            child = np.random.SeedSequence(self._seed.entropy, spawn_key=(agent_index(agent),))
             self._controllers[agent] = self._make(agent, np.random.default_rng(child))
         return self._controllers[agent]
 
@@ -125,6 +124,12 @@ class ControllerTeam:
 
     def maps(self) -> dict[str, Any]:
         return {agent: c.map() for agent, c in self._controllers.items() if hasattr(c, "map")}
+
+
+def agent_index(agent: str) -> int:
+    """The robot index of an agent name ("robot_3" -> 3; 0 for a name without one)."""
+    tail = agent.rsplit("_", 1)[-1]
+    return int(tail) if tail.isdigit() else 0
 
 
 def aec_action(policy: Policy, agent: str, observation: np.ndarray) -> np.ndarray:

@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 
-from cogmap_env.agents.base import ControllerTeam
+from cogmap_env.agents.base import ControllerTeam, agent_index
 from cogmap_env.agents.reactive import (
     SafetyFilter,
     WallFollowing,
@@ -173,7 +173,19 @@ class WallFollowerController:
 
 
 class WallFollower(ControllerTeam):
-    """Team of independent wall followers."""
+    """Team of independent wall followers; ``side="alternate"``: robots of even index keep the
+    wall on their right, odd ones on their left, so two robots that meet the same wall follow
+    it in opposite directions."""
 
     def __init__(self, side: str = "right", distance: float = 0.55) -> None:
-        super().__init__(lambda agent, rng: WallFollowerController(side, distance, rng))
+        if side not in ("left", "right", "alternate"):
+            raise ValueError(f"side must be 'left', 'right' or 'alternate', got {side!r}")
+        if side == "alternate":
+
+            def make(agent: str, rng: np.random.Generator) -> WallFollowerController:
+                side_of = ("right", "left")[agent_index(agent) % 2]
+                return WallFollowerController(side_of, distance, rng)
+
+            super().__init__(make)
+        else:
+            super().__init__(lambda agent, rng: WallFollowerController(side, distance, rng))

@@ -5,7 +5,9 @@ from __future__ import annotations
 import numpy as np
 
 import cogmap_env
+from cogmap_env.agents import make_policy
 from cogmap_env.agents.reactive import CRUISE_AFTER, WallFollowing
+from cogmap_env.worlds.stall_worlds import open_hall
 from cogmap_env.worlds.world import World
 
 
@@ -40,3 +42,23 @@ def test_does_not_cruise_along_a_short_box_face() -> None:
     assert driven.max() > 1.0  # it followed the face
     assert speeds.max() <= 0.7
     assert env.physics.wall_collisions.tolist() == [0]
+
+
+def test_alternate_sides_split_a_wall_between_two_followers() -> None:
+    """`wall?side=alternate`: robot 0 keeps the wall on its right, robot 1 on its left. From one
+    corner of the open hall two same-side followers trail each other round the same wall;
+    alternating, they take it from both ends and map more of the hall in 1,500 steps."""
+
+    def coverage(spec: str) -> float:
+        env = cogmap_env.parallel_env(world=open_hall(), n_robots=2, max_cycles=1500)
+        team = make_policy(spec)
+        obs, infos = env.reset(seed=0)
+        team.reset(0)
+        while env.agents:
+            obs, _, _, _, infos = env.step(team.act(obs, infos))
+        assert [team.controller(a).side for a in ("robot_0", "robot_1")] == (
+            ["right", "left"] if spec.endswith("alternate") else ["right", "right"]
+        )
+        return infos["robot_0"]["cogmap_episode"]["coverage"]
+
+    assert coverage("wall?side=alternate") > 1.3 * coverage("wall")
