@@ -53,7 +53,7 @@ from cogmap_env.metric.occupancy import (
     _sensor_pose,
     _wedge_lines,
 )
-from cogmap_env.metric.scan_matching import add_echo_points, match_scan
+from cogmap_env.metric.scan_matching import add_echo_points, match_scan, wrap
 from cogmap_env.robot import (
     BODY_RADIUS,
     SONAR_CONE,
@@ -680,8 +680,7 @@ def _compose_motion(anchor, odom_then, odom_now, out):
     c, s = math.cos(anchor[2]), math.sin(anchor[2])
     out[0] = anchor[0] + c * lx - s * ly
     out[1] = anchor[1] + s * lx + c * ly
-    a = anchor[2] + odom_now[2] - odom_then[2]
-    out[2] = a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+    out[2] = wrap(anchor[2] + odom_now[2] - odom_then[2])
 
 
 @numba.njit(cache=True)

@@ -37,8 +37,25 @@ N_PARAMS = 9
 
 
 @numba.njit(cache=True, inline="always")
-def _wrap(a):
+def wrap(a):
+    """Angle a (rad) wrapped to [-pi, pi)."""
     return a - 2.0 * math.pi * math.floor((a + math.pi) / (2.0 * math.pi))
+
+
+@numba.njit(cache=True, inline="always")
+def echo_endpoints(ranges, sonar_poses, max_range, min_range, ex, ey):
+    """The echoes' endpoints on their transducers' axes in the robot frame (m) into ex, ey
+    (S,); returns how many (no-echo, NaN and too-short readings have none)."""
+    n = 0
+    for k in range(sonar_poses.shape[0]):
+        r = ranges[k]
+        if math.isnan(r) or r >= max_range - 1e-3 or r < min_range:
+            continue
+        a = sonar_poses[k, 2]
+        ex[n] = sonar_poses[k, 0] + r * math.cos(a)
+        ey[n] = sonar_poses[k, 1] + r * math.sin(a)
+        n += 1
+    return n
 
 
 @numba.njit(cache=True)
@@ -48,15 +65,11 @@ def add_echo_points(points, ox, oy, res, pose, ranges, sonar_poses, max_range, m
     endpoints weigh less from then on)."""
     ny, nx = points.shape[0], points.shape[1]
     c, s = math.cos(pose[2]), math.sin(pose[2])
-    for k in range(sonar_poses.shape[0]):
-        r = ranges[k]
-        if math.isnan(r) or r >= max_range - 1e-3 or r < min_range:
-            continue
-        a = sonar_poses[k, 2]
-        ex = sonar_poses[k, 0] + r * math.cos(a)
-        ey = sonar_poses[k, 1] + r * math.sin(a)
-        wx = pose[0] + c * ex - s * ey
-        wy = pose[1] + s * ex + c * ey
+    ex = np.empty(sonar_poses.shape[0])
+    ey = np.empty(sonar_poses.shape[0])
+    for k in range(echo_endpoints(ranges, sonar_poses, max_range, min_range, ex, ey)):
+        wx = pose[0] + c * ex[k] - s * ey[k]
+        wy = pose[1] + s * ex[k] + c * ey[k]
         ix, iy = int(math.floor((wx - ox) / res)), int(math.floor((wy - oy) / res))
         if not (0 <= ix < nx and 0 <= iy < ny):
             continue
@@ -121,21 +134,12 @@ def match_scan(points, ox, oy, res, pose, ranges, sonar_poses, p, max_range, min
     """Correct `pose` (x, y, theta in the grid's frame; m, rad) so the scan `ranges` (S,)
     (m) fits the echo points mapped so far (module docstring); writes the matched pose into
     `out` (3,) and returns the number of endpoints matched in the last step (0: `out` is
-    `pose`). `p` holds the parameters in the order ITERATIONS ... MEMORY."""
+    `pose`). `p` holds the parameters in the order ITERATIONS ... SCALE."""
     out[0], out[1], out[2] = pose[0], pose[1], pose[2]
     iterations, min_matches = int(p[ITERATIONS]), int(p[MIN_MATCHES])
-    s_count = sonar_poses.shape[0]
-    ex = np.empty(s_count)
-    ey = np.empty(s_count)
-    n = 0
-    for k in range(s_count):
-        r = ranges[k]
-        if math.isnan(r) or r >= max_range - 1e-3 or r < min_range:
-            continue
-        a = sonar_poses[k, 2]
-        ex[n] = sonar_poses[k, 0] + r * math.cos(a)
-        ey[n] = sonar_poses[k, 1] + r * math.sin(a)
-        n += 1
+    ex = np.empty(sonar_poses.shape[0])
+    ey = np.empty(sonar_poses.shape[0])
+    n = echo_endpoints(ranges, sonar_poses, max_range, min_range, ex, ey)
     if n < min_matches or iterations <= 0:
         return 0
     x, y, th = pose[0], pose[1], pose[2]
@@ -184,7 +188,7 @@ def match_scan(points, ox, oy, res, pose, ranges, sonar_poses, p, max_range, min
         h22 += wth
         b0 += wxy * (pose[0] - x)
         b1 += wxy * (pose[1] - y)
-        b2 -= wth * _wrap(th - pose[2])
+        b2 -= wth * wrap(th - pose[2])
         # the symmetric 3 x 3 system by Cramer's rule
         c00 = h11 * h22 - h12 * h12
         c01 = h02 * h12 - h01 * h22
@@ -206,6 +210,6 @@ def match_scan(points, ox, oy, res, pose, ranges, sonar_poses, p, max_range, min
     if d > p[MAX_STEP]:
         dx *= p[MAX_STEP] / d
         dy *= p[MAX_STEP] / d
-    dt = min(max(_wrap(th - pose[2]), -p[MAX_TURN]), p[MAX_TURN])
-    out[0], out[1], out[2] = pose[0] + dx, pose[1] + dy, _wrap(pose[2] + dt)
+    dt = min(max(wrap(th - pose[2]), -p[MAX_TURN]), p[MAX_TURN])
+    out[0], out[1], out[2] = pose[0] + dx, pose[1] + dy, wrap(pose[2] + dt)
     return used
