@@ -16,7 +16,12 @@ treats free space and conflicting evidence as the later sonar-mapping work does:
   evidence is resolved for the obstacle, which a specular miss explains, rather than for the
   floor behind it. A cell that echoed more than once (`confirmed`) is never worn down; one
   arc's worth is (`erode`), so an arc drawn across open floor by a far reading fades;
-* a ray clears only the cells it leaves before ``r - band``, never the cell of the echo;
+* a ray clears only the cells it leaves before ``r - band``, never the cell of the echo,
+  and none beyond `free_reach` (1.5 m for a cone sonar with specular loss): where the axis
+  meets a wall at grazing incidence, that wall returns no echo while a ray at the cone's
+  edge passes its end and echoes off a farther wall, so the longer a reading, the likelier
+  its axis crossed a wall it could not see (in the generated mazes, with exact odometry,
+  the median such reading was 4 m and met the wall 2.2 m out);
 * **echo arcs** add `l_occ` on the cells within ``band`` of the reading across the
   `echo_cone` (the echo can come from anywhere in it), explaining away as MURIEL does: when
   some arc cell is not held free (log-odds >= `arc_floor`), the echo came from those and the
@@ -85,9 +90,13 @@ from cogmap_env.robot import (
     _ERASE,
     _GATE_LINEAR,
     _GATE_ANGULAR,
+    _FREE_REACH,
     _MATCH_ITERATIONS,  # the scan matcher's parameters follow, in `match_scan`'s order
-) = range(22)
+) = range(23)
 _MATCH_FIELDS = scan_matching.N_PARAMS
+
+#: `BeamModel.for_sonar`'s free-ray reach (m) for a cone sonar or one with specular loss.
+CONE_FREE_REACH = 1.5
 
 #: Truth-raster labels (cogmap_env.world FREE, SOLID), numeric so the kernels need no import.
 _TRUTH_FREE = 0
@@ -306,7 +315,7 @@ def beam_update(
         if math.isnan(r) or r >= max_range - MAX_RANGE_EPS:
             continue
         r = max(r, min_range)
-        length = r - band - p[_BAND_PER_METRE] * r
+        length = min(r - band - p[_BAND_PER_METRE] * r, p[_FREE_REACH])
         if length <= 0.0:
             continue
         sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
@@ -441,6 +450,7 @@ class BeamModel:
             not `confirmed` lose erase * |l_free|, down to unknown (0), never to free: a
             reading that saw past an echo arc of an earlier reading wears it away without
             clearing anything through an oblique wall.
+        free_reach: farthest a free ray clears (m), whatever the reading (module docstring).
         gate_linear, gate_angular: a scan is integrated only once the robot has moved
             gate_linear m or turned gate_angular rad since the last integrated one (as
             gmapping's linearUpdate / angularUpdate): a parked or slowly turning robot's
@@ -483,6 +493,7 @@ class BeamModel:
         erase: float = 0.0,
         gate_linear: float = 0.05,
         gate_angular: float = 0.05,
+        free_reach: float = math.inf,
         max_range: float = SONAR_MAX_RANGE,
         min_range: float = SONAR_MIN_RANGE,
         sonar_poses: np.ndarray = SONAR_POSES,
@@ -525,6 +536,7 @@ class BeamModel:
                 erase,
                 gate_linear,
                 gate_angular,
+                free_reach,
                 match_iterations,
                 match_prior_xy,
                 match_prior_theta,
@@ -550,10 +562,11 @@ class BeamModel:
     def for_sonar(cls, sonar: object, **overrides: float) -> BeamModel:
         """The model matched to a `cogmap_env.sim.sonar.SonarModel`: its echo cone (a
         single-ray sonar marks the cell on its axis only), an echo band that covers one
-        sigma of its range noise, its range limits, and scan matching for a single-ray
-        sonar."""
+        sigma of its range noise, its range limits, free rays cut at `CONE_FREE_REACH` for a
+        cone or a sonar with specular loss, and scan matching for a single-ray sonar."""
+        single = sonar.rays == 1
         kwargs = {
-            "echo_cone": 0.0 if sonar.rays == 1 else float(sonar.cone),
+            "echo_cone": 0.0 if single else float(sonar.cone),
             # one sigma of the range noise beyond the cell geometry's 0.075 m
             "band": 0.075 + float(sonar.noise_base),
             "band_per_metre": float(sonar.noise_per_metre),
@@ -561,8 +574,10 @@ class BeamModel:
             "min_range": float(sonar.min_range),
             # a single ray's echo lies on its axis, where the matcher puts it; a cone's
             # echo comes from anywhere in it (measured: no gain, README)
-            "match_iterations": 3 if sonar.rays == 1 else 0,
+            "match_iterations": 3 if single else 0,
         }
+        if not single or sonar.specular_angle is not None:
+            kwargs["free_reach"] = CONE_FREE_REACH
         kwargs.update(overrides)
         return cls(**kwargs)
 

@@ -3,12 +3,16 @@ headline coverage that a wrong map cannot win."""
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 
 import cogmap_env
 from cogmap_env.agents import make_policy
 from cogmap_env.metric import scores as metrics
+from cogmap_env.metric.beam_model import BeamModel
+from cogmap_env.sim.sonar import sonar_model
 from cogmap_env.worlds.world import FREE, SOLID, UNREACHABLE, World
 
 #: Two closed 4 x 4 m rooms sharing a 0.2 m wall at x = 4; the robot starts in the left one.
@@ -140,3 +144,46 @@ def test_ideal_sonar_maps_obstacle_faces() -> None:
     episode = infos["robot_0"]["cogmap_episode"]
     assert episode["obstacle_recall"] >= 0.9
     assert episode["false_free"] <= 0.01
+
+
+#: A 9 x 9 m maze of 0.2 m walls with many wall ends and 1.6 m corridors: a sonar axis that
+#: runs nearly along a wall meets it at grazing incidence (no echo) while the cone's edge
+#: passes the wall's end and echoes off a farther wall, so a long reading's axis crossed the
+#: wall.
+WALL_ENDS = World.from_dict(
+    {
+        "name": "wall_ends",
+        "bounds": [0, 0, 9, 9],
+        "rectangles": [
+            [1.8, 0.0, 2.0, 3.6], [1.8, 5.4, 2.0, 7.2], [3.6, 1.8, 3.8, 5.4], [3.6, 7.2, 3.8, 9.0],
+            [5.4, 0.0, 5.6, 1.8], [5.4, 3.6, 5.6, 7.2], [7.2, 1.8, 7.4, 5.4], [0.0, 3.6, 1.0, 3.8],
+            [2.0, 5.4, 3.6, 5.6], [5.6, 3.6, 6.4, 3.8], [7.4, 7.2, 9.0, 7.4], [3.8, 1.8, 5.4, 2.0],
+        ],  # fmt: skip
+        "starts": [[0.9, 0.9, 1.57], [8.1, 8.1, -1.57]],
+    }
+)
+
+
+def _wall_ends_false_free(seed: int, **model: float) -> float:
+    """False-free share of the paper agent's map of WALL_ENDS, exact odometry, 2,000 steps."""
+    sensor_model = BeamModel.for_sonar(sonar_model("pioneer"), **model)
+    env = cogmap_env.parallel_env(
+        world=WALL_ENDS,
+        n_robots=2,
+        max_cycles=2000,
+        odometry="none",
+        random_starts=True,
+        sensor_model=sensor_model,
+    )
+    policy = make_policy("paper")
+    observations, infos = env.reset(seed=seed)
+    policy.reset(seed)
+    while env.agents:
+        observations, _, _, _, infos = env.step(policy.act(observations, infos))
+    return infos["robot_0"]["cogmap_episode"]["false_free"]
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_long_readings_clear_no_wall_they_passed_at_grazing_incidence(seed: int) -> None:
+    """The free rays stop at `free_reach`: without it the same episode clears wall cells."""
+    assert _wall_ends_false_free(seed) <= 0.02 < _wall_ends_false_free(seed, free_reach=math.inf)
