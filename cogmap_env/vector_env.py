@@ -45,7 +45,14 @@ from cogmap_env.info_keys import EPISODE_INFO
 from cogmap_env.metric.batch import scale_actions, step_beams_batch, step_infos, step_rewards
 from cogmap_env.metric.beam_model import BeamModel
 from cogmap_env.metric.rewards import REWARD_DECIMALS
-from cogmap_env.sim.batch import SegmentGrids, integrate_batch, ramp_commands, read_batch
+from cogmap_env.sim import chipmunk
+from cogmap_env.sim.batch import (
+    SegmentGrids,
+    integrate_batch,
+    ramp_commands,
+    read_batch,
+    step_spaces,
+)
 from cogmap_env.worlds.catalog import is_family
 from cogmap_env.worlds.world import World
 
@@ -209,6 +216,12 @@ class CogMapVectorEnv:
         self._sonar_params = first.sonar._params
         self._started = False
         self._raw_rewards = np.zeros(m if self.reward_config.shared else rows)
+        # each world's Chipmunk pointers (set by `_bind`) for `step_spaces`
+        self._chipmunk = chipmunk.functions() if chipmunk.SUPPORTED else None
+        self._space_addrs = np.zeros(m, dtype=np.int64)
+        self._substeps = np.ones(m, dtype=np.int64)
+        self._body_addrs = np.zeros(rows, dtype=np.int64)
+        self._control_addrs = np.zeros(rows, dtype=np.int64)
 
     def _inner(self, k: int, spec: int) -> CogMapEnv:
         """World k's env of spec index `spec` (built once; families resample with draws)."""
@@ -250,6 +263,10 @@ class CogMapVectorEnv:
             self._segment_grids = None  # rebuilt before the next step
         ph, od, mp = env.physics, env.odometry, env.mapper
         self._commands[rows] = ph._command
+        self._space_addrs[k] = chipmunk.address(ph._space_ptr)
+        self._substeps[k] = ph.substeps
+        self._body_addrs[rows] = [chipmunk.address(b) for b in ph._body_ptrs]
+        self._control_addrs[rows] = [chipmunk.address(c) for c in ph._control_ptrs]
         bind(ph, "wall_collisions", self._wall)
         bind(ph, "robot_collisions", self._robot)
         bind(od, "estimate", self._estimate)
@@ -496,8 +513,9 @@ class CogMapVectorEnv:
         self._stall_longest[live] = np.maximum(self._stall_longest[live], run)
 
     def _step_physics(self, targets: np.ndarray, active: np.ndarray) -> np.ndarray:
-        """`Physics.step` then `Physics.poses` of every active world, in one loop: the same
-        Chipmunk calls in the same order, the acceleration limits in one compiled call."""
+        """`Physics.step` then `Physics.poses` of every active world: the acceleration limits
+        in one compiled call, then the same Chipmunk calls in the same order in another
+        (`step_spaces`; the cffi loop `_step_physics_python` where that is unsupported)."""
         dt = robot.CONTROL_PERIOD
         idle = active is not self._all and not active.all()
         if idle:
@@ -513,6 +531,18 @@ class CogMapVectorEnv:
         )
         if idle:
             self._commands[rows] = kept
+        if self._chipmunk is not None:
+            poses = np.empty_like(self._poses)
+            step_spaces(self._chipmunk, self._space_addrs, self._substeps, self._body_addrs,
+                        self._control_addrs, active, self._commands, dt, self._poses,
+                        poses)  # fmt: skip
+            return poses
+        return self._step_physics_python(active)
+
+    def _step_physics_python(self, active: np.ndarray) -> np.ndarray:
+        """`_step_physics`' Chipmunk calls through Pymunk's cffi `lib`, world by world: where
+        `chipmunk.SUPPORTED` is False (the same calls as `step_spaces`)."""
+        dt = robot.CONTROL_PERIOD
         commands = self._commands.tolist()
         awake = active.tolist()
         previous = self._poses.tolist()

@@ -9,10 +9,13 @@ folder, `cogmap_env.compiling`).
 
 from __future__ import annotations
 
+import math
+
 import numba
 import numpy as np
 
 from cogmap_env import robot
+from cogmap_env.sim.chipmunk import call_d_p, call_p_d, call_p_dd, call_v_p, wrap_angle
 from cogmap_env.sim.odometry import _integrate
 from cogmap_env.sim.raycast import SegmentGrid
 from cogmap_env.sim.sonar import SonarRing, _read
@@ -144,3 +147,45 @@ def integrate_batch(
             dt,
             velocity[r0:r1],
         )
+
+
+@numba.njit(cache=True)
+def step_spaces(functions, spaces, substeps, bodies, controls, active, commands, dt, previous,
+                out):  # fmt: skip
+    """`cogmap_env.sim.physics.Physics.step` then `Physics.poses` of every active world: the
+    same Chipmunk calls in the same order (`cogmap_env.sim.chipmunk`).
+
+    functions (5,) int64: the addresses of `cogmap_env.sim.chipmunk.FUNCTION_NAMES`;
+    spaces (M,) and substeps (M,): each world's ``cpSpace`` address and physics substeps;
+    bodies, controls (M * N,): each robot's body and control body addresses; commands
+    (M * N, 2) forward speed (m/s) and turn rate (rad/s) after the acceleration limits;
+    dt (s) the control period. Fills out (M * N, 3) with the true poses x, y (m), theta
+    (rad, wrapped to [-pi, pi]); idle worlds (`active` False) are not stepped and keep
+    their `previous` (M * N, 3) poses.
+    """
+    get_angle, set_velocity, set_turn = functions[0], functions[1], functions[2]
+    space_step, get_position = functions[3], functions[4]
+    n = bodies.shape[0] // spaces.shape[0]
+    half_dt = 0.5 * dt
+    for w in range(spaces.shape[0]):
+        r0 = w * n
+        if not active[w]:
+            for r in range(r0, r0 + n):
+                out[r, 0] = previous[r, 0]
+                out[r, 1] = previous[r, 1]
+                out[r, 2] = previous[r, 2]
+            continue
+        for r in range(r0, r0 + n):
+            v = commands[r, 0]
+            turn = commands[r, 1]
+            a = call_d_p(get_angle, bodies[r]) + half_dt * turn
+            call_p_dd(set_velocity, controls[r], v * math.cos(a), v * math.sin(a))
+            call_p_d(set_turn, controls[r], turn)
+        h = dt / substeps[w]
+        for _ in range(substeps[w]):
+            call_p_d(space_step, spaces[w], h)
+        for r in range(r0, r0 + n):
+            x, y = call_v_p(get_position, bodies[r])
+            out[r, 0] = x
+            out[r, 1] = y
+            out[r, 2] = wrap_angle(call_d_p(get_angle, bodies[r]))

@@ -102,7 +102,7 @@ def _incidence(dx, dy, x0, y0, x1, y1):
     return abs(dx * ey - dy * ex) / math.sqrt(ex * ex + ey * ey)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def cast_ray(ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items):
     """Nearest hit (t, |cos incidence|) of a unit ray against the grid's segments."""
     best_t = math.inf
@@ -167,21 +167,27 @@ def robot_corners(poses, footprint):
     return out
 
 
-@numba.njit(cache=True)
-def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip):
-    """Nearest hit (t, |cos incidence|) of a unit ray against other robots' footprints
-    (`corners` from `robot_corners`)."""
-    best_t = math.inf
+@numba.njit(cache=True, inline="always")
+def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip, bound, reach):
+    """Nearest hit (t, |cos incidence|) nearer than `bound` (m) of a unit ray against other
+    robots' footprints (`corners` from `robot_corners`); (inf, 0.0) if none.
+
+    `reach` (m) bounds every footprint corner's distance from its robot's centre (with a
+    margin for rounding): a robot whose centre lies farther than it from the ray, or whose
+    nearest possible hit lies beyond the nearest hit so far, is skipped untested. The hit
+    is the one the robots' nearest edge gives against any bound (ties: the first robot and
+    edge), so ``t < bound`` tells whether a robot blocks a wall hit at `bound`."""
+    best_t = bound
     best_r, best_k = -1, 0
     m = corners.shape[1]
     for r in range(poses.shape[0]):
         if r == skip:
             continue
-        # cheap reject: distance from the ray to the robot centre
+        # cheap reject: distance from the ray to the robot centre, and along the ray
         rx = poses[r, 0] - ox
         ry = poses[r, 1] - oy
         along = rx * dx + ry * dy
-        if along < -0.5 or abs(rx * dy - ry * dx) > 0.5:
+        if along < -reach or along - reach > best_t or abs(rx * dy - ry * dx) > reach:
             continue
         for k in range(m):
             q = (k + 1) % m
@@ -191,7 +197,22 @@ def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip):
                 best_t = t
                 best_r, best_k = r, k
     if best_r < 0:
-        return best_t, 0.0
+        return math.inf, 0.0
     r, k, q = best_r, best_k, (best_k + 1) % m
     c = corners
     return best_t, _incidence(dx, dy, c[r, k, 0], c[r, k, 1], c[r, q, 0], c[r, q, 1])
+
+
+#: Margin (m) added to a footprint's radius for `cast_ray_robots`' reject tests: far above
+#: the rounding of the ray and corner arithmetic (1e-15 m at these distances).
+REACH_MARGIN = 1e-6
+
+
+@numba.njit(cache=True)
+def footprint_reach(footprint):
+    """Largest distance (m) of a footprint polygon's (M, 2) corners from its centre, plus
+    `REACH_MARGIN`: the `reach` of `cast_ray_robots`."""
+    reach = 0.0
+    for k in range(footprint.shape[0]):
+        reach = max(reach, math.sqrt(footprint[k, 0] ** 2 + footprint[k, 1] ** 2))
+    return reach + REACH_MARGIN

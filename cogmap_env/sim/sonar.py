@@ -17,7 +17,13 @@ import numpy as np
 
 from cogmap_env import robot
 from cogmap_env.sim.presets import int_field, real_field, resolve_preset
-from cogmap_env.sim.raycast import SegmentGrid, cast_ray, cast_ray_robots, robot_corners
+from cogmap_env.sim.raycast import (
+    SegmentGrid,
+    cast_ray,
+    cast_ray_robots,
+    footprint_reach,
+    robot_corners,
+)
 
 
 @dataclass(frozen=True)
@@ -124,6 +130,7 @@ def _scan(
     s_count = sonar_poses.shape[0]
     out = np.full((n, s_count), np.inf)
     corners = robot_corners(poses, footprint)
+    reach = footprint_reach(footprint)
     for r in range(n):
         c = math.cos(poses[r, 2])
         s = math.sin(poses[r, 2])
@@ -140,7 +147,7 @@ def _scan(
                     ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items
                 )
                 if n > 1:
-                    t2, ci2 = cast_ray_robots(ox, oy, dx, dy, poses, corners, r)
+                    t2, ci2 = cast_ray_robots(ox, oy, dx, dy, poses, corners, r, t, reach)
                     if t2 < t:
                         t = t2
                         ci = ci2
