@@ -684,8 +684,9 @@ class CogMapVectorEnv:
             n,
             self._res2,
         )
-        # the single env's NumPy sum (pairwise from 8 robots on): the same rounding
-        team_distance = np.array([row.sum() for row in distance]) if n >= 8 else distance.sum(1)
+        # the single env's NumPy sum: NumPy reduces each row of the C-contiguous (M, N)
+        # array with its 1-D pairwise sum, the same rounding (tests/test_vector_env.py, N=9)
+        team_distance = distance.sum(1)
         infos: dict[str, Any] = {
             "coverage": coverage,
             "coverage_area": area,

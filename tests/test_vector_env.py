@@ -65,6 +65,14 @@ def test_worlds_are_single_envs_for_every_preset(sonar, odometry, n):
     assert ended == 4  # two episodes per world, autoreset in between
 
 
+@pytest.mark.parametrize("n", [8, 9])
+def test_crowded_teams_match_single_envs(n):
+    # robots in each other's sonar cones, contacts between them; the team distance is
+    # NumPy's pairwise sum from 8 robots on
+    ended = _run_against_singles(2, n, 30, seed=5, max_cycles=20, random_starts=True)
+    assert ended == 2
+
+
 def test_resampled_families_goal_and_options_match_single_envs():
     ended = _run_against_singles(
         3,

@@ -168,9 +168,10 @@ def robot_corners(poses, footprint):
 
 
 @numba.njit(cache=True, inline="always")
-def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip, bound, reach):
-    """Nearest hit (t, |cos incidence|) nearer than `bound` (m) of a unit ray against other
-    robots' footprints (`corners` from `robot_corners`); (inf, 0.0) if none.
+def cast_ray_robots(ox, oy, dx, dy, poses, corners, candidates, count, bound, reach):
+    """Nearest hit (t, |cos incidence|) nearer than `bound` (m) of a unit ray against the
+    footprints (`corners` from `robot_corners`) of the robots ``candidates[:count]`` (in
+    increasing index order, from `cone_candidates`); (inf, 0.0) if none.
 
     `reach` (m) bounds every footprint corner's distance from its robot's centre (with a
     margin for rounding): a robot whose centre lies farther than it from the ray, or whose
@@ -180,9 +181,8 @@ def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip, bound, reach):
     best_t = bound
     best_r, best_k = -1, 0
     m = corners.shape[1]
-    for r in range(poses.shape[0]):
-        if r == skip:
-            continue
+    for i in range(count):
+        r = candidates[i]
         # cheap reject: distance from the ray to the robot centre, and along the ray
         rx = poses[r, 0] - ox
         ry = poses[r, 1] - oy
@@ -201,6 +201,46 @@ def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip, bound, reach):
     r, k, q = best_r, best_k, (best_k + 1) % m
     c = corners
     return best_t, _incidence(dx, dy, c[r, k, 0], c[r, k, 1], c[r, q, 0], c[r, q, 1])
+
+
+#: Slack on `cone_spread`'s cosine and sine, far above their rounding.
+SPREAD_SLACK = 1e-9
+
+
+@numba.njit(cache=True)
+def cone_spread(offsets):
+    """(cos, sin) of a cone's largest ray angle from its axis, `offsets` (K,) (rad, under
+    pi/2 in magnitude), loosened by `SPREAD_SLACK`: the bounds `cone_candidates` uses."""
+    spread = 0.0
+    for a in offsets:
+        spread = max(spread, abs(a))
+    return math.cos(spread) - SPREAD_SLACK, math.sin(spread) + SPREAD_SLACK
+
+
+@numba.njit(cache=True, inline="always")
+def cone_candidates(ox, oy, ux, uy, poses, skip, spread_cos, spread_sin, reach, out):
+    """Write into `out` the robots (rows of poses (N, 3), other than `skip`, increasing)
+    that a ray of a cone may hit; return their count.
+
+    The cone's rays leave (ox, oy) (m) within the spread (`cone_spread`) of its axis
+    (ux, uy), a unit vector. A robot centre at (p, q) along and across the axis is off
+    every ray by at least |q| cos - |p| sin, and behind every ray's origin by at least
+    -(p cos + |q| sin) when p < 0: beyond `reach` (m), no ray can meet its footprint."""
+    count = 0
+    for r in range(poses.shape[0]):
+        if r == skip:
+            continue
+        vx = poses[r, 0] - ox
+        vy = poses[r, 1] - oy
+        p = vx * ux + vy * uy
+        q = abs(vx * uy - vy * ux)
+        if q * spread_cos - abs(p) * spread_sin > reach:
+            continue
+        if p < 0.0 and p * spread_cos + q * spread_sin < -reach:
+            continue
+        out[count] = r
+        count += 1
+    return count
 
 
 #: Margin (m) added to a footprint's radius for `cast_ray_robots`' reject tests: far above

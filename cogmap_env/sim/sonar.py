@@ -21,6 +21,8 @@ from cogmap_env.sim.raycast import (
     SegmentGrid,
     cast_ray,
     cast_ray_robots,
+    cone_candidates,
+    cone_spread,
     footprint_reach,
     robot_corners,
 )
@@ -131,6 +133,9 @@ def _scan(
     out = np.full((n, s_count), np.inf)
     corners = robot_corners(poses, footprint)
     reach = footprint_reach(footprint)
+    spread_cos, spread_sin = cone_spread(offsets)
+    candidates = np.empty(n, dtype=np.int64)
+    count = 0
     for r in range(n):
         c = math.cos(poses[r, 2])
         s = math.sin(poses[r, 2])
@@ -140,14 +145,21 @@ def _scan(
             axis = poses[r, 2] + sonar_poses[k, 2]
             best = np.inf
             nearest = np.inf
+            if n > 1:
+                ux, uy = math.cos(axis), math.sin(axis)
+                count = cone_candidates(
+                    ox, oy, ux, uy, poses, r, spread_cos, spread_sin, reach, candidates
+                )
             for a in offsets:
                 dx = math.cos(axis + a)
                 dy = math.sin(axis + a)
                 t, ci = cast_ray(
                     ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items
                 )
-                if n > 1:
-                    t2, ci2 = cast_ray_robots(ox, oy, dx, dy, poses, corners, r, t, reach)
+                if count > 0:
+                    t2, ci2 = cast_ray_robots(
+                        ox, oy, dx, dy, poses, corners, candidates, count, t, reach
+                    )
                     if t2 < t:
                         t = t2
                         ci = ci2
