@@ -223,9 +223,10 @@ def cone_candidates(ox, oy, ux, uy, poses, skip, spread_cos, spread_sin, reach, 
     that a ray of a cone may hit; return their count.
 
     The cone's rays leave (ox, oy) (m) within the spread (`cone_spread`) of its axis
-    (ux, uy), a unit vector. A robot centre at (p, q) along and across the axis is off
-    every ray by at least |q| cos - |p| sin, and behind every ray's origin by at least
-    -(p cos + |q| sin) when p < 0: beyond `reach` (m), no ray can meet its footprint."""
+    (ux, uy), a unit vector (to within rounding: `reach`'s margin covers it). A robot
+    centre at (p, q) along and across the axis is off every ray by at least
+    |q| cos - |p| sin, and behind every ray's origin by at least -(p cos + |q| sin) when
+    p < 0: beyond `reach` (m), no ray can meet its footprint."""
     count = 0
     for r in range(poses.shape[0]):
         if r == skip:

@@ -136,6 +136,13 @@ def _scan(
     spread_cos, spread_sin = cone_spread(offsets)
     candidates = np.empty(n, dtype=np.int64)
     count = 0
+    # each transducer's axis in the robot frame, for `cone_candidates` (which allows for
+    # the rounding of the rotated axis)
+    axis_cos = np.empty(s_count)
+    axis_sin = np.empty(s_count)
+    for k in range(s_count):
+        axis_cos[k] = math.cos(sonar_poses[k, 2])
+        axis_sin[k] = math.sin(sonar_poses[k, 2])
     for r in range(n):
         c = math.cos(poses[r, 2])
         s = math.sin(poses[r, 2])
@@ -146,7 +153,8 @@ def _scan(
             best = np.inf
             nearest = np.inf
             if n > 1:
-                ux, uy = math.cos(axis), math.sin(axis)
+                ux = c * axis_cos[k] - s * axis_sin[k]
+                uy = s * axis_cos[k] + c * axis_sin[k]
                 count = cone_candidates(
                     ox, oy, ux, uy, poses, r, spread_cos, spread_sin, reach, candidates
                 )
