@@ -14,13 +14,17 @@ x vector steps per second) for M = 1, 8, 64 worlds of N = 2 robots and M = 16 of
 run, with the targets (>= 20,000 env steps/s at N = 2, M = 64; >= 5,000 at N = 8, M = 16),
 VMAS navigation at 64 envs when installed, and the memory per world (MiB, resident set
 growth per world of an M = 64 env); `--big-m 1024` also builds and steps M = 1024 worlds.
-`--vector-only` skips the single-env table above it.
+`--vector-only` skips the single-env table above it. `--kernels` adds, for N = 2, M = 64
+and N = 8, M = 16 on `paper_two_robots`, the CPU time per world-step (us) of each part of a
+vector step (physics, odometry, sonar, mapper, the rest: actions, draws, infos, rewards,
+observations), median and range over `--repeats` runs (a measurement device: it wraps the
+vector env's kernels in timers).
 
 Best of `--repeats` runs per configuration; pin to one core on a shared machine
 (`taskset -c 1 python benchmarks/throughput.py`); `--cpu-time` times with process CPU time,
 which is steadier than wall time when other jobs share the core.
 Run: `python benchmarks/throughput.py [--steps 5000] [--repeats 3] [--cpu-time]
-[--vector-only] [--big-m 1024]`.
+[--vector-only] [--kernels] [--big-m 1024]`.
 """
 
 from __future__ import annotations
@@ -32,6 +36,7 @@ import time
 import numpy as np
 
 import cogmap_env
+from cogmap_env import vector_env
 from cogmap_env.worlds.world import World
 
 #: Targets (env steps/s, N = 2, paper_two_robots): without and with the metric mapper.
@@ -101,6 +106,68 @@ def vector_rate(
         best = max(best, m * steps / (clock() - t0))
     env.close()
     return best
+
+
+#: The vector step's parts timed by `--kernels`: label, owner, attribute.
+KERNELS = (
+    ("physics", vector_env.CogMapVectorEnv, "_step_physics"),
+    ("odometry", vector_env, "integrate_batch"),
+    ("sonar", vector_env, "read_batch"),
+    ("mapper", vector_env, "step_beams_batch"),
+)
+
+
+def vector_kernels(
+    world, n: int, m: int, steps: int, repeats: int = 3, clock=time.process_time
+) -> dict[str, list[float]]:
+    """CPU time (us) per world-step of each of `KERNELS` and of the rest of the vector step,
+    one value per repeat (the vector env's functions wrapped in timers meanwhile)."""
+    spent: dict[str, float] = {}
+    saved = [(owner, attr, getattr(owner, attr)) for _, owner, attr in KERNELS]
+
+    def timed(label: str, f):
+        def call(*args, **kwargs):
+            t0 = clock()
+            out = f(*args, **kwargs)
+            spent[label] = spent.get(label, 0.0) + clock() - t0
+            return out
+
+        return call
+
+    for (label, owner, attr), (_, _, f) in zip(KERNELS, saved, strict=True):
+        setattr(owner, attr, timed(label, f))
+    try:
+        env = cogmap_env.CogMapVectorEnv(num_envs=m, world=world, n_robots=n, max_cycles=10**7)
+        env.reset(seed=0)
+        actions = np.random.default_rng(0).uniform(-1, 1, (steps, m, n, 2)).astype(np.float32)
+        for a in actions[:5]:
+            env.step(a)
+        out: dict[str, list[float]] = {label: [] for label, _, _ in KERNELS} | {"rest": []}
+        for _ in range(repeats):
+            spent.clear()
+            t0 = clock()
+            for a in actions:
+                env.step(a)
+            total = clock() - t0
+            for label, _, _ in KERNELS:
+                out[label].append(spent[label] / (steps * m) * 1e6)
+            out["rest"].append((total - sum(spent.values())) / (steps * m) * 1e6)
+        env.close()
+    finally:
+        for owner, attr, f in saved:
+            setattr(owner, attr, f)
+    return out
+
+
+def kernels_section(args: argparse.Namespace, clock) -> None:
+    """The `--kernels` table (module docstring)."""
+    print("\nvector step parts, CPU us per world-step (paper_two_robots): median [min-max]")
+    for n, m in ((2, 64), (8, 16)):
+        parts = vector_kernels("paper_two_robots", n, m, max(args.steps // m, 20),
+                               args.repeats, time.process_time)  # fmt: skip
+        cells = [f"{k} {np.median(v):.1f} [{min(v):.1f}-{max(v):.1f}]" for k, v in parts.items()]
+        total = sum(np.median(v) for v in parts.values())
+        print(f"N={n} M={m}: " + ", ".join(cells) + f"; sum of medians {total:.1f}")
 
 
 def _rss_mib() -> float:
@@ -205,11 +272,16 @@ def main() -> None:
     parser.add_argument("--cpu-time", action="store_true", help="time with process CPU time")
     parser.add_argument("--vector-only", action="store_true", help="the vector env table only")
     parser.add_argument("--big-m", type=int, default=0, help="also step this many worlds")
+    parser.add_argument(
+        "--kernels", action="store_true", help="CPU time of each part of a vector step"
+    )
     args = parser.parse_args()
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     clock = time.process_time if args.cpu_time else time.perf_counter
     if args.vector_only:
         vector_section(args, clock)
+        if args.kernels:
+            kernels_section(args, clock)
         return
     big = big_world()
     print(f"big world: {big.size[0]:.0f} x {big.size[1]:.0f} m, {len(big.segments)} segments")
@@ -252,6 +324,8 @@ def main() -> None:
             f"cogmap N=2 / VMAS = {base / v:.2f}x (with mapper), {bare / v:.2f}x (without)"
         )
     vector_section(args, clock)
+    if args.kernels:
+        kernels_section(args, clock)
 
 
 if __name__ == "__main__":

@@ -1,11 +1,13 @@
 """Pymunk layouts for the vector env (issue 20): M spaces stepped in one loop vs one space
-holding the M worlds 100 m apart.
+holding the M worlds 100 m apart, and the M spaces driven by the vector env's compiled loop.
 
-Times the Chipmunk part of a vector step (drive commands and 4 substeps) for M copies of
-`paper_two_robots` with N = 2 robots, process CPU time, best of `--repeats`. The vector env
-uses M spaces: one shared space is a little faster to step, but offsetting a world by
-100 k m changes the rounding of every coordinate, so its episodes would no longer be the
-single env's bit for bit (issue 20, item 3).
+Times the Chipmunk part of a vector step (drive commands, 4 substeps, poses read back) for
+M copies of `paper_two_robots` with N = 2 robots, process CPU time, best of `--repeats`.
+The vector env uses M spaces: one shared space is a little faster to step through cffi,
+but offsetting a world by 100 k m changes the rounding of every coordinate, so its episodes
+would no longer be the single env's bit for bit (issue 20, item 3). The vector env makes
+the same Chipmunk calls from one compiled kernel (`cogmap_env.sim.batch.step_spaces`),
+without the Python-level call per body and function that the cffi loop pays.
 Run: `python benchmarks/vector_physics.py [--worlds 64] [--steps 200] [--repeats 3]`.
 """
 
@@ -21,6 +23,8 @@ from pymunk._chipmunk_cffi import lib as _cp
 
 import cogmap_env
 from cogmap_env import robot
+from cogmap_env.sim import chipmunk
+from cogmap_env.sim.batch import step_spaces
 from cogmap_env.sim.physics import DRIVE_FORCE, DRIVE_TORQUE, ROBOT_TYPE, WALL_TYPE
 
 
@@ -76,6 +80,26 @@ def rate(spaces: list[pymunk.Space], robots: list[tuple], steps: int) -> float:
     return (time.process_time() - t0) / steps * 1e6
 
 
+def rate_compiled(spaces: list[pymunk.Space], robots: list[tuple], steps: int) -> float:
+    """`rate` through `step_spaces`: the same commands, substeps and pose reads."""
+    functions = chipmunk.functions()
+    ptrs = np.array([chipmunk.address(s._space) for s in spaces], dtype=np.int64)
+    bodies = np.array([chipmunk.address(b._body) for b, _ in robots], dtype=np.int64)
+    controls = np.array([chipmunk.address(c._body) for _, c in robots], dtype=np.int64)
+    substeps = np.full(len(spaces), 4, dtype=np.int64)
+    active = np.ones(len(spaces), dtype=bool)
+    commands = np.zeros((len(robots), 2))
+    commands[:, 1] = 0.5
+    poses = np.zeros((len(robots), 3))
+    out = np.zeros_like(poses)
+    t0 = time.process_time()
+    for k in range(steps):
+        commands[:, 0] = 0.3 if (k // 30) % 2 == 0 else -0.3
+        step_spaces(functions, ptrs, substeps, bodies, controls, active, commands, 0.1, poses,
+                    out)  # fmt: skip
+    return (time.process_time() - t0) / steps * 1e6
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__)
     parser.add_argument("--worlds", type=int, default=64)
@@ -96,6 +120,12 @@ def main() -> None:
     a = min(rate(many, many_robots, args.steps) for _ in range(args.repeats))
     b = min(rate([one], one_robots, args.steps) for _ in range(args.repeats))
     print(f"M={m}, N=2: {m} spaces {a:,.0f} us/step; one space {b:,.0f} us/step; ratio {a / b:.2f}")
+    if chipmunk.SUPPORTED:
+        c = min(rate_compiled(many, many_robots, args.steps) for _ in range(args.repeats))
+        print(
+            f"{m} spaces through the compiled loop (the vector env): {c:,.0f} us/step, "
+            f"{c / m:.1f} us per world; {a / c:.2f}x faster than the cffi loop"
+        )
 
 
 if __name__ == "__main__":
