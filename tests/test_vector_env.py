@@ -238,3 +238,19 @@ def test_long_episodes_cross_draw_blocks_and_history_growth():
     # DRAW_BLOCK steps of noise per refill, mapper histories grow past 1024 steps
     ended = _run_against_singles(2, 2, 1040, seed=1, max_cycles=1030)
     assert ended == 2
+
+
+def test_the_cffi_physics_loop_gives_the_compiled_loops_steps():
+    # `_step_physics_python` serves platforms without `chipmunk.SUPPORTED`
+    envs = [CogMapVectorEnv(num_envs=3, n_robots=3, max_cycles=40) for _ in range(2)]
+    envs[1]._chipmunk = None
+    outs = [env.reset(seed=4) for env in envs]
+    rng = np.random.default_rng(4)
+    for t in range(60):
+        actions = rng.uniform(-1.2, 1.2, (3, 3, 2))
+        active = np.array([True, t % 3 != 1, True])
+        outs = [env.step(actions, active) for env in envs]
+        np.testing.assert_array_equal(outs[0][0], outs[1][0])
+        assert outs[0][1].tolist() == outs[1][1].tolist()
+        assert outs[0][4]["wall_collisions"].tolist() == outs[1][4]["wall_collisions"].tolist()
+    np.testing.assert_array_equal(envs[0]._poses, envs[1]._poses)
