@@ -209,12 +209,14 @@ SPREAD_SLACK = 1e-9
 
 @numba.njit(cache=True)
 def cone_spread(offsets):
-    """(cos, sin) of a cone's largest ray angle from its axis, `offsets` (K,) (rad, under
-    pi/2 in magnitude), loosened by `SPREAD_SLACK`: the bounds `cone_candidates` uses."""
+    """Bounds for the rays of a cone, `offsets` (K,) (rad) from its axis: the least cosine
+    and the largest |sine| of those angles, loosened by `SPREAD_SLACK` (`cone_candidates`)."""
     spread = 0.0
     for a in offsets:
         spread = max(spread, abs(a))
-    return math.cos(spread) - SPREAD_SLACK, math.sin(spread) + SPREAD_SLACK
+    least_cos = math.cos(spread) if spread < math.pi else -1.0
+    most_sin = math.sin(spread) if spread < math.pi / 2 else 1.0
+    return least_cos - SPREAD_SLACK, most_sin + SPREAD_SLACK
 
 
 @numba.njit(cache=True, inline="always")
