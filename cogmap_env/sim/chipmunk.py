@@ -122,7 +122,7 @@ def wrap_angle(a):
     return -r if math.copysign(1.0, a) < 0.0 else r
 
 
-#: The Chipmunk functions a physics step calls, in `FUNCTIONS` order.
+#: The Chipmunk functions a physics step calls, in the order of `functions()`.
 FUNCTION_NAMES = (
     "cpBodyGetAngle",
     "cpBodySetVelocity",
