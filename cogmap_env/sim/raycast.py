@@ -102,7 +102,7 @@ def _incidence(dx, dy, x0, y0, x1, y1):
     return abs(dx * ey - dy * ex) / math.sqrt(ex * ex + ey * ey)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, inline="always")
 def cast_ray(ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items):
     """Nearest hit (t, |cos incidence|) of a unit ray against the grid's segments."""
     best_t = math.inf
@@ -167,21 +167,27 @@ def robot_corners(poses, footprint):
     return out
 
 
-@numba.njit(cache=True)
-def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip):
-    """Nearest hit (t, |cos incidence|) of a unit ray against other robots' footprints
-    (`corners` from `robot_corners`)."""
-    best_t = math.inf
+@numba.njit(cache=True, inline="always")
+def cast_ray_robots(ox, oy, dx, dy, poses, corners, candidates, count, bound, reach):
+    """Nearest hit (t, |cos incidence|) nearer than `bound` (m) of a unit ray against the
+    footprints (`corners` from `robot_corners`) of the robots ``candidates[:count]`` (in
+    increasing index order, from `cone_candidates`); (inf, 0.0) if none.
+
+    `reach` (m) bounds every footprint corner's distance from its robot's centre (with a
+    margin for rounding): a robot whose centre lies farther than it from the ray, or whose
+    nearest possible hit lies beyond the nearest hit so far, is skipped untested. The hit
+    is the one the robots' nearest edge gives against any bound (ties: the first robot and
+    edge), so ``t < bound`` tells whether a robot blocks a wall hit at `bound`."""
+    best_t = bound
     best_r, best_k = -1, 0
     m = corners.shape[1]
-    for r in range(poses.shape[0]):
-        if r == skip:
-            continue
-        # cheap reject: distance from the ray to the robot centre
+    for i in range(count):
+        r = candidates[i]
+        # cheap reject: distance from the ray to the robot centre, and along the ray
         rx = poses[r, 0] - ox
         ry = poses[r, 1] - oy
         along = rx * dx + ry * dy
-        if along < -0.5 or abs(rx * dy - ry * dx) > 0.5:
+        if along < -reach or along - reach > best_t or abs(rx * dy - ry * dx) > reach:
             continue
         for k in range(m):
             q = (k + 1) % m
@@ -191,7 +197,65 @@ def cast_ray_robots(ox, oy, dx, dy, poses, corners, skip):
                 best_t = t
                 best_r, best_k = r, k
     if best_r < 0:
-        return best_t, 0.0
+        return math.inf, 0.0
     r, k, q = best_r, best_k, (best_k + 1) % m
     c = corners
     return best_t, _incidence(dx, dy, c[r, k, 0], c[r, k, 1], c[r, q, 0], c[r, q, 1])
+
+
+#: Slack on `cone_spread`'s cosine and sine, far above their rounding.
+SPREAD_SLACK = 1e-9
+
+
+@numba.njit(cache=True)
+def cone_spread(offsets):
+    """Bounds for the rays of a cone, `offsets` (K,) (rad) from its axis: the least cosine
+    and the largest |sine| of those angles, loosened by `SPREAD_SLACK` (`cone_candidates`)."""
+    spread = 0.0
+    for a in offsets:
+        spread = max(spread, abs(a))
+    least_cos = math.cos(spread) if spread < math.pi else -1.0
+    most_sin = math.sin(spread) if spread < math.pi / 2 else 1.0
+    return least_cos - SPREAD_SLACK, most_sin + SPREAD_SLACK
+
+
+@numba.njit(cache=True, inline="always")
+def cone_candidates(ox, oy, ux, uy, poses, skip, spread_cos, spread_sin, reach, out):
+    """Write into `out` the robots (rows of poses (N, 3), other than `skip`, increasing)
+    that a ray of a cone may hit; return their count.
+
+    The cone's rays leave (ox, oy) (m) within the spread (`cone_spread`) of its axis
+    (ux, uy), a unit vector (to within rounding: `reach`'s margin covers it). A robot
+    centre at (p, q) along and across the axis is off every ray by at least
+    |q| cos - |p| sin, and behind every ray's origin by at least -(p cos + |q| sin) when
+    p < 0: beyond `reach` (m), no ray can meet its footprint."""
+    count = 0
+    for r in range(poses.shape[0]):
+        if r == skip:
+            continue
+        vx = poses[r, 0] - ox
+        vy = poses[r, 1] - oy
+        p = vx * ux + vy * uy
+        q = abs(vx * uy - vy * ux)
+        if q * spread_cos - abs(p) * spread_sin > reach:
+            continue
+        if p < 0.0 and p * spread_cos + q * spread_sin < -reach:
+            continue
+        out[count] = r
+        count += 1
+    return count
+
+
+#: Margin (m) added to a footprint's radius for `cast_ray_robots`' reject tests: far above
+#: the rounding of the ray and corner arithmetic (1e-15 m at these distances).
+REACH_MARGIN = 1e-6
+
+
+@numba.njit(cache=True)
+def footprint_reach(footprint):
+    """Largest distance (m) of a footprint polygon's (M, 2) corners from its centre, plus
+    `REACH_MARGIN`: the `reach` of `cast_ray_robots`."""
+    reach = 0.0
+    for k in range(footprint.shape[0]):
+        reach = max(reach, math.sqrt(footprint[k, 0] ** 2 + footprint[k, 1] ** 2))
+    return reach + REACH_MARGIN

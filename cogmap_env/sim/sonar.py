@@ -17,7 +17,15 @@ import numpy as np
 
 from cogmap_env import robot
 from cogmap_env.sim.presets import int_field, real_field, resolve_preset
-from cogmap_env.sim.raycast import SegmentGrid, cast_ray, cast_ray_robots, robot_corners
+from cogmap_env.sim.raycast import (
+    SegmentGrid,
+    cast_ray,
+    cast_ray_robots,
+    cone_candidates,
+    cone_spread,
+    footprint_reach,
+    robot_corners,
+)
 
 
 @dataclass(frozen=True)
@@ -124,6 +132,17 @@ def _scan(
     s_count = sonar_poses.shape[0]
     out = np.full((n, s_count), np.inf)
     corners = robot_corners(poses, footprint)
+    reach = footprint_reach(footprint)
+    spread_cos, spread_sin = cone_spread(offsets)
+    candidates = np.empty(n, dtype=np.int64)
+    count = 0
+    # each transducer's axis in the robot frame, for `cone_candidates` (which allows for
+    # the rounding of the rotated axis)
+    axis_cos = np.empty(s_count)
+    axis_sin = np.empty(s_count)
+    for k in range(s_count):
+        axis_cos[k] = math.cos(sonar_poses[k, 2])
+        axis_sin[k] = math.sin(sonar_poses[k, 2])
     for r in range(n):
         c = math.cos(poses[r, 2])
         s = math.sin(poses[r, 2])
@@ -133,14 +152,22 @@ def _scan(
             axis = poses[r, 2] + sonar_poses[k, 2]
             best = np.inf
             nearest = np.inf
+            if n > 1:
+                ux = c * axis_cos[k] - s * axis_sin[k]
+                uy = s * axis_cos[k] + c * axis_sin[k]
+                count = cone_candidates(
+                    ox, oy, ux, uy, poses, r, spread_cos, spread_sin, reach, candidates
+                )
             for a in offsets:
                 dx = math.cos(axis + a)
                 dy = math.sin(axis + a)
                 t, ci = cast_ray(
                     ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items
                 )
-                if n > 1:
-                    t2, ci2 = cast_ray_robots(ox, oy, dx, dy, poses, corners, r)
+                if count > 0:
+                    t2, ci2 = cast_ray_robots(
+                        ox, oy, dx, dy, poses, corners, candidates, count, t, reach
+                    )
                     if t2 < t:
                         t = t2
                         ci = ci2
