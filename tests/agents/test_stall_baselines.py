@@ -40,7 +40,8 @@ def _per_robot_distance(env) -> list[float]:
 
 def test_frontier_leaves_a_corner_start_in_an_open_hall():
     # stalled: every frontier rejected at step 0, the robot stopped (0.5 m, coverage 0.006
-    # in the pillar hall); now it plans at once and covers the hall (about 0.4 at 1,500)
+    # in the pillar hall, no gain from step 0 on); now it plans at once and covers the hall
+    # (coverage 0.20 / 0.26 at 1,500 steps with free rays to 1.5 m, longest stall 28 / 161)
     policy = Frontier()
     env = cogmap_env.parallel_env(world=open_hall(), n_robots=2, max_cycles=1500)
     obs, infos = env.reset(seed=0)
@@ -51,7 +52,8 @@ def test_frontier_leaves_a_corner_start_in_an_open_hall():
     for world in (open_hall(), pillar_hall()):
         env, result = _episode(world, Frontier())
         assert min(_per_robot_distance(env)) > 20.0, world.name
-        assert result.metrics["coverage"] > 0.3, world.name
+        assert result.metrics["coverage"] > 0.15, world.name
+        assert result.metrics["stalled"] < 500, world.name
 
 
 def test_frontier_leaves_a_room_whose_doors_its_map_closed():
@@ -77,9 +79,11 @@ def test_frontier_grid_does_not_clear_through_a_held_wall():
 
 
 def test_wall_followers_leave_a_box_they_closed():
-    # stalled: two followers 0.6 m apart circling one box for good (no gain after ~860)
+    # stalled: two followers 0.6 m apart circling one box for good (no gain after ~860, a
+    # stall of ~1,140 steps); now 0.19 at 2,000 steps (free rays to 1.5 m), longest stall 297
     env, result = _episode(pillar_hall(), make_policy("wall"), steps=2000)
-    assert result.metrics["coverage"] > 0.25  # 0.27 at 2,000 steps with the motion-gated map
+    assert result.metrics["coverage"] > 0.15
+    assert result.metrics["stalled"] < 600
     assert min(_per_robot_distance(env)) > 40.0
 
 
