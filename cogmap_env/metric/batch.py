@@ -14,7 +14,13 @@ import math
 import numba
 import numpy as np
 
-from cogmap_env.metric.beam_model import SOLID_FREE, SOLID_OCCUPIED, net_count, step_beams
+from cogmap_env.metric.beam_model import (
+    SOLID_FREE,
+    SOLID_OCCUPIED,
+    net_count,
+    step_beams_buffered,
+    step_scratch,
+)
 
 
 @numba.njit(cache=True)
@@ -57,13 +63,14 @@ def step_beams_batch(
     world's step index t (then advanced by one); first_out (M,) gets the reachable free
     cells each world saw first.
     """
+    spans, mates, matched = step_scratch(p, res, n_robots)
     for w in range(origins.shape[0]):
         if not active[w]:
             first_out[w] = 0
             continue
         r0 = w * n_robots
         r1 = r0 + n_robots
-        first_out[w] = step_beams(
+        first_out[w] = step_beams_buffered(
             grids[w],
             origins[w, 0],
             origins[w, 1],
@@ -88,6 +95,9 @@ def step_beams_batch(
             steps[w],
             last_used[r0:r1],
             echo_points[w],
+            spans,
+            mates,
+            matched,
         )
         steps[w] += 1
 

@@ -204,7 +204,7 @@ def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, t
     lines = _wedge_lines(edges)
     outer = r + band
     inner = max(r - band, 0.0)
-    iy0, iy1 = _sector_rows(sy, edges, outer, oy, res, ny)
+    iy0, iy1 = _band_rows(sy, edges, inner, outer, oy, res, ny)
     inv_res = 1.0 / res
     _row_spans(sx, sy, lines, outer * outer, iy0, iy1, oy, res, ox, inv_res, nx, lo_out, hi_out)
     _row_spans(sx, sy, lines, inner * inner, iy0, iy1, oy, res, ox, inv_res, nx, lo_in, hi_in)
@@ -220,15 +220,24 @@ def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, t
     cells = 0
     explained = False
     if p[_ARC_FLOOR] > -math.inf:
+        arc_floor = p[_ARC_FLOOR]
+        # without explain_occupied only the floor matters: the first cell at or above it
+        # settles it; the cell count comes from the spans
+        scan_all = p[_EXPLAIN_OCCUPIED] > 0.0
         for j in range(iy1 - iy0):
-            for ix in range(lo_out[j], hi_out[j]):
-                if not (lo_in[j] <= ix < hi_in[j]):
-                    v = L[iy0 + j, ix]
-                    cells += 1
-                    if v >= p[_ARC_FLOOR]:
-                        floor = p[_ARC_FLOOR]
-                    if v > OCCUPIED_LOGODDS:
-                        explained = True
+            n_lo = lo_in[j] - lo_out[j]
+            n = n_lo + hi_out[j] - hi_in[j]
+            cells += n
+            if floor == arc_floor and not scan_all:
+                continue
+            for q in range(n):
+                v = L[iy0 + j, _band_cell(lo_out[j], hi_in[j], n_lo, q)]
+                if v >= arc_floor:
+                    floor = arc_floor
+                    if not scan_all:
+                        break
+                if v > OCCUPIED_LOGODDS:
+                    explained = True
     if explained and p[_EXPLAIN_OCCUPIED] > 0.0:
         # a known obstacle on the arc explains the echo: only cells leaning occupied rise
         floor = 0.0
@@ -237,9 +246,9 @@ def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, t
         l_occ *= min(1.0, p[_SPREAD_CELLS] / cells)
     for j in range(iy1 - iy0):
         iy = iy0 + j
-        for ix in range(lo_out[j], hi_out[j]):
-            if lo_in[j] <= ix < hi_in[j]:
-                continue
+        n_lo = lo_in[j] - lo_out[j]
+        for q in range(n_lo + hi_out[j] - hi_in[j]):
+            ix = _band_cell(lo_out[j], hi_in[j], n_lo, q)
             before = L[iy, ix]
             if before < floor:
                 continue
@@ -247,6 +256,33 @@ def _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, lo_in, hi_in, lo_out, hi_out, t
             L[iy, ix] = after
             if track:
                 track_label(truth, seen, counts, iy, ix, before, after)
+
+
+@numba.njit(cache=True, inline="always")
+def _band_cell(lo_out, hi_in, n_lo, q):
+    """Column of a row's q-th band cell, left to right: the n_lo cells from lo_out, then
+    those from hi_in (the row's inner cells [lo_out + n_lo, hi_in) are skipped)."""
+    return lo_out + q if q < n_lo else hi_in + (q - n_lo)
+
+
+@numba.njit(cache=True, inline="always")
+def _band_rows(sy, edges, inner, outer, oy, res, ny):
+    """Row range [iy0, iy1) (clipped to [0, ny)) holding the cells of an echo band: the
+    sector's part between radii inner and outer (m). Its y extent spans the edges' ends at
+    both radii and the outer arc's top or bottom when the wedge holds it (`_sector_rows`
+    with the apex replaced by the inner arc); a row outside it has no band cell, as its
+    outer and inner chord spans coincide (up to rounding, far inside the slack)."""
+    e1x, e1y, e2x, e2y = edges
+    ymin = min(inner * e1y, inner * e2y, outer * e1y, outer * e2y)
+    ymax = max(inner * e1y, inner * e2y, outer * e1y, outer * e2y)
+    if e1x >= 0.0 and e2x <= 0.0:  # the wedge holds straight up
+        ymax = outer
+    if e1x <= 0.0 and e2x >= 0.0:  # ... straight down
+        ymin = -outer
+    slack = 1e-6  # m
+    iy0 = max(int(math.floor((sy + ymin - slack - oy) / res)), 0)
+    iy1 = min(int(math.floor((sy + ymax + slack - oy) / res)) + 1, ny)
+    return iy0, iy1
 
 
 @numba.njit(cache=True, inline="always")
@@ -301,6 +337,52 @@ def beam_update(
     estimates (m, L's frame; may be empty): an echo at a teammate's range within the cone is
     explained by the teammate and marks no arc (a robot is no wall).
     """
+    spans = np.empty((4, _span_rows(p, res)), np.int64)
+    _beam_update(
+        L,
+        ox,
+        oy,
+        res,
+        pose,
+        ranges,
+        sonar_poses,
+        p,
+        stamp,
+        stamp_ids,
+        truth,
+        seen,
+        counts,
+        mates,
+        spans,
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def _span_rows(p, res):
+    """Rows (of cells `res` m) that one sonar's cone, echo band included, spans at most."""
+    max_range = p[_MAX_RANGE]
+    return int(2.0 * (max_range + p[_BAND] + p[_BAND_PER_METRE] * max_range) / res) + 4
+
+
+@numba.njit(cache=True)
+def _beam_update(
+    L,
+    ox,
+    oy,
+    res,
+    pose,
+    ranges,
+    sonar_poses,
+    p,
+    stamp,
+    stamp_ids,
+    truth,
+    seen,
+    counts,
+    mates,
+    spans,
+):
+    """`beam_update` with the chord-span scratch `spans` (int64 (4, >= _span_rows))."""
     ny, nx = L.shape
     track = truth.shape[0] == ny and truth.shape[1] == nx
     tr = (truth, seen, counts, track)
@@ -341,9 +423,7 @@ def beam_update(
                 sy0,
                 tr,
             )
-    rows = int(2.0 * (max_range + band + p[_BAND_PER_METRE] * max_range) / res) + 4
-    lo_in, hi_in = np.empty(rows, np.int64), np.empty(rows, np.int64)
-    lo_out, hi_out = np.empty(rows, np.int64), np.empty(rows, np.int64)
+    lo_in, hi_in, lo_out, hi_out = spans[0], spans[1], spans[2], spans[3]
     if p[_ERASE] > 0.0:
         for k in range(sonar_poses.shape[0]):
             r = ranges[k]
@@ -658,11 +738,48 @@ def mark_seen(
     `sight` (S,) (m, inf or >= max_range: max_range) less 0.1 m. Returns how many reachable
     free cells were seen first; seen-first cells already labelled free raise
     counts[SEEN_FREE]."""
+    rows = int(2.0 * max_range / res) + 4
+    return _mark_seen(
+        explored,
+        truth,
+        L,
+        ox,
+        oy,
+        res,
+        pose,
+        sight,
+        sonar_poses,
+        half,
+        max_range,
+        bit,
+        counts,
+        np.empty(rows, np.int64),
+        np.empty(rows, np.int64),
+    )
+
+
+@numba.njit(cache=True)
+def _mark_seen(
+    explored,
+    truth,
+    L,
+    ox,
+    oy,
+    res,
+    pose,
+    sight,
+    sonar_poses,
+    half,
+    max_range,
+    bit,
+    counts,
+    lo,
+    hi,
+):
+    """`mark_seen` with the chord-span scratch lo, hi (int64, >= 2 max_range / res + 4)."""
     ny, nx = explored.shape
     inv_res = 1.0 / res
     c, s = math.cos(pose[2]), math.sin(pose[2])
-    rows = int(2.0 * max_range / res) + 4
-    lo, hi = np.empty(rows, np.int64), np.empty(rows, np.int64)
     first = 0
     for k in range(sonar_poses.shape[0]):
         d = min(sight[k], max_range) - 0.1
@@ -674,14 +791,16 @@ def mark_seen(
         iy0, iy1 = _sector_rows(sy, edges, d, oy, res, ny)
         _row_spans(sx, sy, lines, d * d, iy0, iy1, oy, res, ox, inv_res, nx, lo, hi)
         for j in range(iy1 - iy0):
-            iy = iy0 + j
-            for ix in range(lo[j], hi[j]):
-                e = explored[iy, ix]
-                if e == 0 and truth[iy, ix] == _TRUTH_FREE:
+            uy = np.uint64(iy0 + j)
+            for ix in range(np.uint64(lo[j]), np.uint64(hi[j])):
+                e = explored[uy, ix]
+                if e & bit:  # marked by this robot before: nothing changes
+                    continue
+                if e == 0 and truth[uy, ix] == _TRUTH_FREE:
                     first += 1
-                    if L[iy, ix] < FREE_LOGODDS:
+                    if L[uy, ix] < FREE_LOGODDS:
                         counts[SEEN_FREE] += 1
-                explored[iy, ix] = e | bit
+                explored[uy, ix] = e | bit
     return first
 
 
@@ -750,10 +869,80 @@ def step_beams(
     far, `echo_points` [iy, ix, 3] of L's shape, `scan_matching`). Returns the reachable
     free cells seen first; `gains_out` (N,) gets each robot's change in the net
     correctly-free count."""
+    spans, mates, matched = step_scratch(p, res, starts.shape[0])
+    return step_beams_buffered(
+        L,
+        ox,
+        oy,
+        res,
+        starts,
+        odom,
+        true_poses,
+        ranges,
+        sight,
+        sonar_poses,
+        p,
+        see_half,
+        stamp,
+        stamp_ids,
+        truth,
+        explored,
+        counts,
+        est_out,
+        gains_out,
+        hist_pose,
+        hist_ranges,
+        t,
+        last_used,
+        echo_points,
+        spans,
+        mates,
+        matched,
+    )
+
+
+@numba.njit(cache=True, inline="always")
+def step_scratch(p, res, n):
+    """Scratch arrays of `step_beams_buffered` for n robots: chord spans (int64 (4, rows)), the
+    teammates' positions (n, 2) and a matched pose (3,)."""
+    rows = max(_span_rows(p, res), int(2.0 * p[_MAX_RANGE] / res) + 4)
+    return np.empty((4, rows), np.int64), np.empty((max(n, 1), 2)), np.empty(3)
+
+
+@numba.njit(cache=True)
+def step_beams_buffered(
+    L,
+    ox,
+    oy,
+    res,
+    starts,
+    odom,
+    true_poses,
+    ranges,
+    sight,
+    sonar_poses,
+    p,
+    see_half,
+    stamp,
+    stamp_ids,
+    truth,
+    explored,
+    counts,
+    est_out,
+    gains_out,
+    hist_pose,
+    hist_ranges,
+    t,
+    last_used,
+    echo_points,
+    spans,
+    mates_buf,
+    matched,
+):
+    """`step_beams` with the scratch arrays of `step_scratch`."""
     first = 0
     max_range = p[_MAX_RANGE]
     matching = p[_MATCH_ITERATIONS] > 0.0
-    matched = np.empty(3)
     for i in range(starts.shape[0]):
         o = odom[i]
         last = last_used[i]
@@ -771,7 +960,7 @@ def step_beams(
         hist_ranges[i, t] = ranges[i]
         net0 = net_count(counts)
         bit = np.uint32(1 << min(i, 31))
-        first += mark_seen(
+        first += _mark_seen(
             explored,
             truth,
             L,
@@ -785,12 +974,14 @@ def step_beams(
             max_range,
             bit,
             counts,
+            spans[0],
+            spans[1],
         )
         if not gate_open(p, o, last):
             gains_out[i] = net_count(counts) - net0
             continue
         n = starts.shape[0]
-        mates = np.empty((n - 1, 2))
+        mates = mates_buf[: n - 1]
         for j in range(n - 1):  # the others' estimates (this step's for j < i, else last)
             other = j + 1 if j >= i else j
             mates[j, 0] = est_out[other, 0]
@@ -801,7 +992,7 @@ def step_beams(
             )
             est_out[i] = matched
             last[3:6] = matched
-        beam_update(
+        _beam_update(
             L,
             ox,
             oy,
@@ -816,6 +1007,7 @@ def step_beams(
             explored,
             counts,
             mates,
+            spans,
         )
         gains_out[i] = net_count(counts) - net0
     return first
