@@ -140,9 +140,10 @@ def track_label(truth, seen, counts, j, i, before, after):
 
 
 @numba.njit(cache=True, inline="always")
-def _free_ray(L, ox, oy, res, sx, sy, dx, dy, length, p, stamp, sid, sx0, sy0, tr):
+def _free_ray(L, ox, oy, res, sx, sy, dx, dy, length, p, stamp, sid, sx0, sy0, tr, stamped):
     """Free increments along one ray from (sx, sy) in unit direction (dx, dy) on the cells it
-    leaves before `length` (m), each cell once per stamp id `sid`; stops at the first
+    leaves before `length` (m), each cell once per stamp id `sid` (`stamped`: a sonar's
+    only ray meets each cell once, and leaves the stamps alone); stops at the first
     occupied cell (which gets only `erode` times the increment)."""
     truth, seen, counts, track = tr
     ny, nx = L.shape
@@ -169,7 +170,7 @@ def _free_ray(L, ox, oy, res, sx, sy, dx, dy, length, p, stamp, sid, sx0, sy0, t
         occluded = before > OCCUPIED_LOGODDS
         ky, kx = iy - sy0, ix - sx0
         fresh = True
-        if 0 <= ky < sny and 0 <= kx < snx:
+        if stamped and 0 <= ky < sny and 0 <= kx < snx:
             fresh = stamp[ky, kx] != sid
             stamp[ky, kx] = sid
         if fresh and before <= p[_CONFIRMED]:
@@ -311,10 +312,18 @@ def _erase_arcs(L, ox, oy, res, sx, sy, sth, length, p, lo, hi, tr):
 def _echo_of_mate(sx, sy, sth, r, half, mates):
     """Whether a teammate's body (centre estimate in `mates`) lies in the cone at the echo's
     range r (m) from the transducer at (sx, sy) heading sth."""
+    gap = BODY_RADIUS + 0.15
+    # squared bounds 1 mm outside the gap: a mate beyond them fails the exact test below
+    far2 = (r + gap + 1e-3) ** 2
+    near = r - gap - 1e-3
+    near2 = near * near if near > 0.0 else -1.0
     for j in range(mates.shape[0]):
         dx, dy = mates[j, 0] - sx, mates[j, 1] - sy
+        d2 = dx * dx + dy * dy
+        if d2 > far2 or d2 < near2:
+            continue
         d = math.hypot(dx, dy)
-        if abs(d - r) > BODY_RADIUS + 0.15 or d < 1e-6:
+        if abs(d - r) > gap or d < 1e-6:
             continue
         off = math.atan2(dy, dx) - sth
         off = abs(off - 2.0 * math.pi * math.floor((off + math.pi) / (2.0 * math.pi)))
@@ -422,6 +431,7 @@ def _beam_update(
                 sx0,
                 sy0,
                 tr,
+                n_rays > 1,
             )
     lo_in, hi_in, lo_out, hi_out = spans[0], spans[1], spans[2], spans[3]
     if p[_ERASE] > 0.0:
