@@ -1,9 +1,10 @@
 """The metric mapper's step over many worlds in one compiled call (`cogmap_env.vector_env`).
 
 `step_beams_batch` applies `cogmap_env.metric.beam_model.step_beams` (one world's mapper
-step) to each of M worlds, whose arrays of differing shapes (merged log-odds, truth,
-explored bits, ray stamps, histories) come in numba typed lists and whose small state
-(label counts, poses, gains) lies in world-major (M * N, ...) rows. Each world's numbers
+step; as `step_beams_buffered`, with scratch arrays allocated once per call) to each of M
+worlds, whose arrays of differing shapes (merged log-odds, truth, explored bits, ray
+stamps, histories) come in numba typed lists and whose small state (label counts, poses,
+gains) lies in world-major (M * N, ...) rows. Each world's numbers
 are those of its own `MetricMapper.update`.
 """
 

@@ -239,3 +239,39 @@ def test_cone_rows_cover_exactly_the_cells_inside_the_sector():
         outside = (dist > radius + 1e-9) | (off_axis > half + 1e-9)
         marked = explored != 0
         assert np.all(marked[inside]) and not np.any(marked[outside])
+
+
+def test_echo_arc_raises_exactly_the_band_cells():
+    """An echo arc (`beam_model._echo_arc`: rows limited to the band's y extent, each row's
+    two band segments) raises exactly the cells whose centres lie in the echo cone within
+    the band of the reading, on cones of any heading, also where they leave the grid."""
+    import numba
+
+    from cogmap_env.metric.beam_model import BeamModel, _echo_arc
+
+    @numba.njit
+    def arc(L, ox, oy, res, sx, sy, sth, r, p):
+        spans = np.zeros((4, 200), np.int64)
+        tr = (np.zeros((0, 0), np.uint8), np.zeros((0, 0), np.uint32), np.zeros(4, np.int64), False)
+        _echo_arc(L, ox, oy, res, sx, sy, sth, r, p, spans[0], spans[1], spans[2], spans[3], tr)
+
+    rng = np.random.default_rng(3)
+    ny, nx, res, ox, oy = 40, 50, 0.1, -1.0, -0.5
+    yc, xc = np.mgrid[0:ny, 0:nx]
+    cx, cy = ox + (xc + 0.5) * res, oy + (yc + 0.5) * res
+    for _ in range(300):
+        cone = rng.choice([np.deg2rad(30.0), 0.0, rng.uniform(0.01, 3.0)])
+        model = BeamModel(echo_cone=cone, band=rng.uniform(0.05, 0.4))
+        sx, sy = rng.uniform(-2, 5), rng.uniform(-1.5, 4.5)
+        sth = rng.choice([0.0, np.pi / 2, np.pi, -np.pi / 2, rng.uniform(-np.pi, np.pi)])
+        r = rng.uniform(0.2, 3.0)
+        L = np.zeros((ny, nx), np.float32)
+        arc(L, ox, oy, res, sx, sy, sth, r, model.params)
+        dist = np.hypot(cx - sx, cy - sy)
+        off_axis = np.abs(np.angle(np.exp(1j * (np.arctan2(cy - sy, cx - sx) - sth))))
+        band = model.band
+        half = max(cone / 2, 0.6 * res / max(r, res))  # a narrow cone still marks its axis
+        inside = (np.abs(dist - r) < band - 1e-9) & (off_axis < half - 1e-9)
+        outside = (np.abs(dist - r) > band + 1e-9) | (off_axis > half + 1e-9)
+        raised = L > 0
+        assert np.all(raised[inside]) and not np.any(raised[outside])
