@@ -1,9 +1,10 @@
 """The metric mapper's step over many worlds in one compiled call (`cogmap_env.vector_env`).
 
 `step_beams_batch` applies `cogmap_env.metric.beam_model.step_beams` (one world's mapper
-step) to each of M worlds, whose arrays of differing shapes (merged log-odds, truth,
-explored bits, ray stamps, histories) come in numba typed lists and whose small state
-(label counts, poses, gains) lies in world-major (M * N, ...) rows. Each world's numbers
+step; as `step_beams_buffered`, with scratch arrays allocated once per call) to each of M
+worlds, whose arrays of differing shapes (merged log-odds, truth, explored bits, ray
+stamps, histories) come in numba typed lists and whose small state (label counts, poses,
+gains) lies in world-major (M * N, ...) rows. Each world's numbers
 are those of its own `MetricMapper.update`.
 """
 
@@ -14,7 +15,13 @@ import math
 import numba
 import numpy as np
 
-from cogmap_env.metric.beam_model import SOLID_FREE, SOLID_OCCUPIED, net_count, step_beams
+from cogmap_env.metric.beam_model import (
+    SOLID_FREE,
+    SOLID_OCCUPIED,
+    net_count,
+    step_beams_buffered,
+    step_scratch,
+)
 
 
 @numba.njit(cache=True)
@@ -57,13 +64,14 @@ def step_beams_batch(
     world's step index t (then advanced by one); first_out (M,) gets the reachable free
     cells each world saw first.
     """
+    spans, mates, matched = step_scratch(p, res, n_robots)
     for w in range(origins.shape[0]):
         if not active[w]:
             first_out[w] = 0
             continue
         r0 = w * n_robots
         r1 = r0 + n_robots
-        first_out[w] = step_beams(
+        first_out[w] = step_beams_buffered(
             grids[w],
             origins[w, 0],
             origins[w, 1],
@@ -88,6 +96,9 @@ def step_beams_batch(
             steps[w],
             last_used[r0:r1],
             echo_points[w],
+            spans,
+            mates,
+            matched,
         )
         steps[w] += 1
 
