@@ -13,6 +13,7 @@ import matplotlib
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
+from matplotlib.ticker import FuncFormatter
 from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
 
 
@@ -42,7 +43,8 @@ def main() -> None:
     ):
         steps, values = scalars(args.run, tag)
         ax.plot(steps, values)
-        ax.set_xlabel("SB3 timesteps (robot decisions; x action repeat = robot steps)")
+        ax.xaxis.set_major_formatter(FuncFormatter(lambda x, _: f"{x / 1e6:g}"))
+        ax.set_xlabel("decisions (millions; x action repeat = robot steps)")
         ax.set_title(label)
         ax.grid(alpha=0.3)
     fig.tight_layout()

@@ -1,6 +1,6 @@
 """PPO explorer for cogmap_env: a thin script over `cogmap_env.harness.training` (= `cogmap train`).
 
-    python baselines/train_ppo.py --total-timesteps 2000000 --n-envs 4 --seed 0 --out runs/ppo0
+    python baselines/train_ppo.py --total-timesteps 2000000 --seed 0 --out runs/ppo0
 
 See ``cogmap train --help``; ``--total-timesteps`` counts decisions (one action of one robot,
 held for ``--action-repeat`` steps of 100 ms).

@@ -13,10 +13,13 @@ index: empty during an episode; at its end ``terminal_observation`` (21,),
 ``TimeLimit.truncated`` (True for a ``max_cycles`` truncation, so SB3 bootstraps it) and
 the single env's last info of that robot with ``"cogmap_episode"`` (`EPISODE_INFO`).
 The whole episode's per-step infos are `CogMapVectorEnv`'s (``venv.core``).
+``env_seconds`` and ``env_cpu_seconds`` add up the wall and process CPU time (s) spent in
+``reset`` and ``step_wait``, so a trainer can report the env's share of its time.
 """
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from typing import Any
 
@@ -68,6 +71,9 @@ class BatchedSB3VecEnv(VecEnv):
         self.render_mode = None
         self._seed: int | None = None
         self._actions: np.ndarray | None = None
+        #: Wall and process CPU time (s) spent in `reset` and `step_wait` so far.
+        self.env_seconds = 0.0
+        self.env_cpu_seconds = 0.0
         super().__init__(
             self.core.num_envs * self.n_robots,
             self.core.single_observation_space,
@@ -85,10 +91,13 @@ class BatchedSB3VecEnv(VecEnv):
 
     def reset(self) -> np.ndarray:
         """Reset every world (seeded once after `seed`); observations (M * N, 21)."""
+        wall, cpu = time.perf_counter(), time.process_time()
         seed = None if self._seed is None else self._seed * SEED_STRIDE
         self._seed = None
         obs, infos = self.core.reset(seed=seed)
         self.reset_infos = [{} for _ in range(self.num_envs)]
+        self.env_seconds += time.perf_counter() - wall
+        self.env_cpu_seconds += time.process_time() - cpu
         return obs.reshape(self.num_envs, -1)
 
     def step_async(self, actions: np.ndarray) -> None:
@@ -99,6 +108,7 @@ class BatchedSB3VecEnv(VecEnv):
         """Step every world; finished worlds reset in the same step (terminal obs in infos)."""
         if self._actions is None:
             raise RuntimeError("step_wait() without step_async()")
+        wall, cpu = time.perf_counter(), time.process_time()
         actions, self._actions = self._actions, None
         actions = np.asarray(actions)
         n = self.n_robots
@@ -125,6 +135,8 @@ class BatchedSB3VecEnv(VecEnv):
             awake &= ~done
             if not awake.any():
                 break
+        self.env_seconds += time.perf_counter() - wall
+        self.env_cpu_seconds += time.process_time() - cpu
         return (
             obs.reshape(self.num_envs, -1),
             total.reshape(-1).astype(np.float32),

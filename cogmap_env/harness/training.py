@@ -16,7 +16,12 @@ a whole step of every robot of every copy); PPO updates once per full rollout of
 ``--n-steps`` x robots x copies decisions, so decisions after the last full rollout are
 collected but not trained on.
 
-    cogmap train --total-timesteps 2000000 --n-envs 4 --seed 0 --out runs/ppo0
+The defaults are the fast recipe: 32 worlds of 2 robots batched in this process (64 SB3
+env indices), rollouts of 64 decisions per robot (4,096 per update), minibatches of 1,024,
+one torch thread: about 11,000 robot steps/s per CPU-second at ``--action-repeat 4``
+(``benchmarks/training_speed.py`` splits the time into env, policy and update).
+
+    cogmap train --total-timesteps 2000000 --seed 0 --out runs/ppo0
     tensorboard --logdir runs/ppo0/tb
 
 Writes to ``--out``: ``policy.json`` + ``policy.npz`` (the safe format, no pickle: evaluate
@@ -40,6 +45,10 @@ from typing import Any
 #: Worlds of ``--worlds auto``: the generated families, or the built-in world without them.
 GENERATED = ("generated:rooms", "generated:obstacles", "generated:maze")
 FALLBACK = ("paper_two_robots",)
+#: Default ``--n-envs``: worlds of the batched in-process vec env (enough that the per-step
+#: Python work of SB3 and the env is spread over 64 robots), or worker processes.
+BATCHED_COPIES = 32
+SUBPROCESS_COPIES = 2
 
 
 def _positive(text: str) -> int:
@@ -68,7 +77,13 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         default=1_000_000,
         help="decisions to train for (all robots of all copies together); the run stops there",
     )
-    p.add_argument("--n-envs", type=_positive, default=2, help="env copies (one process each)")
+    p.add_argument(
+        "--n-envs",
+        type=_positive,
+        default=None,
+        help="env copies (worlds): default 32, batched in this process; 2 with "
+        "--subprocesses (one worker process each)",
+    )
     p.add_argument(
         "--subprocesses",
         action="store_true",
@@ -118,10 +133,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
         help="extra CogMapEnv argument, e.g. sonar=ideal or 'reward={collision: 1.0}'",
     )
     # PPO hyperparameters (n_steps per SB3 env, i.e. per robot of each copy).
-    p.add_argument(
-        "--n-steps", type=_positive, default=1024, help="decisions per robot per rollout"
-    )
-    p.add_argument("--batch-size", type=_positive, default=256, help="minibatch (decisions)")
+    p.add_argument("--n-steps", type=_positive, default=64, help="decisions per robot per rollout")
+    p.add_argument("--batch-size", type=_positive, default=1024, help="minibatch (decisions)")
     p.add_argument("--n-epochs", type=_positive, default=10, help="epochs per rollout")
     p.add_argument("--learning-rate", type=float, default=3e-4, help="Adam learning rate")
     p.add_argument("--gamma", type=float, default=0.99, help="discount per decision")
@@ -140,6 +153,8 @@ def parse_args(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--quiet", action="store_true", help="no SB3 log table on stdout")
     args = p.parse_args(argv)
+    if args.n_envs is None:
+        args.n_envs = SUBPROCESS_COPIES if args.subprocesses else BATCHED_COPIES
     try:
         [int(n) for n in args.net_arch.split(",")]
     except ValueError:
@@ -277,9 +292,16 @@ def train(args: argparse.Namespace) -> Path:
         ]
         if not args.no_progress:
             callbacks.append(ProgressBar(total))
-        start = time.perf_counter()
+        inner = env.unwrapped  # BatchedSB3VecEnv counts its own time
+        env_start = getattr(inner, "env_seconds", None), getattr(inner, "env_cpu_seconds", None)
+        start, cpu_start = time.perf_counter(), time.process_time()
         model.learn(total, callback=CallbackList(callbacks), tb_log_name="ppo")
         seconds = time.perf_counter() - start
+        cpu_seconds = time.process_time() - cpu_start
+        env_spent = [
+            None if s0 is None else getattr(inner, key) - s0
+            for s0, key in zip(env_start, ("env_seconds", "env_cpu_seconds"), strict=True)
+        ]
         policy_path = args.out / "policy.zip"
         model.save(policy_path)
         from cogmap_env.agents.ppo_format import save_policy
@@ -296,7 +318,14 @@ def train(args: argparse.Namespace) -> Path:
         "decisions_per_s": round(decisions / seconds, 1),
         "robot_steps_per_s": round(robot_steps / seconds, 1),
         "env_steps_per_s": round(robot_steps / args.n_robots / seconds, 1),
+        # process CPU time (all threads): steadier than wall time on a shared machine
+        "cpu_seconds": round(cpu_seconds, 2),
+        "robot_steps_per_cpu_s": round(robot_steps / max(cpu_seconds, 1e-9), 1),
     }
+    if env_spent[0] is not None:  # the batched vec env: its reset + step_wait time
+        speed["env_seconds"] = round(env_spent[0], 2)
+        speed["env_share_of_wall"] = round(env_spent[0] / seconds, 3)
+        speed["env_share_of_cpu"] = round(env_spent[1] / max(cpu_seconds, 1e-9), 3)
     config = {
         "args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()},
         "worlds": worlds,
@@ -316,7 +345,14 @@ def train(args: argparse.Namespace) -> Path:
         f"saved {policy_path}: {decisions:,} decisions = {robot_steps:,} robot steps "
         f"(action repeat {args.action_repeat}) in {seconds:.0f} s "
         f"({speed['decisions_per_s']:,.0f} decisions/s, "
-        f"{speed['env_steps_per_s']:,.0f} env steps/s)"
+        f"{speed['env_steps_per_s']:,.0f} env steps/s; "
+        f"{speed['robot_steps_per_s']:,.0f} robot steps/s, "
+        f"{speed['robot_steps_per_cpu_s']:,.0f} per CPU-second"
+        + (
+            f"; env {100 * speed['env_share_of_wall']:.0f} % of wall time)"
+            if "env_share_of_wall" in speed
+            else ")"
+        )
     )
     return policy_path
 

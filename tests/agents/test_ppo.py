@@ -216,7 +216,10 @@ def test_smoke_train_save_reload_act(tmp_path):
     assert path == tmp_path / "policy.zip" and path.is_file()
     assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir())[0].startswith("ppo_")
     assert any((tmp_path / "tb").rglob("events.out.tfevents.*"))
-    assert (tmp_path / "config.json").is_file()
+    speed = json.loads((tmp_path / "config.json").read_text())["speed"]
+    assert speed["decisions"] == 1536 and speed["cpu_seconds"] > 0
+    assert 0 < speed["env_seconds"] < speed["seconds"]  # the batched env times itself
+    assert 0 < speed["env_share_of_wall"] < 1 and 0 < speed["env_share_of_cpu"] < 1
 
     from cogmap_env.harness.evaluation import evaluate  # the harness evaluates the saved policy
 
