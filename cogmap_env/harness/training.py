@@ -18,8 +18,10 @@ collected but not trained on.
 
 The defaults are the fast recipe: 32 worlds of 2 robots batched in this process (64 SB3
 env indices), rollouts of 64 decisions per robot (4,096 per update), minibatches of 1,024,
-one torch thread: about 11,000 robot steps/s per CPU-second at ``--action-repeat 4``
-(``benchmarks/training_speed.py`` splits the time into env, policy and update).
+one torch thread: at ``--action-repeat 4`` 8,300-11,100 robot steps/s on a quiet 2-core
+machine (robot steps per CPU-second: as many), the env taking 60-70 % of the time and PPO's
+updates a quarter (``benchmarks/training_speed.py`` splits it); a second torch thread makes
+the updates 1.25x faster for 2x their CPU time, and is far slower on a busy machine.
 
     cogmap train --total-timesteps 2000000 --seed 0 --out runs/ppo0
     tensorboard --logdir runs/ppo0/tb
