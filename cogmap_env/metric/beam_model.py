@@ -332,6 +332,13 @@ def _echo_of_mate(sx, sy, sth, r, half, mates):
     return False
 
 
+@numba.njit(cache=True, inline="always")
+def _free_length(r, p):
+    """How far (m) a reading r (m, an echo) says its cone is clear: up to the echo band,
+    and never beyond `free_reach`."""
+    return min(r - p[_BAND] - p[_BAND_PER_METRE] * r, p[_FREE_REACH])
+
+
 @numba.njit(cache=True)
 def beam_update(
     L, ox, oy, res, pose, ranges, sonar_poses, p, stamp, stamp_ids, truth, seen, counts, mates
@@ -400,13 +407,13 @@ def _beam_update(
     sx0 = int(math.floor((pose[0] - ox) / res)) - snx // 2
     sy0 = int(math.floor((pose[1] - oy) / res)) - sny // 2
     clear_half, spacing = p[_CLEAR_HALF], p[_RAY_SPACING] * res
-    band, max_range, min_range = p[_BAND], p[_MAX_RANGE], p[_MIN_RANGE]
+    max_range, min_range = p[_MAX_RANGE], p[_MIN_RANGE]
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
         if math.isnan(r) or r >= max_range - MAX_RANGE_EPS:
             continue
         r = max(r, min_range)
-        length = min(r - band - p[_BAND_PER_METRE] * r, p[_FREE_REACH])
+        length = _free_length(r, p)
         if length <= 0.0:
             continue
         sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
@@ -440,7 +447,7 @@ def _beam_update(
             if math.isnan(r) or r >= max_range - MAX_RANGE_EPS:
                 continue
             r = max(r, min_range)
-            length = r - band - p[_BAND_PER_METRE] * r
+            length = _free_length(r, p)
             if length > 0.0:
                 sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
                 _erase_arcs(L, ox, oy, res, sx, sy, sth, length, p, lo_in, hi_in, tr)
@@ -536,11 +543,12 @@ class BeamModel:
             to each (Elfes: the echo came from one of them); 0 adds the full l_occ. Measured
             (pioneer, 5 worlds): 4 raises coverage 0.30 -> 0.41 and accuracy 0.53 -> 0.67,
             but false-free 0.05 -> 0.09, so it is off by default.
-        erase: across the whole echo cone nearer than r - band, cells leaning occupied but
-            not `confirmed` lose erase * |l_free|, down to unknown (0), never to free: a
-            reading that saw past an echo arc of an earlier reading wears it away without
-            clearing anything through an oblique wall.
-        free_reach: farthest a free ray clears (m), whatever the reading (module docstring).
+        erase: across the whole echo cone nearer than r - band (and `free_reach`), cells
+            leaning occupied but not `confirmed` lose erase * |l_free|, down to unknown (0),
+            never to free: a reading that saw past an echo arc of an earlier reading wears it
+            away without clearing anything through an oblique wall.
+        free_reach: farthest a free ray clears, or `erase` wears (m), whatever the reading
+            (module docstring).
         gate_linear, gate_angular: a scan is integrated only once the robot has moved
             gate_linear m or turned gate_angular rad since the last integrated one (as
             gmapping's linearUpdate / angularUpdate): a parked or slowly turning robot's
