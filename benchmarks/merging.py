@@ -1,7 +1,7 @@
 """Map-merging benchmark (printed, not asserted): accuracy, false merges, speed, vs a baseline.
 
     .venv/bin/python benchmarks/merging.py [--pairs 100] [--no-baseline] [--no-real]
-        [--cross-pairs 200] [--cache DIR] [--grids] [--beam-grids]
+        [--cross-pairs 200] [--cache DIR] [--grids] [--beam-grids] [--calibration]
 
 1. ``--pairs`` generated pairs of partial 10 x 10 m maps of random 20 x 20 m box worlds, overlap
    uniform in 10-90 %, any rotation, noise (corners 3 cm, cells 1 cm, orientation 0.5 deg):
@@ -18,7 +18,9 @@
    be refused); time per merge (CPU: the machine is shared). ``--grids`` does the same for the
    env's grids rebuilt for merging (``robot_map_model.MergingConeModel``), ``--beam-grids``
    for the metric mapper's own per-robot grids (``MetricMapper.robot_maps()``, BeamModel;
-   episodes cached before they were recorded have none).
+   episodes cached before they were recorded have none). ``--calibration``: the same over the
+   episodes the thresholds were calibrated on (``merging_episodes.calibration_specs``: other
+   seeds and worlds; give them their own ``--cache``).
 5. The 8 robots' cognitive maps of one env episode through ``merge_all`` (target < 1 s).
 """
 
@@ -190,13 +192,15 @@ def _merge_timed(a, b):
     return res, time.perf_counter() - w0, time.process_time() - c0
 
 
-def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
+def episode_pairs(
+    cache, cross_pairs: int, kinds: tuple[str, ...], calibration: bool = False
+) -> None:
     """Pairs of maps of env episodes (benchmarks/merging_episodes.py): same-world pairs judged
     against the maps' true placement, and cross-world pairs (must all be refused)."""
     import merging_episodes as me
 
     cache.mkdir(parents=True, exist_ok=True)
-    for spec in me.episode_specs():
+    for spec in me.calibration_specs() if calibration else me.episode_specs():
         me.run_episode(spec, cache)
     eps = [x for p in sorted(cache.glob("*.json")) for x in me.load_episode(p)]
     eps = [e for e in eps if len(e["cmaps"]) <= 3]
@@ -258,7 +262,7 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
         if kind == "beam" and not all(e.get("beam_grids") for e in eps):
             print("  (no BeamModel grids in this cache: rerun merging_episodes.py)")
             continue
-        rows, times = [], []
+        rows, times, truth_trail = [], [], []
         for k, e in enumerate(eps):
             n = len(e["cmaps"])
             for i in range(n):
@@ -267,7 +271,10 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
                     pk = placed[k][kind]
                     truth = true_relative_transform(np.array(pk[i]), np.array(pk[j]))
                     start = true_relative_transform(e["starts"][i], e["starts"][j])
-                    ov = verify(a, b, truth, VerifyOptions(min_overlap_cells=0)).overlap
+                    at_truth = verify(a, b, truth, VerifyOptions(min_overlap_cells=0))
+                    ov = at_truth.overlap
+                    if ov >= 0.3:
+                        truth_trail.append(at_truth.trail_clash)
                     res, wall, cpu = _merge_timed(a, b)
                     times.append((wall, cpu))
                     centre = b.occupied.mean(axis=0)
@@ -300,6 +307,12 @@ def episode_pairs(cache, cross_pairs: int, kinds: tuple[str, ...]) -> None:
             f"(near-)symmetric worlds: {sum(r[2] and r[3] for r in ov30_ns)} of {len(ov30_ns)} "
             f"({share_ns:.0%})"
         )
+        if kind == "cognitive" and truth_trail:
+            print(
+                "    walls on the other robot's path (within 0.15 m) at the true placement, "
+                f"pairs overlapping >= 30 %: median {np.median(truth_trail):.0f}, 90th "
+                f"percentile {np.percentile(truth_trail, 90):.0f}, most {max(truth_trail)}"
+            )
         fams = sorted({_family(r[0]) for r in rows})
         print(f"    {'family':<22} pairs  ov>=30%  merged right  wrong  ambiguous")
         for f in fams:
@@ -366,14 +379,22 @@ def main() -> None:
     parser.add_argument("--cache", type=Path, default=Path("/tmp/cogmap_merging_cache"))
     parser.add_argument("--grids", action="store_true", help="also the env grids")
     parser.add_argument("--beam-grids", action="store_true", help="also the mapper's grids")
+    parser.add_argument(
+        "--calibration",
+        action="store_true",
+        help="the episodes of the worlds the thresholds were calibrated on instead (cached "
+        "apart: give them their own --cache)",
+    )
     args = parser.parse_args()
-    accuracy(args.pairs, not args.no_baseline)
+    if args.pairs:
+        accuracy(args.pairs, not args.no_baseline)
     speed_two_maps()
     speed_eight_robots()
     if not args.no_real:
         kinds = ("cognitive",) + ("grid",) * args.grids + ("beam",) * args.beam_grids
-        episode_pairs(args.cache, args.cross_pairs, kinds)
-        eight_robot_episode(args.cache)
+        episode_pairs(args.cache, args.cross_pairs, kinds, args.calibration)
+        if not args.calibration:
+            eight_robot_episode(args.cache)
 
 
 if __name__ == "__main__":

@@ -50,13 +50,16 @@ def episode_specs() -> list[tuple[str, int, int, int]]:
 
 
 def calibration_specs() -> list[tuple[str, int, int, int]]:
-    """Episodes of other worlds (other seeds, random interiors of the shared outer walls) for
-    calibrating the merge thresholds, so that the benchmark's worlds only measure them."""
-    out = [(f"hard:sym2:{s}", s, 3, 3000) for s in range(10, 14)]
-    out += [(f"hard:sym4:{s}", s, 3, 3000) for s in range(10, 13)]
-    out += [(f"hard:random:{s}", s, 3, 3000) for s in range(10, 14)]
-    out += [(f"generated:{fam}", s, 3, 3000) for fam in ("obstacles", "rooms") for s in (10, 11)]
-    out += [("generated:maze", 10, 3, 3000)]
+    """Episodes of other worlds (other seeds, random interiors of the shared outer walls, the
+    bundled maps the benchmark does not use) for calibrating the merge thresholds, so that
+    the benchmark's worlds only measure them."""
+    n = lambda s: 2 if s % 3 == 2 else 3  # noqa: E731
+    out = [(f"hard:sym2:{s}", s, n(s), 3000) for s in range(10, 18)]
+    out += [(f"hard:sym4:{s}", s, n(s), 3000) for s in range(10, 18)]
+    out += [(f"hard:random:{s}", s, n(s), 3000) for s in range(10, 18)]
+    for fam in ("obstacles", "rooms", "maze"):
+        out += [(f"generated:{fam}", s, n(s), 3000) for s in range(10, 20)]
+    out += [(name, s, 3, 3000) for name in ("nav2_depot", "nav2_warehouse") for s in (0, 1)]
     return out
 
 
@@ -118,6 +121,7 @@ def run_episode(spec: tuple, cache: Path = CACHE) -> Path:
             for i, cmap in enumerate(team.maps().values()):
                 m, k = cognitive_map_merge_input(cmap), f"{len(snaps)}_{i}"
                 arrays[f"c{k}_occ"], arrays[f"c{k}_free"] = m.occupied, m.free
+                arrays[f"c{k}_trail"] = m.trail
                 arrays[f"g{k}_occ"] = grids[i].occupied_points()
                 arrays[f"g{k}_free"] = grids[i].free_points()
                 arrays[f"b{k}_occ"] = beams[i].occupied_points()
@@ -151,7 +155,8 @@ def load_episode(path: Path) -> list[dict]:
             k = f"{j}_{i}"
             g = _graph(r["graph"])
             occ, free = arr[f"c{k}_occ"], arr[f"c{k}_free"]
-            cmaps.append(MergeInput(g, occ, free, r["res"], source="cognitive_map"))
+            trail = arr.get(f"c{k}_trail", None)
+            cmaps.append(MergeInput(g, occ, free, r["res"], "cognitive_map", trail))
             grids.append((arr[f"g{k}_occ"], arr[f"g{k}_free"], r["grid_res"]))
             if f"b{k}_occ" in arr:
                 beams.append((arr[f"b{k}_occ"], arr[f"b{k}_free"], r["beam_res"]))

@@ -28,7 +28,9 @@ class MergeInput:
     ``source`` is "grid" for a sonar occupancy grid (see :func:`grid_merge_input`) and
     "cognitive_map" for the paper agent's map (:func:`cognitive_map_merge_input`): merging two
     of a kind uses the thresholds calibrated on real maps of that kind
-    (``merge.GRID_OPTIONS``, ``merge.COGNITIVE_MAP_OPTIONS``).
+    (``merge.GRID_OPTIONS``, ``merge.COGNITIVE_MAP_OPTIONS``). ``trail`` (T, 2), optional, is
+    the path the robot's centre drove (m): floor known for certain, so another map's wall on
+    it contradicts a transform more strongly than a wall on floor the sonar saw.
     """
 
     corner_graph: nx.Graph
@@ -36,12 +38,15 @@ class MergeInput:
     free: np.ndarray | None = None
     resolution: float = 0.1
     source: str = "points"
+    trail: np.ndarray | None = None
 
     def __post_init__(self) -> None:
         self.occupied = np.asarray(self.occupied, dtype=float).reshape(-1, 2)
         if self.free is not None:
             self.free = np.asarray(self.free, dtype=float).reshape(-1, 2)
         self.resolution = float(self.resolution)
+        if self.trail is not None:
+            self.trail = np.asarray(self.trail, dtype=float).reshape(-1, 2)
 
 
 @dataclass
@@ -132,7 +137,9 @@ def cognitive_map_merge_input(cmap: object) -> MergeInput:
     seen = cmap.edges.free_points(res)
     cells = np.unique(np.floor(np.vstack([seen, cmap.trail]) / res).astype(np.int64), axis=0)
     free = (cells + 0.5) * res
-    return MergeInput(cmap.corner_graph(), occupied, free, res, source="cognitive_map")
+    return MergeInput(
+        cmap.corner_graph(), occupied, free, res, source="cognitive_map", trail=cmap.trail
+    )
 
 
 def as_merge_input(obj: object) -> MergeInput:

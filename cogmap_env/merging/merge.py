@@ -64,6 +64,8 @@ class MergeOptions:
     rival_floor_fraction: float = 0.5
     rival_max_deep: float = -1.0
     rival_deep_ratio: float = 0.0
+    self_twin_fraction: float = -1.0
+    self_twin_max_deep: float = 0.02
     distinct_trans: float = 0.5
     distinct_rot: float = np.deg2rad(5.0)
     use_icp: bool = True
@@ -112,6 +114,7 @@ class _Prepared:
         self.sample = m.occupied[::step]
         free = None if m.free is None else m.free[:: max(1, len(m.free) // max_points)]
         self.screen = MergeInput(m.corner_graph, self.sample, free, m.resolution)
+        self.self_twin: Tried | None | bool = False  # False: not searched yet
 
 
 def _distinct(t: Transform, u: Transform, opt: MergeOptions) -> bool:
@@ -212,6 +215,44 @@ def _rival(v: Verification, pick: Verification, opt: MergeOptions) -> bool:
     return by_index or by_floor
 
 
+#: A map's transform onto itself is a twin, not the identity, when it moves the map's frame
+#: 1 m or more or turns it 10 deg or more.
+SELF_TWIN_MOVE, SELF_TWIN_TURN = 1.0, np.deg2rad(10.0)
+
+
+def _self_twin(p: _Prepared, opt: MergeOptions) -> Tried | None:
+    """The best transform, other than the identity, that lays map ``p`` onto itself, if it
+    fits at least ``self_twin_fraction`` of the identity's fit with at most
+    ``self_twin_max_deep`` of its walls across its own floor: the map repeats itself (a
+    symmetric room, a row of like rooms), so no other map can be placed on it for sure.
+    Searched once per map (cached on ``p``)."""
+    if p.self_twin is not False:
+        return p.self_twin
+    theta = p.map.corner_graph.graph.get("theta")
+    found = correlation_candidates(p.map, p.map, theta, theta, opt.image)
+    cands = match_corner_graphs(p.corners, p.corners, opt.growing)
+    cands = [c for c in cands if c.support >= opt.min_matches][: opt.max_corner_candidates]
+    cands += [Candidate(t, [], 0, 0, residual=score) for t, score in found]
+
+    def moved(t: Transform) -> bool:
+        return np.hypot(t[0], t[1]) >= SELF_TWIN_MOVE or abs(wrap(t[2])) >= SELF_TWIN_TURN
+
+    cands = [c for c in cands if moved(c.transform)]
+    all_tried = replace(opt, early_refuse=0)
+    tried = _verify_candidates(p, p, _screen(p, p, cands, all_tried), all_tried) if cands else []
+    tried = [x for x in tried if moved(x.transform)]
+    ident = verify(p.map, p.map, (0.0, 0.0, 0.0), opt.verify, p.raster, p.raster).fit
+    best = max(tried, key=lambda x: x.verification.fit, default=None)
+    p.self_twin = (
+        best
+        if best is not None
+        and best.verification.fit >= opt.self_twin_fraction * ident
+        and best.verification.deep_clash_share <= opt.self_twin_max_deep
+        else None
+    )
+    return p.self_twin
+
+
 def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeResult:
     """Propose (corners, images), rank, refine and verify; pick the best fit; refuse when
     it fails a threshold or when a clearly different transform fits nearly as well."""
@@ -268,6 +309,18 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
             )
         else:
             reason = f"fit {best:.0f} < {opt.min_fit:.0f}: too little wall agrees"
+    if ok and opt.self_twin_fraction > 0:
+        for name, p in (("A", pa), ("B", pb)):
+            twin = _self_twin(p, opt)
+            if twin is not None:
+                ok, (x, y, th) = False, twin.transform
+                reason = (
+                    f"ambiguous: map {name} matches itself {np.hypot(x, y):.1f} m and "
+                    f"{np.rad2deg(abs(wrap(th))):.0f} deg away (fit {twin.verification.fit:.0f}, "
+                    f"walls across floor {twin.verification.deep_clash_share:.1%}): it repeats "
+                    "itself, so its place in the other map is not unique"
+                )
+                break
     matches = corner_matches(pa.corners, pb.corners, t, opt.growing.match_dist)
     return MergeResult(
         transform=t,
@@ -282,6 +335,7 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
             "fit": ver.fit,
             "deep_clash": ver.deep_clash,
             "deep_clash_share": ver.deep_clash_share,
+            "trail_clash": ver.trail_clash,
             "rival_fit": float(rival_fit),
             "checks_passed": ver.accepted,
             "support": cand.support,
@@ -316,12 +370,17 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
 #: alone passes at acceptance 0.943-0.945 with fits of 550-630. So acceptance >= 0.955, a fit
 #: of 600, all three checks, and a second transform within 0.04 of acceptance (wall
 #: agreement >= 0.65, 30 % of the fit) refuses the merge as ambiguous. The margins are a
-#: hundredth of acceptance: refuse rather than loosen. ``merge(**options)`` overrides.
+#: hundredth of acceptance: refuse rather than loosen. On the larger calibration set (58
+#: episodes) those checks accepted two twins (a 4-fold room's 90 deg one, and a 173 deg one in
+#: a room of random boxes) at fits of 605 and 762, so the fit must reach 800 (a right merge of
+#: drift-free maps scores 988). The cognitive maps' floor check does not carry over: these
+#: grids' right merges put up to 6 % of their walls across the other's floor.
+#: ``merge(**options)`` overrides.
 GRID_OPTIONS: dict[str, object] = {
     "min_acceptance": 0.955,
     "min_occupied_index": 0.78,
     "min_wall_agree": 1000,
-    "min_fit": 600.0,
+    "min_fit": 800.0,
     "correlation": "always",
     "rival_fraction": 0.3,
     "rival_acceptance_drop": 0.04,
@@ -345,7 +404,13 @@ GRID_OPTIONS: dict[str, object] = {
 #: acceptance within 0.03 (wall agreement >= 0.85, 30 % of the fit, as before) or 50 % of the
 #: fit with walls across the floor on no more than 2 % or 6 x the pick's share (a symmetric
 #: room's twin). The maps are rectified (their orientations known within a few degrees): the
-#: images are matched at the four quarter turns only and ICP takes the rest.
+#: images are matched at the four quarter turns only and ICP takes the rest. Maps bent by
+#: odometry drift can make a 4-fold room's 90 deg twin fit far better than the right
+#: transform, which then never shows up as a rival (a larger calibration set, 58 episodes:
+#: fit 809, acceptance 0.979, 2.2 m and 93 deg off): so a pick that passes is refused too
+#: when either map matches itself under another transform with 40 % of the identity's fit
+#: and at most 2 % of its walls across its own floor (``_self_twin``; the symmetric rooms'
+#: maps reach 45-90 %, the asymmetric worlds' mostly below 40 %).
 COGNITIVE_MAP_OPTIONS: dict[str, object] = {
     "min_acceptance": 0.96,
     "min_occupied_index": 0.8,
@@ -362,6 +427,8 @@ COGNITIVE_MAP_OPTIONS: dict[str, object] = {
     "max_verify": 6,
     "fine_span": 0.0,
     "correlation": "always",
+    "self_twin_fraction": 0.4,
+    "self_twin_max_deep": 0.02,
 }
 
 

@@ -26,6 +26,11 @@ next to the walls (thick or offset echoes, floor seen a cell past a wall) but al
 in the floor; a wrong one (a twin, another world) puts whole walls across the other's floor.
 ``deep_clash_share`` is their number over the wall cells of both maps that land on known
 cells of the other; a merge with more than ``max_deep_clash`` of it is refused.
+
+Trail clashes (reported, not used to decide): either map's wall cells within
+``trail_clearance`` (m) of the path the other map's robot drove (``MergeInput.trail``), where
+no wall can be. Right transforms of drifting maps reach 30-90 of them, as many as a
+symmetric room's twin, so they do not tell a twin apart (benchmarks/merging.py prints them).
 """
 
 from __future__ import annotations
@@ -57,6 +62,7 @@ class VerifyOptions:
     clash_depth: float = 0.5
     deep_weight: float = 0.0
     max_deep_clash: float = 1.0
+    trail_clearance: float = 0.15
 
 
 @dataclass
@@ -75,6 +81,7 @@ class Verification:
     fit: float = 0.0
     deep_clash: int = 0
     deep_clash_share: float = 0.0
+    trail_clash: int = 0
 
 
 class Raster:
@@ -100,6 +107,7 @@ class Raster:
         self._wall_dist: np.ndarray | None = None
         self.tree = cKDTree(m.occupied) if len(m.occupied) else None
         self.has_free = m.free is not None and len(m.free) > 0
+        self.trail_tree = cKDTree(m.trail) if m.trail is not None and len(m.trail) else None
         self.hull = None
         if not self.has_free and len(m.occupied) >= 3:
             try:
@@ -130,6 +138,14 @@ class Raster:
         lab = self.labels[iy, ix]
         deep = (lab == FREE) & (self.wall_dist[iy, ix] > depth)
         return int((lab != UNKNOWN).sum()), int(deep.sum())
+
+    def on_trail(self, points: np.ndarray, clearance: float) -> int:
+        """How many of ``points`` (m) lie within ``clearance`` (m) of the path this map's
+        robot drove (0 without a trail)."""
+        if self.trail_tree is None or not len(points):
+            return 0
+        d = self.trail_tree.query(points, distance_upper_bound=clearance)[0]
+        return int(np.isfinite(d).sum())
 
     def cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """[iy, ix] indices of points (m), unclipped."""
@@ -177,18 +193,21 @@ def verify(
         agree, disagree = occ_agree + free_agree, occ_dis
         smaller = min(ra.known, rb.known)
         deep_clash = deep_known = 0
+        occ_a = apply(invert(transform), map_a.occupied)
         if opt.deep_weight or opt.max_deep_clash < 1.0:
-            occ_a = apply(invert(transform), map_a.occupied)
             for pts, other in ((occ_b, ra), (occ_a, rb)):
                 known, deep = other.deep_free(pts, opt.clash_depth)
                 deep_known += known
                 deep_clash += deep
+        trail_clash = ra.on_trail(occ_b, opt.trail_clearance) + rb.on_trail(
+            occ_a, opt.trail_clearance
+        )
     else:
         if ra.tree is None or rb.tree is None:
             return Verification(
                 False, "no occupied cells to compare", 0.0, 0.0, 0.0, 0, 0, 0, 0, 0.0
             )
-        deep_clash = deep_known = 0
+        deep_clash = deep_known = trail_clash = 0
         # Each map's walls inside the other's explored area (hull) must lie on its walls.
         occ_a = apply(invert(transform), map_a.occupied)
         occ_agree = occ_dis = 0
@@ -233,4 +252,5 @@ def verify(
         float(occ_agree - opt.clash_weight * disagree - opt.deep_weight * deep_clash),
         deep_clash,
         deep_share,
+        trail_clash,
     )

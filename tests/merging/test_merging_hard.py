@@ -11,7 +11,15 @@ from cogmap_env.mapping import CognitiveMap
 from cogmap_env.mapping.edge_points import EdgePointMap
 from cogmap_env.mapping.partitions import OBSTACLE, outline_rectangles
 from cogmap_env.merging import merge, true_relative_transform
-from cogmap_env.merging.geometry import dominant_orientation, rotation, transform_error, wrap
+from cogmap_env.merging.geometry import (
+    apply,
+    compose,
+    dominant_orientation,
+    invert,
+    rotation,
+    transform_error,
+    wrap,
+)
 from cogmap_env.merging.hard_worlds import same_outer_walls, symmetric_room, truth_map
 from cogmap_env.merging.inputs import MergeInput
 from cogmap_env.merging.merge import COGNITIVE_MAP_OPTIONS, MergeOptions, _options
@@ -196,3 +204,45 @@ def test_deep_clashes_count_walls_across_the_other_maps_floor() -> None:
     shifted = verify(a, a, (1.5, 0.0, 0.0), opt)  # every box lands on the floor
     assert shifted.deep_clash_share > 0.05 and not shifted.accepted
     assert "floor" in shifted.reason
+
+
+def test_trail_clashes_count_walls_on_the_path_the_other_robot_drove() -> None:
+    a = truth_map(HALL, (0, 0, 16, 10), POSE_A, 0.1)
+    # a path along the hall's bottom, 0.8 m from its wall and clear of the boxes
+    world_path = np.column_stack([np.arange(1.0, 15.0, 0.1), np.full(140, 0.8)])
+    walls = apply(POSE_A, a.occupied)
+    gaps = np.hypot(*(world_path[:, None, :] - walls[None, :, :]).transpose(2, 0, 1))
+    assert gaps.min() > 0.3
+    driven = MergeInput(
+        a.corner_graph, a.occupied, a.free, a.resolution, trail=apply(invert(POSE_A), world_path)
+    )
+    assert verify(driven, driven, (0.0, 0.0, 0.0)).trail_clash == 0
+    # the world moved up 0.8 m (in A's frame): the bottom wall lands on the path
+    up = compose(invert(POSE_A), compose((0.0, 0.8, 0.0), POSE_A))
+    assert verify(driven, driven, up).trail_clash > 100
+    assert verify(a, a, up).trail_clash == 0  # no trail, nothing counted
+
+
+def test_a_map_that_repeats_itself_is_refused_even_without_a_rival() -> None:
+    """Drift can make a symmetric room's right transform fit so badly that it is no rival
+    to its twin; a map that lays onto itself under another transform is refused anyway."""
+    room = symmetric_room(4, seed=2)
+    a, b = _thick_pair(room, room.bounds, room.bounds)
+    no_rivals = {"rival_fraction": 10.0, "rival_acceptance_drop": -1.0, "rival_max_deep": -1.0}
+    blind = merge(a, b, **no_rivals, self_twin_fraction=-1.0)
+    assert blind.accepted, blind.reason  # nothing else would stop a twin here
+    res = merge(a, b, **no_rivals)  # COGNITIVE_MAP_OPTIONS: the self-twin check is on
+    assert not res.accepted
+    assert "matches itself" in res.reason, res.reason
+    assert any(f"{turn} deg away" in res.reason for turn in (90, 180, 270)), res.reason
+
+
+@pytest.mark.parametrize("variant", [1, 2, 3])
+def test_an_asymmetric_room_merges_past_the_self_twin_check(variant: int) -> None:
+    room = same_outer_walls(variant)
+    a, b = _thick_pair(room, room.bounds, room.bounds)
+    res = merge(a, b)
+    assert res.accepted, res.reason
+    truth = true_relative_transform(np.array(POSE_A), np.array(POSE_B))
+    dist, ang = transform_error(res.transform, truth, b.occupied.mean(axis=0))
+    assert dist < 0.2 and ang < np.deg2rad(2.0)
