@@ -170,26 +170,73 @@ def obstacles(
     if max_side < 0.3:
         raise WorldError(f"max_side must be at least 0.3 m, got {max_side}")
     rng = np.random.default_rng([seed, 0])
+    x0, y0, rw, rh, placeable = _obstacle_candidates(rng, w, h, gap, max_side)
     rects: list[list[float]] = []
     covered, target = 0.0, density * w * h
-    for _ in range(4000):
-        if covered >= target:
-            break
-        rw, rh = (_snap(v) for v in rng.uniform(0.3, max_side, size=2))
-        if w - 2 * gap <= rw or h - 2 * gap <= rh:
-            continue
-        x0, y0 = _snap(rng.uniform(gap, w - gap - rw)), _snap(rng.uniform(gap, h - gap - rh))
-        if min(x0, y0) < gap - 1e-6 or x0 + rw > w - gap + 1e-6 or y0 + rh > h - gap + 1e-6:
-            continue
-        if any(
-            x0 - gap < r[2] and r[0] < x0 + rw + gap and y0 - gap < r[3] and r[1] < y0 + rh + gap
-            for r in rects
-        ):
-            continue
-        rects.append([x0, y0, _snap(x0 + rw), _snap(y0 + rh)])
-        covered += rw * rh
+    # Greedy in draw order: a candidate is kept when it clears every kept one. The next kept
+    # is the first candidate left; the later ones it blocks are struck off in one go.
+    left = placeable.copy()
+    start = 0
+    while covered < target and left[start:].any():
+        i = start + int(np.argmax(left[start:]))
+        ax, ay, aw, ah = float(x0[i]), float(y0[i]), float(rw[i]), float(rh[i])
+        rect = [ax, ay, _snap(ax + aw), _snap(ay + ah)]
+        rects.append(rect)
+        covered += aw * ah
+        start = i + 1
+        left[start:] &= ~(
+            (x0[start:] - gap < rect[2])
+            & (rect[0] < x0[start:] + rw[start:] + gap)
+            & (y0[start:] - gap < rect[3])
+            & (rect[1] < y0[start:] + rh[start:] + gap)
+        )
     # a small crowded arena may leave no room for the starts: World thins it out
     return Layout(f"generated:obstacles:{seed}", (0.0, 0.0, w, h), rects, seed, droppable=True)
+
+
+#: Candidate obstacles drawn per arena (the generator's tries).
+OBSTACLE_TRIES = 4000
+
+
+def _snap_array(v: np.ndarray) -> np.ndarray:
+    """`_snap` of every value of `v` (m), bit for bit: each distinct lattice index is
+    snapped by `_snap`'s own arithmetic."""
+    k = np.round(v / GRID) + 0.0  # half to even, as Python's round; no -0.0
+    lattice, inverse = np.unique(k, return_inverse=True)
+    table = np.array([round(float(c) * GRID, 6) for c in lattice])
+    return table[inverse.reshape(v.shape)]
+
+
+def _obstacle_candidates(
+    rng: np.random.Generator, w: float, h: float, gap: float, max_side: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The `OBSTACLE_TRIES` candidate obstacles x0, y0, width, height (m) and whether each
+    fits inside the arena, from the random numbers a one-by-one draw would use.
+
+    Try t draws its sides ``uniform(0.3, max_side, 2)`` and, when they fit in the arena,
+    its corner ``uniform(gap, w - gap - rw)``, ``uniform(gap, h - gap - rh)``: 2 or 4
+    doubles. Generator.uniform is ``low + (high - low) * random()``, so the same doubles
+    drawn at once give the same values.
+    """
+    u = rng.random(4 * OBSTACLE_TRIES)
+    sides = _snap_array(0.3 + (max_side - 0.3) * u)  # the sides of a try starting at each u
+    fits = (w - 2 * gap > sides[:-1]) & (h - 2 * gap > sides[1:])
+    step = np.where(fits, 4, 2).tolist()
+    first = np.zeros(OBSTACLE_TRIES, dtype=np.int64)  # where each try's doubles begin
+    pos = 0
+    for t in range(OBSTACLE_TRIES):
+        first[t] = pos
+        pos += step[pos]
+    rw, rh, ok = sides[first], sides[first + 1], fits[first]
+    # (a try whose sides do not fit draws no corner: its values below are never used)
+    x0 = _snap_array(gap + ((w - gap - rw) - gap) * u[first + 2])
+    y0 = _snap_array(gap + ((h - gap - rh) - gap) * u[first + 3])
+    inside = (
+        (np.minimum(x0, y0) >= gap - 1e-6)
+        & (x0 + rw <= w - gap + 1e-6)
+        & (y0 + rh <= h - gap + 1e-6)
+    )
+    return x0, y0, rw, rh, ok & inside
 
 
 # ---------------------------------------------------------------------- maze
