@@ -339,9 +339,13 @@ class World:
 
     def with_starts(self, starts: np.ndarray) -> World:
         """A copy of this world with other default start poses."""
-        return World(
+        copy = World(
             self.name, self.bounds, self.rectangles, self.polygons, np.asarray(starts), self.source
         )
+        for key in _GEOMETRY_CACHES:  # the same solids: what was derived from them holds
+            if key in self.__dict__:
+                copy.__dict__[key] = self.__dict__[key]
+        return copy
 
     # ----------------------------------------------------------------- geometry
     @property
@@ -500,37 +504,58 @@ class World:
             cache[resolution] = self._make_raster(resolution)
         return cache[resolution]
 
-    def _make_raster(self, res: float) -> GroundTruth:
-        if res <= 0:
-            raise WorldError(f"{self.name}: raster resolution must be positive, got {res}")
+    def _solid_cells(self, res: float) -> np.ndarray:
+        """bool [iy, ix] of a `res` m raster: the cells whose centre is solid or outside
+        the bounds (`solid_at` of the centres, the rectangles painted by index ranges)."""
         xmin, ymin, xmax, ymax = self.bounds
         nx, ny = math.ceil((xmax - xmin) / res - 1e-9), math.ceil((ymax - ymin) / res - 1e-9)
         cx = xmin + (np.arange(nx) + 0.5) * res
         cy = ymin + (np.arange(ny) + 0.5) * res
-        gx, gy = np.meshgrid(cx, cy)
-        solid = World(self.name, self.bounds, polygons=self.polygons).solid_at(gx, gy)
+        # the bounds' test of `solid_at`, split into rows and columns
+        solid = ((cy <= ymin) | (cy >= ymax))[:, None] | ((cx <= xmin) | (cx >= xmax))
+        if self.polygons:
+            gx, gy = np.meshgrid(cx, cy)
+            for poly in self.polygons:
+                solid |= points_in_polygon(gx, gy, poly)
         # Rectangles painted by index ranges: the cells whose centres lie strictly inside.
         r = self.rectangles
         ix0, ix1 = np.searchsorted(cx, r[:, 0], "right"), np.searchsorted(cx, r[:, 2], "left")
         iy0, iy1 = np.searchsorted(cy, r[:, 1], "right"), np.searchsorted(cy, r[:, 3], "left")
         for a, b, c, d in zip(ix0, ix1, iy0, iy1, strict=True):
             solid[c:d, a:b] = True
+        return solid
+
+    def _free_components(self, res: float) -> tuple[np.ndarray, np.ndarray, int]:
+        """`_solid_cells(res)`, the 4-connected components of the other cells and their
+        count (cached per resolution; `with_starts` copies share them: they do not depend
+        on the starts)."""
+        cache = self.__dict__.setdefault("_solids", {})
+        if res not in cache:
+            solid = self._solid_cells(res)
+            components, count = ndimage.label(~solid)
+            cache[res] = (solid, components, int(count))
+        return cache[res]
+
+    def _make_raster(self, res: float) -> GroundTruth:
+        if res <= 0:
+            raise WorldError(f"{self.name}: raster resolution must be positive, got {res}")
+        xmin, ymin = self.bounds[:2]
+        solid, components, count = self._free_components(res)
+        ny, nx = solid.shape
         labels = np.where(solid, SOLID, UNREACHABLE).astype(np.uint8)
-        components, count = ndimage.label(~solid)
         if count:
+            reach = np.zeros(count + 1, dtype=bool)  # per component: reachable
             if len(self.starts):
-                keep = set()
                 for x, y, _ in self.starts:
                     ix = min(max(int((x - xmin) / res), 0), nx - 1)
                     iy = min(max(int((y - ymin) / res), 0), ny - 1)
-                    keep.add(int(components[iy, ix]))
-                keep.discard(0)
-                reach = np.isin(components, list(keep))
+                    reach[components[iy, ix]] = True
+                reach[0] = False
             else:
                 sizes = np.bincount(components.ravel())
                 sizes[0] = 0
-                reach = components == int(np.argmax(sizes))
-            labels[reach] = FREE
+                reach[int(np.argmax(sizes))] = True
+            labels[reach[components]] = FREE
         return GroundTruth(labels=labels, origin=(xmin, ymin), resolution=res)
 
     def mixed_cells(self, resolution: float = 0.1, samples: int = 4) -> np.ndarray:
@@ -541,7 +566,7 @@ class World:
         if key not in cache:
             coarse = self.raster(resolution).labels
             ny, nx = coarse.shape
-            fine = self._make_raster(resolution / samples).labels != SOLID
+            fine = ~self._solid_cells(resolution / samples)
             padded = np.zeros((ny * samples, nx * samples), bool)
             h, w = min(fine.shape[0], ny * samples), min(fine.shape[1], nx * samples)
             padded[:h, :w] = fine[:h, :w]
@@ -562,9 +587,12 @@ class World:
         `separation` (m) from the other sampled poses; headings uniform in [-pi, pi).
         """
         truth = self.raster(0.1)
-        free = truth.labels == FREE
-        dist = ndimage.distance_transform_edt(free) * truth.resolution - truth.resolution / 2
-        iy, ix = np.nonzero(dist >= clearance + BODY_RADIUS)
+        cache = self.__dict__.setdefault("_pose_cells", {})
+        if clearance not in cache:  # the cells where a pose may lie, per clearance
+            free = truth.labels == FREE
+            dist = ndimage.distance_transform_edt(free) * truth.resolution - truth.resolution / 2
+            cache[clearance] = np.nonzero(dist >= clearance + BODY_RADIUS)
+        iy, ix = cache[clearance]
         if len(ix) == 0:
             raise WorldError(f"{self.name}: no free place with {clearance} m clearance for a robot")
         poses: list[np.ndarray] = []
@@ -578,6 +606,10 @@ class World:
                 if len(poses) == n:
                     return np.stack(poses)
         raise WorldError(f"{self.name}: cannot place {n} robots {separation} m apart")
+
+
+#: What `World.with_starts` copies share: derived from the solids alone.
+_GEOMETRY_CACHES = ("wall_rectangles", "segments", "_solids")
 
 
 @lru_cache(maxsize=128)
