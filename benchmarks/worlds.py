@@ -76,9 +76,9 @@ def _cpu_ms(fn: Callable[[int], object], n: int) -> float:
 
 def reset_costs(n: int) -> None:
     """CPU ms per new world of each generated family (seeds 1000..1000+n, none cached): its
-    layout, the World (starts found), the env's parts built on it (physics, sonar grid,
-    rasters and mixed cells, mapper) and a whole `CogMapEnv` reset with ``resample_world``
-    (2 robots, random starts: the training recipe's reset)."""
+    layout, the World (starts found), the env's parts built on it (physics, sonar grid with
+    the wall segments, rasters and mixed cells, mapper without them) and a whole `CogMapEnv`
+    reset with ``resample_world`` (2 robots, random starts: the training recipe's reset)."""
     from cogmap_env.worlds import layouts
 
     print(
@@ -119,12 +119,17 @@ def _family_costs(family: str, n: int) -> list[float]:
         w = worlds[i]
         MetricMapper(2, w.raster(MAP_RESOLUTION), sonar=env.sonar_model, mixed=w.mixed_cells())
 
+    timed_rasters = _cpu_ms(rasters, n)
+    for w in worlds:  # the mapper's timing without them
+        w.raster(MAP_RESOLUTION)
+        w.mixed_cells(MAP_RESOLUTION)
+
     costs = [
         _cpu_ms(lambda i: make(1000 + i), n),
         _cpu_ms(fresh, n),
         _cpu_ms(lambda i: Physics(worlds[i], 2, env.substeps), n),
         _cpu_ms(lambda i: SonarRing(worlds[i].segments, env.sonar_model), n),
-        _cpu_ms(rasters, n),
+        timed_rasters,
         _cpu_ms(mapper, n),
         _cpu_ms(lambda i: env.reset(seed=1000 + i), n),
     ]

@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from typing import Any, Protocol
 
+import numba
 import numpy as np
 from scipy import ndimage
 
@@ -35,7 +36,61 @@ def wall_distance(free: np.ndarray, res: float) -> np.ndarray:
     """Distance (m) from each cell's centre of a raster [iy, ix] to the nearest cell that is
     not `free` or to the raster's edge (the world's bounds are walls), less half a cell."""
     padded = np.pad(free, 1, constant_values=False)
-    return ndimage.distance_transform_edt(padded)[1:-1, 1:-1] * res - res / 2
+    return cell_distance(padded)[1:-1, 1:-1] * res - res / 2
+
+
+def cell_distance(inside: np.ndarray) -> np.ndarray:
+    """Euclidean distance (cells) from each cell of a bool raster [iy, ix] to the nearest
+    False cell: ``scipy.ndimage.distance_transform_edt(inside)``, bit for bit (both are
+    exact: the square root of the same whole number of squared cells), about 3x faster on
+    a world's raster. A raster without a False cell goes to SciPy."""
+    if inside.size == 0 or inside.all():
+        return ndimage.distance_transform_edt(inside)
+    return _exact_distance(np.ascontiguousarray(inside, dtype=np.bool_))
+
+
+@numba.njit(cache=True)
+def _exact_distance(inside: np.ndarray) -> np.ndarray:
+    """`cell_distance` for a raster holding a False cell: Meijster, Roerdink and Hesselink's
+    separable exact transform, in whole numbers until the square root."""
+    ny, nx = inside.shape
+    far = nx + ny  # farther than any cell: a column without a False cell
+    g = np.empty((ny, nx), np.int64)  # distance along the column to its nearest False cell
+    for x in range(nx):
+        g[0, x] = far if inside[0, x] else 0
+    for y in range(1, ny):
+        for x in range(nx):
+            g[y, x] = 1 + g[y - 1, x] if inside[y, x] else 0
+    for y in range(ny - 2, -1, -1):
+        for x in range(nx):
+            if g[y + 1, x] < g[y, x]:
+                g[y, x] = 1 + g[y + 1, x]
+    out = np.empty((ny, nx), np.float64)
+    s = np.empty(nx, np.int64)  # the lower envelope's parabolas: apexes s, starts t
+    t = np.empty(nx, np.int64)
+    for y in range(ny):
+        gy = g[y]
+        q = 0
+        s[0] = 0
+        t[0] = 0
+        for u in range(1, nx):
+            while q >= 0 and (t[q] - s[q]) ** 2 + gy[s[q]] ** 2 > (t[q] - u) ** 2 + gy[u] ** 2:
+                q -= 1
+            if q < 0:
+                q = 0
+                s[0] = u
+            else:
+                i = s[q]
+                w = 1 + (u * u - i * i + gy[u] ** 2 - gy[i] ** 2) // (2 * (u - i))
+                if w < nx:
+                    q += 1
+                    s[q] = u
+                    t[q] = w
+        for u in range(nx - 1, -1, -1):
+            out[y, u] = np.sqrt(np.float64((u - s[q]) ** 2 + gy[s[q]] ** 2))
+            if u == t[q]:
+                q -= 1
+    return out
 
 
 #: Number of default starts each generated or loaded world carries.

@@ -48,7 +48,7 @@ from cogmap_env.worlds.shapes import (
     points_in_polygon,
     rectangle_outline,
 )
-from cogmap_env.worlds.starts import N_STARTS, find_starts
+from cogmap_env.worlds.starts import N_STARTS, cell_distance, find_starts
 
 
 @dataclass(frozen=True)
@@ -570,7 +570,12 @@ class World:
             padded = np.zeros((ny * samples, nx * samples), bool)
             h, w = min(fine.shape[0], ny * samples), min(fine.shape[1], nx * samples)
             padded[:h, :w] = fine[:h, :w]
-            holds_free = padded.reshape(ny, samples, nx, samples).any(axis=(1, 3))
+            # any fine cell of each coarse one: over its rows, then over its columns (strided
+            # slices: NumPy reduces a short last axis slowly)
+            rows = padded.reshape(ny, samples, nx * samples).any(axis=1)
+            holds_free = rows[:, 0::samples].copy()
+            for j in range(1, samples):
+                holds_free |= rows[:, j::samples]
             cache[key] = (coarse == SOLID) & holds_free
         return cache[key]
 
@@ -590,7 +595,7 @@ class World:
         cache = self.__dict__.setdefault("_pose_cells", {})
         if clearance not in cache:  # the cells where a pose may lie, per clearance
             free = truth.labels == FREE
-            dist = ndimage.distance_transform_edt(free) * truth.resolution - truth.resolution / 2
+            dist = cell_distance(free) * truth.resolution - truth.resolution / 2
             cache[clearance] = np.nonzero(dist >= clearance + BODY_RADIUS)
         iy, ix = cache[clearance]
         if len(ix) == 0:

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from cogmap_env.worlds import layouts
+from cogmap_env.worlds import layouts, starts
 from cogmap_env.worlds.catalog import load_world
 from cogmap_env.worlds.generators import generate
 from cogmap_env.worlds.world import FREE, SOLID, UNREACHABLE, World
@@ -163,3 +163,17 @@ def test_sampled_poses_cache_keeps_the_draws() -> None:
     c = fresh.sample_poses(2, np.random.default_rng(0), clearance=0.2)
     d = fresh.sample_poses(2, np.random.default_rng(0), clearance=0.2)
     np.testing.assert_array_equal(c, d)
+
+
+def test_cell_distance_is_scipys_transform() -> None:
+    rng = np.random.default_rng(0)
+    masks = [np.ones((3, 4), bool), np.zeros((2, 2), bool), np.ones((1, 1), bool)]
+    for _ in range(400):
+        ny, nx = rng.integers(1, 40, 2)
+        masks.append(rng.random((ny, nx)) < rng.choice([0.5, 0.9, 0.99, 0.999]))
+    for family in ("rooms", "obstacles", "maze"):
+        labels = generate(family, 1).raster(0.1).labels
+        masks += [np.pad(labels != SOLID, 1), labels == FREE, (labels == FREE)[::2, 1::3]]
+    for mask in masks:
+        expected = ndimage.distance_transform_edt(mask)
+        np.testing.assert_array_equal(starts.cell_distance(mask), expected)
