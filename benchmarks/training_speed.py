@@ -10,7 +10,8 @@ on the generated families for `--total` decisions (robot steps = decisions x
   included), wall clock and CPU time (the process's, all threads; on a busy machine robot
   steps per CPU-second is the steadier figure);
 - the share of wall time (and of CPU time) in the env's ``reset`` and ``step_wait`` (the
-  batched env alone, new worlds at episode ends included), in SB3's wrappers (VecMonitor +
+  batched env alone, new worlds at episode ends included; "of which resets": the worlds'
+  resets, a new world drawn and built at each), in SB3's wrappers (VecMonitor +
   VecNormalize, around it), in the policy's forward pass during rollouts, in the rest of
   the rollout loop (buffer, callbacks, bookkeeping) and in PPO's updates (with the cost of
   one minibatch: forward, backward and Adam step, ms).
@@ -36,6 +37,7 @@ from stable_baselines3.common.vec_env import VecMonitor, VecNormalize
 from cogmap_env.agents.ppo_features import ScaledObservation
 from cogmap_env.harness import training
 from cogmap_env.harness.sb3_batched import BatchedSB3VecEnv
+from cogmap_env.vector_env import CogMapVectorEnv
 
 #: Timed parts: name -> [wall seconds, CPU seconds].
 Clock = dict[str, list[float]]
@@ -79,6 +81,8 @@ def run(worlds: int, args: argparse.Namespace) -> dict[str, Any]:
     env = training.make_env(targs, training.resolve_worlds(targs.worlds))
     clock: Clock = {}
     saved = {cls: cls.step_wait for cls in (BatchedSB3VecEnv, VecMonitor, VecNormalize)}
+    reset_world = CogMapVectorEnv._reset_world
+    CogMapVectorEnv._reset_world = _timed(clock, "resets", reset_world)  # type: ignore[method-assign]
     BatchedSB3VecEnv.step_wait = _timed(clock, "env", saved[BatchedSB3VecEnv])  # type: ignore[method-assign]
     env.unwrapped.reset = _timed(clock, "reset", env.unwrapped.reset)  # the first reset
     VecMonitor.step_wait = _timed(clock, "monitor", saved[VecMonitor])  # type: ignore[method-assign]
@@ -109,10 +113,12 @@ def run(worlds: int, args: argparse.Namespace) -> dict[str, Any]:
     finally:
         for cls, fn in saved.items():
             cls.step_wait = fn  # type: ignore[method-assign]
+        CogMapVectorEnv._reset_world = reset_world  # type: ignore[method-assign]
         env.close()
     zero = [0.0, 0.0]
     parts = {
         "env": [clock.get("env", zero)[i] + clock.get("reset", zero)[i] for i in range(2)],
+        "of which resets": clock.get("resets", zero),
         "wrappers": [clock.get("normalize", zero)[i] - clock.get("env", zero)[i] for i in range(2)],
         "forward": clock.get("forward", zero),
         "rollout rest": [

@@ -342,9 +342,10 @@ class World:
         copy = World(
             self.name, self.bounds, self.rectangles, self.polygons, np.asarray(starts), self.source
         )
-        for key in _GEOMETRY_CACHES:  # the same solids: what was derived from them holds
+        for key in ("wall_rectangles", "segments"):  # the same solids: these still hold
             if key in self.__dict__:
                 copy.__dict__[key] = self.__dict__[key]
+        copy.__dict__["_solids"] = dict(self.__dict__.get("_solids", {}))
         return copy
 
     # ----------------------------------------------------------------- geometry
@@ -527,14 +528,18 @@ class World:
 
     def _free_components(self, res: float) -> tuple[np.ndarray, np.ndarray, int]:
         """`_solid_cells(res)`, the 4-connected components of the other cells and their
-        count (cached per resolution; `with_starts` copies share them: they do not depend
-        on the starts)."""
+        count. A world without starts keeps them for its `with_starts` copies (they do not
+        depend on the starts: the constructors find starts on a startless world, then copy
+        it with them); a world with starts takes its copy's share and keeps none."""
         cache = self.__dict__.setdefault("_solids", {})
-        if res not in cache:
+        found = cache.pop(res, None)
+        if found is None:
             solid = self._solid_cells(res)
             components, count = ndimage.label(~solid)
-            cache[res] = (solid, components, int(count))
-        return cache[res]
+            found = (solid, components, int(count))
+        if not len(self.starts):
+            cache[res] = found
+        return found
 
     def _make_raster(self, res: float) -> GroundTruth:
         if res <= 0:
@@ -611,10 +616,6 @@ class World:
                 if len(poses) == n:
                     return np.stack(poses)
         raise WorldError(f"{self.name}: cannot place {n} robots {separation} m apart")
-
-
-#: What `World.with_starts` copies share: derived from the solids alone.
-_GEOMETRY_CACHES = ("wall_rectangles", "segments", "_solids")
 
 
 @lru_cache(maxsize=128)

@@ -132,6 +132,8 @@ def test_rasters_equal_the_mesh_computation(res: float) -> None:
         bare = World(world.name, world.bounds, world.rectangles, world.polygons)
         for w in (world, bare, bare.with_starts(world.starts)):
             np.testing.assert_array_equal(w.raster(res).labels, reference_raster(w, res))
+            # only a startless world keeps its solid cells (for its copies with starts)
+            assert bool(w.__dict__.get("_solids")) == (len(w.starts) == 0)
 
 
 def test_mixed_cells_and_starts_copies() -> None:
