@@ -385,7 +385,15 @@ def main() -> None:
         help="the episodes of the worlds the thresholds were calibrated on instead (cached "
         "apart: give them their own --cache)",
     )
+    parser.add_argument(
+        "--policy",
+        default="paper",
+        help="the mapping team, e.g. paper?sensor_model=network (give it its own --cache)",
+    )
     args = parser.parse_args()
+    import merging_episodes as me
+
+    me.set_policy(args.policy)
     if args.pairs:
         accuracy(args.pairs, not args.no_baseline)
     speed_two_maps()

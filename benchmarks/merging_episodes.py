@@ -29,6 +29,8 @@ from cogmap_env.merging.inputs import MergeInput, cognitive_map_merge_input
 from cogmap_env.metric.robot_map_model import mapper_robot_maps
 
 CACHE = Path("/tmp/cogmap_merging_cache")
+#: The team that maps (``make_policy`` spec); another one needs its own cache directory.
+POLICY = "paper"
 #: The 8-robot episode of the merge_all timing.
 EIGHT_ROBOTS = ("generated:rooms", 7, 8, 2000)
 
@@ -107,7 +109,7 @@ def run_episode(spec: tuple, cache: Path = CACHE) -> Path:
     env = cogmap_env.parallel_env(
         world=make_world(world), world_seed=seed, n_robots=n, max_cycles=steps, random_starts=True
     )
-    team = make_policy("paper")
+    team = make_policy(POLICY)
     obs, infos = env.reset(seed=100 + seed)
     team.reset(seed)
     u = env.unwrapped
@@ -174,6 +176,12 @@ def load_episode(path: Path) -> list[dict]:
     return out
 
 
+def set_policy(spec: str) -> None:
+    """Map with the team ``spec`` (``make_policy``) from now on, in worker processes too."""
+    global POLICY
+    POLICY = spec
+
+
 def _run(spec: tuple) -> str:
     return str(run_episode(tuple(spec)))
 
@@ -183,11 +191,13 @@ def main() -> None:
     ap.add_argument("--cache", type=Path, default=CACHE)
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--calibration", action="store_true", help="the calibration episodes")
+    ap.add_argument("--policy", default=POLICY, help="e.g. paper?sensor_model=network")
     args = ap.parse_args()
+    set_policy(args.policy)
     args.cache.mkdir(parents=True, exist_ok=True)
     specs = calibration_specs() if args.calibration else episode_specs()
     if args.workers > 1:
-        with multiprocessing.Pool(args.workers) as pool:
+        with multiprocessing.Pool(args.workers, set_policy, (args.policy,)) as pool:
             for p in pool.imap_unordered(_run, specs):
                 print(p, flush=True)
     else:
