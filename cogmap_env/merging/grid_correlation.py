@@ -64,6 +64,14 @@ def _thin(points: np.ndarray, cell: float) -> np.ndarray:
     return (np.unique(np.floor(points / cell).astype(np.int64), axis=0) + 0.5) * cell
 
 
+def _thinned(m: MergeInput, cell: float) -> MergeInput:
+    """``m`` with one point per ``cell`` (m), kept on ``m`` for its next merges."""
+    cache = m.__dict__.setdefault("_thinned", {})
+    if cell not in cache:
+        cache[cell] = MergeInput(m.corner_graph, _thin(m.occupied, cell), _thin(m.free, cell), cell)
+    return cache[cell]
+
+
 def _peaks(corr: np.ndarray, sep: int, count: int) -> list[int]:
     """Flat indices of up to ``count`` positive maxima of ``corr``, each the largest value
     within ``sep`` cells (circularly) of the ones before."""
@@ -109,13 +117,14 @@ def correlation_candidates(
     oa = pa.min(axis=0) - 2 * res
     ha, wa = (np.ceil((pa.max(axis=0) - oa) / res).astype(int) + 2)[::-1]
     # B's cells are rasterised once per rotation: keep one point per half image cell.
-    b = MergeInput(b.corner_graph, _thin(b.occupied, res / 2), _thin(b.free, res / 2), res)
+    b = _thinned(b, res / 2)
     pb = np.vstack([b.occupied, b.free])
     cb = pb.mean(axis=0)
     radius = float(np.max(np.hypot(*(pb - cb).T))) + 2 * res
     nb = int(np.ceil(2 * radius / res)) + 1
     ob = np.array([-radius, -radius])
-    shape = (int(ha) + nb, int(wa) + nb)
+    # any size >= the images' sum keeps the correlation free of wrap-around: a fast one
+    shape = (fft.next_fast_len(int(ha) + nb, real=True), fft.next_fast_len(int(wa) + nb, real=True))
     wall_a, band_a, free_a, inner_a = _split(a, oa, res, shape, opt.band)
     spec_a = [fft.rfft2(x, workers=1) for x in (free_a, band_a, inner_a, wall_a)]
     sep = max(1, int(round(opt.peak_separation / res)))
