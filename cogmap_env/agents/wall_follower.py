@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections import deque
 
 import numpy as np
 
@@ -40,6 +41,13 @@ class WallFollowerController:
     direction when blocked, before it takes up the next wall it meets. A boundary it has
     left is remembered (its follow path, `done_cell` m cells, odometry frame): following it
     again for `retrace_length` m, the robot leaves it again at once.
+
+    A robot that has moved less than `stuck_distance` m and turned less than `stuck_turn`
+    rad over the last `stuck_steps` steps is stuck (the `SafetyFilter` holds it still
+    beside a door jamb or a wall it drives along at an angle, and the follower repeats the
+    same command for good): it backs off for `recover_steps` steps, the filter taking the
+    moving command that keeps the most clearance, then leaves toward the most open sonar
+    direction as above.
     """
 
     def __init__(
@@ -55,6 +63,10 @@ class WallFollowerController:
         done_cell: float = 0.5,
         retrace_length: float = 3.0,
         loop_drift: float = 0.02,
+        stuck_steps: int = 30,
+        stuck_distance: float = 0.05,
+        stuck_turn: float = 0.2,
+        recover_steps: int = 15,
     ) -> None:
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -79,16 +91,23 @@ class WallFollowerController:
         self._done: set[tuple[int, int]] = set()  # cells of the boundaries left
         self._trace: list[np.ndarray] = []  # follow path of the current boundary
         self._retrace = 0.0  # m followed in a row on a boundary left before
+        self.stuck_steps, self.stuck_distance = stuck_steps, stuck_distance
+        self.stuck_turn, self.recover_steps = stuck_turn, recover_steps
+        self._poses: deque[np.ndarray] = deque(maxlen=stuck_steps)
+        self._recover = 0  # steps left of backing off
+        self.recoveries = 0  # times found stuck (diagnostics)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         sonar, pose = obs[SONAR], np.asarray(obs[POSE], dtype=np.float64)
+        unstuck = self._unstick(sonar, pose)
+        if unstuck is not None:
+            return self.safety.filter(sonar, pose, unstuck)
         if self._leave is not None:
             start, heading = self._leave
             self._leave_steps += 1
             if math.dist(start, pose[:2]) < self.leave_length and self._leave_steps < 200:
                 if front_distance(sonar) < 0.45:  # blocked: aim at the most open way
-                    k = int(np.argmax(sonar[:8]))
-                    self._leave = (start, float(pose[2] + SONAR_POSES[k, 2]))
+                    self._leave = (start, open_heading(sonar, pose, front_only=True))
                 return self.safety.filter(sonar, pose, self._drive(sonar, pose, heading))
             self._leave = None
             self.found = False
@@ -116,15 +135,41 @@ class WallFollowerController:
             or self._retrace >= self.retrace_length
         ):
             self._done.update(self._cell(p) for p in self._trace)
-            self._laps, self._followed, self._retrace, self._trace = 0, 0.0, 0.0, []
             away = 1.0 if self.side == "right" else -1.0  # a turn away from the boundary
             heading = float(pose[2]) + away * self.rng.uniform(math.pi / 4, 3 * math.pi / 4)
-            self._leave = (pose[:2].copy(), heading)
-            self._leave_steps = 0
-            self._path, self._arc = [], []
-            self.follower = WallFollowing(self.side, self.distance)
+            self._start_leave(pose, heading)
             action = self._drive(sonar, pose, heading)
         return self.safety.filter(sonar, pose, action)
+
+    def _unstick(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray | None:
+        """The back-off command while recovering from being stuck, else None; at the end
+        of a recovery, a leave toward the most open direction begins."""
+        if self._recover > 0:
+            self._recover -= 1
+            if self._recover == 0:
+                self._start_leave(pose, open_heading(sonar, pose))
+            return _back_off(sonar)
+        self._poses.append(pose.copy())
+        if len(self._poses) < self.stuck_steps:
+            return None
+        first = self._poses[0]
+        moved = math.dist(first[:2], pose[:2])
+        turned = abs(heading_error(float(pose[2]), float(first[2])))
+        if moved >= self.stuck_distance or turned >= self.stuck_turn:
+            return None
+        self.recoveries += 1
+        self._poses.clear()
+        self._recover = self.recover_steps
+        self.safety.unstick = self.recover_steps  # the filter: the freest moving command
+        return _back_off(sonar)
+
+    def _start_leave(self, pose: np.ndarray, heading: float) -> None:
+        """Drive away on `heading` (rad) before taking up the next wall."""
+        self._laps, self._followed, self._retrace, self._trace = 0, 0.0, 0.0, []
+        self._leave = (pose[:2].copy(), heading)
+        self._leave_steps = 0
+        self._path, self._arc = [], []
+        self.follower = WallFollowing(self.side, self.distance)
 
     def _cell(self, point: np.ndarray) -> tuple[int, int]:
         return (
@@ -170,6 +215,24 @@ class WallFollowerController:
         turn = float(np.clip(2.0 * err + keep_off_flanks(sonar), -1.0, 1.0))
         room = float(np.clip((front_distance(sonar) - 0.3) / 0.8, 0.0, 1.0))
         return np.array([0.7 * max(0.0, math.cos(err)) ** 2 * room, turn])
+
+
+def open_heading(sonar: np.ndarray, pose: np.ndarray, front_only: bool = False) -> float:
+    """Heading (rad, odometry frame) of the most open sonar direction, each transducer
+    scored by the shortest reading of it and its two ring neighbours: a lone no-echo
+    reading is often a specular miss of a wall met at a grazing angle."""
+    ring = np.asarray(sonar, dtype=np.float64)
+    score = np.minimum(ring, np.minimum(np.roll(ring, 1), np.roll(ring, -1)))
+    if front_only:
+        score = score[:8]
+    return float(pose[2] + SONAR_POSES[int(np.argmax(score)), 2])
+
+
+def _back_off(sonar: np.ndarray) -> np.ndarray:
+    """Reverse (if the rear is clear, 0.35 m) while turning toward the freer front side."""
+    rear = float(np.min(sonar[8:16]))
+    left, right = float(np.mean(sonar[0:3])), float(np.mean(sonar[5:8]))
+    return np.array([-0.4 if rear > 0.35 else 0.0, 0.6 if left >= right else -0.6])
 
 
 class WallFollower(ControllerTeam):

@@ -132,3 +132,18 @@ def narrow_doors() -> World:
             "starts": [[1.0, 1.0, 0.0], [1.0, 5.0, 0.0], [2.5, 3.0, math.pi / 2]],
         }
     )
+
+
+def door_jamb() -> World:
+    """An 8 x 6 m room split by a 0.2 m wall at x = 2.1 m with a 1 m door 0.6 m above the
+    bottom wall: a right-hand wall follower starting in the bottom-left corner meets the
+    0.6 m jamb's end, which its sonars miss (specular), and the `SafetyFilter` holds it still
+    there (2.4 m driven in 1,000 steps before it detected that)."""
+    return World.from_dict(
+        {
+            "name": "door_jamb",
+            "bounds": [0, 0, 8, 6],
+            "rectangles": [[2.1, 0.0, 2.3, 0.6], [2.1, 1.6, 2.3, 6.0]],
+            "starts": [[0.65, 0.65, 0.0], [6.0, 5.0, math.pi], [6.0, 1.0, math.pi]],
+        }
+    )

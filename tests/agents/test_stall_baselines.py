@@ -21,6 +21,7 @@ from cogmap_env.observation import POSE, SONAR
 from cogmap_env.worlds.stall_worlds import (
     box_beside_start,
     cluttered_room,
+    door_jamb,
     narrow_doors,
     open_hall,
     pillar_hall,
@@ -92,6 +93,17 @@ def test_lone_wall_follower_keeps_moving_in_clutter():
     env, result = _episode(cluttered_room(), make_policy("wall"), robots=1, steps=2000)
     assert _per_robot_distance(env)[0] > 30.0
     assert result.metrics["coverage"] > 0.25
+
+
+def test_wall_follower_is_not_held_at_a_door_jamb():
+    # stalled: the follower met the jamb's end (missed by its sonars), the SafetyFilter held
+    # it still and it repeated its command for good (2.4 m driven, coverage 0.077 in 1,000
+    # steps, seeds 0-2); now it backs off after 30 steps held and leaves toward open space:
+    # 18-23 m, coverage 0.19-0.37
+    for seed in (0, 1):
+        env, result = _episode(door_jamb(), make_policy("wall"), robots=1, steps=1000, seed=seed)
+        assert _per_robot_distance(env)[0] > 10.0
+        assert result.metrics["coverage"] > 0.12
 
 
 def test_closed_loop_around_a_box_is_left():
