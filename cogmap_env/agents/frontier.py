@@ -15,13 +15,17 @@ its goal is reached, unreachable or abandoned, a robot plans:
 The path is followed by a pure-pursuit controller with sonar slow-down and repulsion (other
 robots are not in the map), every command through the `reactive.SafetyFilter` the other
 agents use (a wall the grid holds with holes does not stop a path); a robot that makes no
-progress for `stuck_steps` backs off, turns and abandons its goal. With no frontier left in
-its map the robot stops; while frontiers remain but none is reachable (a corner start in an
+progress for `stuck_steps` abandons its goal and, for `backoff_steps`, drives the moving
+command that keeps the most clearance from the echoes its filter remembers
+(`SafetyFilter.freest`: a robot held still by the filter beside a door jamb turned and
+reversed into it). While frontiers remain but none is reachable (a corner start in an
 open hall, where the grid holds a few cells; goals abandoned as stuck), it wanders for
 `wander_steps` toward the sonars' most open direction, forgets the abandoned goals and plans
 again; after `failed_plans` such plans in a row (a room whose door the echo arcs closed in
-its map) it wanders like the random walk, a random heading (from the reset seed) held for
-`long_wander_min` to `long_wander_max` steps.
+its map), and with no frontier left, it follows walls for `follow_steps` steps (a right-hand
+`WallFollowerController`, which turns into every door of the boundary it follows) before it
+plans again (`fallback="wander"`: as the random walk, a random heading from the reset seed
+held for `long_wander_min` to `long_wander_max` steps).
 
 No-echo readings (mostly the open space of a hall, sometimes a specular miss) clear the
 middle of their cone out to `noecho_clear` m and may label it free, stopping at the first
@@ -56,6 +60,7 @@ from cogmap_env.agents.grid_planning import (
     traversal_cost,
 )
 from cogmap_env.agents.reactive import SafetyFilter, avoid, heading_error, keep_off_flanks
+from cogmap_env.agents.wall_follower import WallFollowerController
 from cogmap_env.metric.beam_model import BeamModel
 from cogmap_env.metric.occupancy import OccupancyGrid, SensorModel, update_grid
 from cogmap_env.observation import POSE, SONAR
@@ -180,6 +185,12 @@ class FrontierConfig:
     failed_plans: int = 10
     long_wander_min: int = 20
     long_wander_max: int = 80
+    #: What a robot does after `failed_plans` failed plans, or with no frontier left:
+    #: "follow" walls (a right-hand `WallFollowerController`, kept per robot) for
+    #: `follow_steps` steps before it plans again (a follower turns into every door of
+    #: the boundary it follows, closed or not in the map); "wander": the long wander above.
+    fallback: str = "follow"
+    follow_steps: int = 300
 
 
 @dataclass
@@ -200,6 +211,9 @@ class _Robot:
     history: list[np.ndarray] = field(default_factory=list)
     excluded: list[np.ndarray] = field(default_factory=list)
     safety: SafetyFilter = field(default_factory=SafetyFilter)
+    follower: WallFollowerController | None = None
+    follow: int = 0  # steps left of wall following
+    escape: np.ndarray = field(default_factory=lambda: np.zeros(2))  # back-off command
 
 
 def compose(frame: np.ndarray, pose: np.ndarray) -> np.ndarray:
@@ -296,9 +310,23 @@ class Frontier:
         out = {}
         for a, obs in observations.items():
             r = self._robots[a]
+            if r.follow > 0 or (r.finished and self.config.fallback == "follow"):
+                out[a] = self._follow(r, obs)  # the follower filters with r.safety
+                continue
             wanted = self._drive(r, obs)
             out[a] = r.safety.filter(obs[SONAR], r.pose, wanted).astype(np.float32)
         return out
+
+    def _follow(self, r: _Robot, obs: np.ndarray) -> np.ndarray:
+        """One step of the robot's wall follower (created on first use; it shares the
+        robot's `SafetyFilter`)."""
+        if r.follower is None:
+            r.follower = WallFollowerController(
+                rng=np.random.default_rng(self._rng.integers(2**32))
+            )
+            r.follower.safety = r.safety
+        r.follow = max(r.follow - 1, 0)
+        return np.asarray(r.follower.act(obs), dtype=np.float32)
 
     def maps(self) -> dict[str, OccupancyGrid]:
         """Each robot's own occupancy grid, in its odometry frame."""
@@ -344,7 +372,7 @@ class Frontier:
 
     # ------------------------------------------------------------------ planning
     def _due(self, r: _Robot) -> bool:
-        if r.recover > 0 or r.wander > 0:
+        if r.recover > 0 or r.wander > 0 or r.follow > 0:
             return False
         if r.since_plan >= self.config.replan_every:
             return True
@@ -444,7 +472,9 @@ class Frontier:
                     r.failed += 1
                     r.wander = cfg.wander_steps
                     r.wander_heading = math.nan
-                    if r.failed >= cfg.failed_plans:
+                    if r.failed >= cfg.failed_plans and cfg.fallback == "follow":
+                        r.wander, r.follow = 0, cfg.follow_steps
+                    elif r.failed >= cfg.failed_plans:
                         lo, hi = cfg.long_wander_min, cfg.long_wander_max
                         r.wander = int(self._rng.integers(lo, max(lo, hi) + 1))
                         r.wander_heading = float(r.pose[2] + self._rng.uniform(-math.pi, math.pi))
@@ -478,7 +508,7 @@ class Frontier:
         sonar = obs[SONAR]
         if r.recover > 0:
             r.recover -= 1
-            return self._back_off(sonar)
+            return r.escape
         if r.wander > 0:
             r.wander -= 1
             return self._wander(r, sonar)
@@ -492,7 +522,8 @@ class Frontier:
             r.goal = r.path = None
             r.history.clear()
             r.recover = cfg.backoff_steps
-            return self._back_off(sonar)
+            r.escape = r.safety.freest()  # held for the whole back-off
+            return r.escape
         x, y, th = r.pose
         path = r.path
         window = path[r.progress : r.progress + 30]
@@ -532,11 +563,3 @@ class Frontier:
         room = float(np.clip((float(np.min(sonar[2:6])) - 0.3) / 0.8, 0.0, 1.0))
         speed = self.config.max_speed * max(0.0, math.cos(err)) ** 2 * room
         return np.array([speed, turn], dtype=np.float32)
-
-    @staticmethod
-    def _back_off(sonar: np.ndarray) -> np.ndarray:
-        """Reverse (if the rear is clear) while turning toward the freer front side."""
-        rear = float(np.min(sonar[8:16]))
-        left, right = float(np.mean(sonar[0:3])), float(np.mean(sonar[5:8]))
-        speed = -0.4 if rear > 0.35 else 0.0
-        return np.array([speed, 0.6 if left >= right else -0.6], dtype=np.float32)

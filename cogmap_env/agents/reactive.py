@@ -396,6 +396,30 @@ class SafetyFilter:
         self._scale = np.array([robot.MAX_SPEED, robot.MAX_TURN_RATE])
         self._command = np.zeros(2)  # the drive's current (v m/s, omega rad/s)
         self.clearance = math.inf
+        self._pts = _NO_POINTS  # the nearby points of the last `filter` call (robot frame)
+
+    def freest(self) -> np.ndarray:
+        """The moving candidate (fractions) whose rollout keeps the most clearance from the
+        points of the last `filter` call (within 5 mm: the least turn, then the slowest);
+        a way out for a caller that finds itself held still. Changes no state."""
+        cand = self._candidates[(self._candidates[:, 0] != 0.0) | (self._candidates[:, 1] != 0.0)]
+        if not len(self._pts):
+            return cand[np.lexsort((np.abs(cand[:, 0]), np.abs(cand[:, 1])))[0]].copy()
+        dt = robot.CONTROL_PERIOD
+        low = _rollouts(
+            self._pts,
+            self._planes,
+            cand * self._scale,
+            self._command[0],
+            self._command[1],
+            self.steps,
+            dt,
+            robot.ACCELERATION * dt,
+            robot.DECELERATION * dt,
+            robot.TURN_ACCELERATION * dt,
+        )
+        best = cand[low >= low.max() - 0.005]
+        return best[np.lexsort((np.abs(best[:, 0]), np.abs(best[:, 1])))[0]].copy()
 
     def reset(self) -> None:
         self._ring[:] = np.nan
@@ -431,6 +455,7 @@ class SafetyFilter:
         points (K, 2) in the odometry frame."""
         sonar = np.asarray(sonar, dtype=np.float64)
         pts = self._observe(sonar, np.asarray(pose, dtype=np.float64), extra)
+        self._pts = pts
         wanted = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
         choice = wanted
         if len(pts):

@@ -45,9 +45,9 @@ class WallFollowerController:
     A robot that has moved less than `stuck_distance` m and turned less than `stuck_turn`
     rad over the last `stuck_steps` steps is stuck (the `SafetyFilter` holds it still
     beside a door jamb or a wall it drives along at an angle, and the follower repeats the
-    same command for good): it backs off for `recover_steps` steps, the filter taking the
-    moving command that keeps the most clearance, then leaves toward the most open sonar
-    direction as above.
+    same command for good): for `recover_steps` steps it drives the filter's moving command
+    that keeps the most clearance (`SafetyFilter.freest`, chosen once), then leaves toward
+    the most open sonar direction as above.
     """
 
     def __init__(
@@ -95,6 +95,7 @@ class WallFollowerController:
         self.stuck_turn, self.recover_steps = stuck_turn, recover_steps
         self._poses: deque[np.ndarray] = deque(maxlen=stuck_steps)
         self._recover = 0  # steps left of backing off
+        self._escape = np.zeros(2)  # the back-off command (fractions)
         self.recoveries = 0  # times found stuck (diagnostics)
 
     def act(self, obs: np.ndarray) -> np.ndarray:
@@ -148,7 +149,7 @@ class WallFollowerController:
             self._recover -= 1
             if self._recover == 0:
                 self._start_leave(pose, open_heading(sonar, pose))
-            return _back_off(sonar)
+            return self._escape
         self._poses.append(pose.copy())
         if len(self._poses) < self.stuck_steps:
             return None
@@ -160,8 +161,8 @@ class WallFollowerController:
         self.recoveries += 1
         self._poses.clear()
         self._recover = self.recover_steps
-        self.safety.unstick = self.recover_steps  # the filter: the freest moving command
-        return _back_off(sonar)
+        self._escape = self.safety.freest()  # held for the whole recovery
+        return self._escape
 
     def _start_leave(self, pose: np.ndarray, heading: float) -> None:
         """Drive away on `heading` (rad) before taking up the next wall."""
@@ -226,13 +227,6 @@ def open_heading(sonar: np.ndarray, pose: np.ndarray, front_only: bool = False) 
     if front_only:
         score = score[:8]
     return float(pose[2] + SONAR_POSES[int(np.argmax(score)), 2])
-
-
-def _back_off(sonar: np.ndarray) -> np.ndarray:
-    """Reverse (if the rear is clear, 0.35 m) while turning toward the freer front side."""
-    rear = float(np.min(sonar[8:16]))
-    left, right = float(np.mean(sonar[0:3])), float(np.mean(sonar[5:8]))
-    return np.array([-0.4 if rear > 0.35 else 0.0, 0.6 if left >= right else -0.6])
 
 
 class WallFollower(ControllerTeam):

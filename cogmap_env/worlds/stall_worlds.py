@@ -147,3 +147,18 @@ def door_jamb() -> World:
             "starts": [[0.65, 0.65, 0.0], [6.0, 5.0, math.pi], [6.0, 1.0, math.pi]],
         }
     )
+
+
+def door_between_rooms() -> World:
+    """Two 5 x 5 m rooms joined by a 1 m door in the middle of a 0.15 m wall, robots starting
+    in the left room: echo arcs close the door in the frontier agent's grid, and the random
+    wander it fell back on found the door in 1,000-1,300 steps (coverage 0.24-0.29 at 1,500
+    steps, seeds 0-2)."""
+    return World.from_dict(
+        {
+            "name": "door_between_rooms",
+            "bounds": [0, 0, 10.15, 5],
+            "rectangles": [[5.0, 0.0, 5.15, 2.0], [5.0, 3.0, 5.15, 5.0]],
+            "starts": [[1.0, 1.0, 0.0], [1.0, 4.0, 0.0], [2.5, 2.5, math.pi / 2]],
+        }
+    )

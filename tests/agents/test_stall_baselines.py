@@ -21,6 +21,7 @@ from cogmap_env.observation import POSE, SONAR
 from cogmap_env.worlds.stall_worlds import (
     box_beside_start,
     cluttered_room,
+    door_between_rooms,
     door_jamb,
     narrow_doors,
     open_hall,
@@ -64,6 +65,16 @@ def test_frontier_leaves_a_room_whose_doors_its_map_closed():
     # now wander like the random walk and get through (0.323 / 0.323)
     _, result = _episode(narrow_doors(), Frontier(), steps=3000)
     assert result.metrics["coverage"] > 0.22
+
+
+def test_frontier_follows_walls_through_a_door_its_map_closed():
+    # stalled: with no reachable frontier the robots wandered at random in the left room
+    # (coverage 0.24-0.29 at 1,500 steps, stalls 740-1,280, seeds 0-2); after 10 failed
+    # plans they now follow the walls for 300 steps, which takes them through the door
+    # (0.43-0.46, stalls 340-410)
+    _, result = _episode(door_between_rooms(), Frontier(), steps=1500)
+    assert result.metrics["coverage"] > 0.36
+    assert result.metrics["stalled"] < 700
 
 
 def test_frontier_grid_does_not_clear_through_a_held_wall():
