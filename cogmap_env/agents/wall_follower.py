@@ -9,6 +9,7 @@ import numpy as np
 
 from cogmap_env.agents.base import ControllerTeam, agent_index
 from cogmap_env.agents.reactive import (
+    SIDE_PAIRS,
     SafetyFilter,
     WallFollowing,
     avoid,
@@ -42,6 +43,18 @@ class WallFollowerController:
     left is remembered (its follow path, `done_cell` m cells, odometry frame): following it
     again for `retrace_length` m, the robot leaves it again at once.
 
+    A lap closed with room inside (the inner side pair read more than the offset +
+    `widen` + 1 m on `widen_open` of its steps: an open hall, whose far walls return no
+    echo) is followed again `widen` m farther out, up to `max_offset` m (the side pair sees
+    a wall out to the offset + 0.6 m): each lap maps the band its side sonars clear toward
+    the boundary (free rays reach about 1.5 m), where a second lap at the wall maps nothing
+    new. The lap closed at the largest offset is left at once. At the base distance the
+    robot widens at once after `open_length` m in a row with room inside: along the walls
+    of a hall a lap at 0.55 m mapped 0.4 m^2 per m driven, one at 2.05 m 1.4. A widened
+    follow that moves less than `widen_progress` m, or turns in place at walls ahead on
+    more than `widen_turning` of its steps, in `widen_window` steps goes back to the base
+    distance for the rest of the boundary.
+
     A robot that has moved less than `stuck_distance` m and turned less than `stuck_turn`
     rad over the last `stuck_steps` steps is stuck (the `SafetyFilter` holds it still
     beside a door jamb or a wall it drives along at an angle, and the follower repeats the
@@ -67,6 +80,13 @@ class WallFollowerController:
         stuck_distance: float = 0.05,
         stuck_turn: float = 0.2,
         recover_steps: int = 15,
+        widen: float = 1.5,
+        widen_open: float = 0.6,
+        max_offset: float = 3.6,
+        open_length: float = 3.0,
+        widen_window: int = 150,
+        widen_progress: float = 0.6,
+        widen_turning: float = 0.3,
     ) -> None:
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -97,41 +117,80 @@ class WallFollowerController:
         self._recover = 0  # steps left of backing off
         self._escape = np.zeros(2)  # the back-off command (fractions)
         self.recoveries = 0  # times found stuck (diagnostics)
+        self.widen, self.widen_open, self.max_offset = widen, widen_open, max_offset
+        self._offset = distance  # m from the boundary followed now
+        self.open_length = open_length
+        self._open_run = 0.0  # m followed in a row with room inside
+        self._recent: deque[np.ndarray] = deque(maxlen=widen_window)  # widened positions
+        self.widen_progress, self.widen_turning = widen_progress, widen_turning
+        self._turning: deque[bool] = deque(maxlen=widen_window)  # concave steps, widened
+        self._no_widen = False  # widening failed on this boundary
+        self._lap_steps = self._lap_open = 0  # steps of this lap, of them with room inside
 
     def act(self, obs: np.ndarray) -> np.ndarray:
         sonar, pose = obs[SONAR], np.asarray(obs[POSE], dtype=np.float64)
-        unstuck = self._unstick(sonar, pose)
-        if unstuck is not None:
-            return self.safety.filter(sonar, pose, unstuck)
-        if self._leave is not None:
-            start, heading = self._leave
-            self._leave_steps += 1
-            if math.dist(start, pose[:2]) < self.leave_length and self._leave_steps < 200:
-                if front_distance(sonar) < 0.45:  # blocked: aim at the most open way
-                    self._leave = (start, open_heading(sonar, pose, front_only=True))
-                return self.safety.filter(sonar, pose, self._drive(sonar, pose, heading))
-            self._leave = None
-            self.found = False
+        wanted = self._unstick(sonar, pose)
+        if wanted is None:
+            wanted = self._leaving(sonar, pose)
+        if wanted is None and not self.found:
+            wanted = self._seek(sonar)
+        if wanted is None:
+            wanted = self._follow(sonar, pose)
+        return self.safety.filter(sonar, pose, wanted)
+
+    def _leaving(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray | None:
+        """The command while driving away from a boundary left, else None."""
+        if self._leave is None:
+            return None
+        start, heading = self._leave
+        self._leave_steps += 1
+        if math.dist(start, pose[:2]) < self.leave_length and self._leave_steps < 200:
+            if front_distance(sonar) < 0.45:  # blocked: aim at the most open way
+                self._leave = (start, open_heading(sonar, pose, front_only=True))
+            return self._drive(sonar, pose, heading)
+        self._leave = None
+        self.found = False
+        return None
+
+    def _seek(self, sonar: np.ndarray) -> np.ndarray | None:
+        """Drive straight until a wall is near, else None (a new boundary: forget the last)."""
+        near = side_wall(sonar, self.side, max_range=self.distance + 0.3) is not None
+        self.found = near or front_distance(sonar) < self.distance + 0.3
         if not self.found:
-            near = side_wall(sonar, self.side, max_range=self.distance + 0.3) is not None
-            self.found = near or front_distance(sonar) < self.distance + 0.3
-            if not self.found:
-                return self.safety.filter(sonar, pose, np.array([0.8, 0.0]))
-            self._path, self._arc, self._laps, self._followed = [], [], 0, 0.0
-            self._last, self._trace, self._retrace = None, [], 0.0
+            return np.array([0.8, 0.0])
+        self._path, self._arc, self._laps, self._followed = [], [], 0, 0.0
+        self._last, self._trace, self._retrace = None, [], 0.0
+        self._lap_steps = self._lap_open = 0
+        self._no_widen = False
+        if self._offset != self.distance:
+            self._set_offset(self.distance)
+        return None
+
+    def _follow(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray:
+        """One step along the boundary, closing laps, widening and leaving it by the rules."""
         action, event = self.follower.step(sonar, pose)
         self.found = event != "lost"
+        step = 0.0
         if self._last is not None:
             step = math.dist(self._last, pose[:2])
             self._followed += step
             self._retrace = self._retrace + step if self._on_done(pose) else 0.0
         self._last = pose[:2].copy()
         self._trace.append(self._last)
+        self._track_room(sonar, step)
+        self._check_widened(pose, event)
+        widened_out = False
         if self._closed(pose):
             self._laps += 1
             self._path, self._arc = [], []
+            if self._widen_ok():
+                self._set_offset(self._offset + self.widen)
+                self._laps, self._followed = 0, 0.0
+            widened_out = self._offset > self.distance and self._laps > 0
+            self._lap_steps = self._lap_open = 0
         if (
-            self._laps >= self.leave_after
+            widened_out
+            or self._laps >= self.leave_after
             or (self._laps and self._followed >= self.leave_distance)
             or self._retrace >= self.retrace_length
         ):
@@ -140,7 +199,20 @@ class WallFollowerController:
             heading = float(pose[2]) + away * self.rng.uniform(math.pi / 4, 3 * math.pi / 4)
             self._start_leave(pose, heading)
             action = self._drive(sonar, pose, heading)
-        return self.safety.filter(sonar, pose, action)
+        return action
+
+    def _track_room(self, sonar: np.ndarray, step: float) -> None:
+        """Count the steps (and the metres in a row, `step` m this one) with room inside
+        for one more widening; at the base distance widen after `open_length` m of them."""
+        inner = SIDE_PAIRS["left" if self.side == "right" else "right"]
+        room = min(sonar[inner[0]], sonar[inner[1]]) >= self._offset + self.widen + 1.0
+        self._lap_steps += 1
+        self._lap_open += room
+        self._open_run = self._open_run + step if room else 0.0
+        base = self._offset == self.distance
+        if base and self._open_run >= self.open_length and not self._no_widen:
+            self._set_offset(self._offset + self.widen)  # open floor beside the wall
+            self._path, self._arc, self._laps, self._followed = [], [], 0, 0.0
 
     def _unstick(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray | None:
         """The back-off command while recovering from being stuck, else None; at the end
@@ -164,13 +236,47 @@ class WallFollowerController:
         self._escape = self.safety.freest()  # held for the whole recovery
         return self._escape
 
+    def _widen_ok(self) -> bool:
+        """Whether the lap just closed leaves room inside for one `widen` m farther out:
+        the inner side pair read at least that offset + 1 m on `widen_open` of its steps."""
+        room = self._lap_open >= self.widen_open * max(self._lap_steps, 1)
+        fits = self._offset + self.widen <= self.max_offset
+        return self.widen > 0.0 and room and fits and not self._no_widen
+
+    def _check_widened(self, pose: np.ndarray, event: str) -> None:
+        """Back to the base distance, for the rest of this boundary, when in the last
+        `widen_window` steps a widened follow has moved less than `widen_progress` m or
+        turned in place at walls ahead on more than `widen_turning` of them (things nearer
+        than the offset keep it turning: a box 2 m from a room's wall)."""
+        if self._offset == self.distance:
+            return
+        self._recent.append(pose[:2].copy())
+        self._turning.append(event == "concave")
+        if len(self._recent) == self._recent.maxlen and (
+            math.dist(self._recent[0], self._recent[-1]) < self.widen_progress
+            or sum(self._turning) > self.widen_turning * len(self._turning)
+        ):
+            self._set_offset(self.distance)
+            self._no_widen = True
+
+    def _set_offset(self, offset: float) -> None:
+        """Follow at `offset` m from now on (the base distance: the plain follower; farther:
+        approaching and backing off at most 20 deg to the wall, which its side sonars would
+        otherwise miss specularly)."""
+        self._offset, self._open_run = offset, 0.0
+        self._recent.clear()
+        self._turning.clear()
+        approach = None if offset <= self.distance else math.radians(20.0)
+        self.follower = WallFollowing(self.side, offset, max_approach=approach)
+
     def _start_leave(self, pose: np.ndarray, heading: float) -> None:
         """Drive away on `heading` (rad) before taking up the next wall."""
         self._laps, self._followed, self._retrace, self._trace = 0, 0.0, 0.0, []
         self._leave = (pose[:2].copy(), heading)
         self._leave_steps = 0
         self._path, self._arc = [], []
-        self.follower = WallFollowing(self.side, self.distance)
+        self._set_offset(self.distance)
+        self._lap_steps = self._lap_open = 0
 
     def _cell(self, point: np.ndarray) -> tuple[int, int]:
         return (

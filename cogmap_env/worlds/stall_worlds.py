@@ -162,3 +162,16 @@ def door_between_rooms() -> World:
             "starts": [[1.0, 1.0, 0.0], [1.0, 4.0, 0.0], [2.5, 2.5, math.pi / 2]],
         }
     )
+
+
+def bare_hall() -> World:
+    """A bare 12 x 10 m hall, robots starting in opposite corners: a wall follower at 0.55 m
+    maps a band of about 0.4 m along the walls (the far walls return no echo), 0.17 of the
+    hall in 1,200 steps."""
+    return World.from_dict(
+        {
+            "name": "bare_hall",
+            "bounds": [0, 0, 12, 10],
+            "starts": [[0.8, 0.8, 0.0], [11.2, 9.2, math.pi], [0.8, 9.2, -math.pi / 2]],
+        }
+    )

@@ -19,6 +19,7 @@ from cogmap_env.agents.shield import Shield
 from cogmap_env.agents.wall_follower import WallFollowerController
 from cogmap_env.observation import POSE, SONAR
 from cogmap_env.worlds.stall_worlds import (
+    bare_hall,
     box_beside_start,
     cluttered_room,
     door_between_rooms,
@@ -193,6 +194,16 @@ def test_wall_followers_leave_the_walls_of_an_open_hall():
     # now a closed lap is left and so is a wall it left before (0.17 at seed 0)
     env, result = _episode(open_hall(), make_policy("wall"), steps=3000)
     assert result.metrics["coverage"] > 0.13
+
+
+def test_wall_follower_widens_its_offset_in_a_bare_hall():
+    # stalled: along the walls at 0.55 m the follower mapped a 0.4 m band and a second lap
+    # nothing (coverage 0.17 at 1,200 steps, one robot, seeds 0-2); now it follows 1.5 m
+    # farther out once the inner side is open for 3 m, and again after each closed lap
+    # (0.41)
+    env, result = _episode(bare_hall(), make_policy("wall"), robots=1, steps=1200)
+    assert result.metrics["coverage"] > 0.3
+    assert _per_robot_distance(env)[0] > 25.0
 
 
 def test_shielded_ppo_is_not_pinned_in_the_ring_corridor():
