@@ -321,9 +321,9 @@ class Frontier:
         """One step of the robot's wall follower (created on first use; it shares the
         robot's `SafetyFilter`)."""
         if r.follower is None:
-            r.follower = WallFollowerController(
-                rng=np.random.default_rng(self._rng.integers(2**32))
-            )
+            rng = np.random.default_rng(self._rng.integers(2**32))
+            # along the walls, not farther out: the follower is there to find the doors
+            r.follower = WallFollowerController(rng=rng, widen=0.0)
             r.follower.safety = r.safety
         r.follow = max(r.follow - 1, 0)
         return np.asarray(r.follower.act(obs), dtype=np.float32)
