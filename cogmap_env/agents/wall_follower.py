@@ -83,7 +83,7 @@ class WallFollowerController:
         widen: float = 1.5,
         widen_open: float = 0.6,
         max_offset: float = 3.6,
-        open_length: float = 3.0,
+        open_length: float = 5.0,
         widen_window: int = 150,
         widen_progress: float = 0.6,
         widen_turning: float = 0.3,

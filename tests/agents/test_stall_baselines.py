@@ -199,8 +199,8 @@ def test_wall_followers_leave_the_walls_of_an_open_hall():
 def test_wall_follower_widens_its_offset_in_a_bare_hall():
     # stalled: along the walls at 0.55 m the follower mapped a 0.4 m band and a second lap
     # nothing (coverage 0.17 at 1,200 steps, one robot, seeds 0-2); now it follows 1.5 m
-    # farther out once the inner side is open for 3 m, and again after each closed lap
-    # (0.41)
+    # farther out once the inner side is open for 5 m, and again after each closed lap
+    # (0.37-0.40)
     env, result = _episode(bare_hall(), make_policy("wall"), robots=1, steps=1200)
     assert result.metrics["coverage"] > 0.3
     assert _per_robot_distance(env)[0] > 25.0

@@ -62,6 +62,6 @@ def test_alternate_sides_split_a_wall_between_two_followers() -> None:
         return infos["robot_0"]["cogmap_episode"]["coverage"]
 
     # 0.127 against 0.061 when followers kept to 0.55 m; following farther out in the open
-    # hall (1.5 m more once the inner side is open) the same-side pair maps 0.175, the
-    # alternating one 0.193
-    assert coverage("wall?side=alternate") > 1.05 * coverage("wall")
+    # hall (1.5 m more once the inner side is open) the same-side pair maps 0.177, the
+    # alternating one 0.257
+    assert coverage("wall?side=alternate") > 1.2 * coverage("wall")
