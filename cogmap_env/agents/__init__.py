@@ -66,10 +66,18 @@ def _paper(config: Any = None, **fields: Any) -> Policy:
     return PaperAgent(dataclasses.replace(config or _paper_config()(), **fields))
 
 
-def _wall(side: str = "right", distance: float = 0.55) -> Policy:
+def _wall(
+    side: str = "right",
+    distance: float = 0.55,
+    stuck_steps: int = 30,
+    widen: float = 1.5,
+    open_aim: bool = True,
+) -> Policy:
     if side not in ("left", "right", "alternate"):
         raise ValueError(f"wall: side must be 'left', 'right' or 'alternate', got {side!r}")
-    return WallFollower(side=side, distance=float(distance))
+    return WallFollower(
+        side, float(distance), stuck_steps=int(stuck_steps), widen=float(widen), open_aim=open_aim
+    )
 
 
 POLICIES: dict[str, Callable[..., Policy]] = {
@@ -85,7 +93,13 @@ def _defaults(name: str) -> dict[str, tuple[Any, str]]:
     if name == "random":
         return {}
     if name == "wall":
-        return {"side": ("right", "str"), "distance": (0.55, "float")}
+        return {
+            "side": ("right", "str"),
+            "distance": (0.55, "float"),
+            "stuck_steps": (30, "int"),
+            "widen": (1.5, "float"),
+            "open_aim": (True, "bool"),
+        }
     out: dict[str, tuple[Any, str]] = {}
     if name == "frontier":
         out = {"coordinate": (False, "bool"), "resolution": (0.1, "float")}
@@ -103,7 +117,9 @@ def policy_options(name: str) -> dict[str, Any]:
     """The options of policy `name` (a `POLICIES` key or "ppo") and their defaults.
 
     Frontier and paper take every field of `FrontierConfig` / `PaperConfig` (and frontier
-    also ``coordinate`` and ``resolution``); wall takes ``side`` and ``distance``; ppo takes
+    also ``coordinate`` and ``resolution``); wall takes ``side``, ``distance``, ``stuck_steps``
+    (0: no recovery when held still), ``widen`` (0: always at ``distance``) and ``open_aim``
+    (0: a blocked leave re-aims at the longest front reading, as before issue 17); ppo takes
     ``sample`` and ``shield`` (0 or 1; shield's default is what the policy was trained with).
     """
     if name in ("ppo", PPO_PREFIX):

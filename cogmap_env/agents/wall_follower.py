@@ -59,8 +59,9 @@ class WallFollowerController:
     rad over the last `stuck_steps` steps is stuck (the `SafetyFilter` holds it still
     beside a door jamb or a wall it drives along at an angle, and the follower repeats the
     same command for good): for `recover_steps` steps it drives the filter's moving command
-    that keeps the most clearance (`SafetyFilter.freest`, chosen once), then leaves toward
-    the most open sonar direction as above.
+    that keeps the most clearance (`SafetyFilter.freest`, chosen once), then follows on,
+    or, stuck within 1 m of a place it was stuck before on this boundary or while leaving
+    one, leaves toward the most open sonar direction as above.
     """
 
     def __init__(
@@ -87,6 +88,7 @@ class WallFollowerController:
         widen_window: int = 150,
         widen_progress: float = 0.6,
         widen_turning: float = 0.3,
+        open_aim: bool = True,
     ) -> None:
         if side not in ("left", "right"):
             raise ValueError(f"side must be 'left' or 'right', got {side!r}")
@@ -113,8 +115,11 @@ class WallFollowerController:
         self._retrace = 0.0  # m followed in a row on a boundary left before
         self.stuck_steps, self.stuck_distance = stuck_steps, stuck_distance
         self.stuck_turn, self.recover_steps = stuck_turn, recover_steps
-        self._poses: deque[np.ndarray] = deque(maxlen=stuck_steps)
+        self._poses: deque[np.ndarray] = deque(maxlen=max(stuck_steps, 1))
         self._recover = 0  # steps left of backing off
+        self.stuck_again = 1.0
+        self.open_aim = open_aim
+        self._stuck_at: list[np.ndarray] = []  # where it was stuck on this boundary
         self._escape = np.zeros(2)  # the back-off command (fractions)
         self.recoveries = 0  # times found stuck (diagnostics)
         self.widen, self.widen_open, self.max_offset = widen, widen_open, max_offset
@@ -146,11 +151,18 @@ class WallFollowerController:
         self._leave_steps += 1
         if math.dist(start, pose[:2]) < self.leave_length and self._leave_steps < 200:
             if front_distance(sonar) < 0.45:  # blocked: aim at the most open way
-                self._leave = (start, open_heading(sonar, pose, front_only=True))
+                self._leave = (start, self._reaim(sonar, pose))
             return self._drive(sonar, pose, heading)
         self._leave = None
         self.found = False
         return None
+
+    def _reaim(self, sonar: np.ndarray, pose: np.ndarray) -> float:
+        """A leave's new heading (rad) when blocked: the most open front direction (with
+        `open_aim` False the single longest front reading, which is often a specular miss)."""
+        if self.open_aim:
+            return open_heading(sonar, pose, front_only=True)
+        return float(pose[2] + SONAR_POSES[int(np.argmax(sonar[:8])), 2])
 
     def _seek(self, sonar: np.ndarray) -> np.ndarray | None:
         """Drive straight until a wall is near, else None (a new boundary: forget the last)."""
@@ -161,7 +173,7 @@ class WallFollowerController:
         self._path, self._arc, self._laps, self._followed = [], [], 0, 0.0
         self._last, self._trace, self._retrace = None, [], 0.0
         self._lap_steps = self._lap_open = 0
-        self._no_widen = False
+        self._no_widen, self._stuck_at = False, []
         if self._offset != self.distance:
             self._set_offset(self.distance)
         return None
@@ -210,20 +222,27 @@ class WallFollowerController:
         self._lap_open += room
         self._open_run = self._open_run + step if room else 0.0
         base = self._offset == self.distance
-        if base and self._open_run >= self.open_length and not self._no_widen:
+        widen = self.widen > 0.0 and not self._no_widen
+        if base and widen and self._open_run >= self.open_length:
             self._set_offset(self._offset + self.widen)  # open floor beside the wall
             self._path, self._arc, self._laps, self._followed = [], [], 0, 0.0
 
     def _unstick(self, sonar: np.ndarray, pose: np.ndarray) -> np.ndarray | None:
         """The back-off command while recovering from being stuck, else None; at the end
-        of a recovery, a leave toward the most open direction begins."""
+        of a recovery the robot follows on, or leaves toward the most open direction if it
+        was leaving or stuck within `stuck_again` m of here before on this boundary."""
         if self._recover > 0:
             self._recover -= 1
             if self._recover == 0:
-                self._start_leave(pose, open_heading(sonar, pose))
+                again = any(math.dist(p, pose[:2]) < self.stuck_again for p in self._stuck_at)
+                self._stuck_at.append(pose[:2].copy())
+                if again or self._leave is not None:
+                    self._start_leave(pose, open_heading(sonar, pose))
+                else:
+                    self._set_offset(self._offset)  # a fresh follower: from tracking
             return self._escape
         self._poses.append(pose.copy())
-        if len(self._poses) < self.stuck_steps:
+        if self.stuck_steps <= 0 or len(self._poses) < self.stuck_steps:
             return None
         first = self._poses[0]
         moved = math.dist(first[:2], pose[:2])
@@ -277,6 +296,7 @@ class WallFollowerController:
         self._path, self._arc = [], []
         self._set_offset(self.distance)
         self._lap_steps = self._lap_open = 0
+        self._stuck_at = []
 
     def _cell(self, point: np.ndarray) -> tuple[int, int]:
         return (
@@ -340,15 +360,16 @@ class WallFollower(ControllerTeam):
     wall on their right, odd ones on their left, so two robots that meet the same wall follow
     it in opposite directions."""
 
-    def __init__(self, side: str = "right", distance: float = 0.55) -> None:
+    def __init__(self, side: str = "right", distance: float = 0.55, **options: float | int) -> None:
+        """`options`: further `WallFollowerController` arguments (`stuck_steps`, `widen`,
+        `open_aim`)."""
         if side not in ("left", "right", "alternate"):
             raise ValueError(f"side must be 'left', 'right' or 'alternate', got {side!r}")
-        if side == "alternate":
 
-            def make(agent: str, rng: np.random.Generator) -> WallFollowerController:
+        def make(agent: str, rng: np.random.Generator) -> WallFollowerController:
+            side_of = side
+            if side == "alternate":
                 side_of = ("right", "left")[agent_index(agent) % 2]
-                return WallFollowerController(side_of, distance, rng)
+            return WallFollowerController(side_of, distance, rng, **options)
 
-            super().__init__(make)
-        else:
-            super().__init__(lambda agent, rng: WallFollowerController(side, distance, rng))
+        super().__init__(make)
