@@ -72,7 +72,7 @@ def test_frontier_follows_walls_through_a_door_its_map_closed():
     # stalled: with no reachable frontier the robots wandered at random in the left room
     # (coverage 0.24-0.29 at 1,500 steps, stalls 740-1,280, seeds 0-2); after 10 failed
     # plans they now follow the walls for 300 steps, which takes them through the door
-    # (0.43-0.46, stalls 340-410)
+    # (0.43-0.44, stalls 350-410)
     _, result = _episode(door_between_rooms(), Frontier(), steps=1500)
     assert result.metrics["coverage"] > 0.36
     assert result.metrics["stalled"] < 700
@@ -110,8 +110,8 @@ def test_lone_wall_follower_keeps_moving_in_clutter():
 def test_wall_follower_is_not_held_at_a_door_jamb():
     # stalled: the follower met the jamb's end (missed by its sonars), the SafetyFilter held
     # it still and it repeated its command for good (2.4 m driven, coverage 0.077 in 1,000
-    # steps, seeds 0-2); now it backs off after 30 steps held and leaves toward open space:
-    # 18-23 m, coverage 0.19-0.37
+    # steps, seeds 0-2); now it backs off after 30 steps held, follows on, and leaves toward
+    # open space when held there again: 16-21 m, coverage 0.19-0.48
     for seed in (0, 1):
         env, result = _episode(door_jamb(), make_policy("wall"), robots=1, steps=1000, seed=seed)
         assert _per_robot_distance(env)[0] > 10.0
