@@ -132,3 +132,46 @@ def narrow_doors() -> World:
             "starts": [[1.0, 1.0, 0.0], [1.0, 5.0, 0.0], [2.5, 3.0, math.pi / 2]],
         }
     )
+
+
+def door_jamb() -> World:
+    """An 8 x 6 m room split by a 0.2 m wall at x = 2.1 m with a 1 m door 0.6 m above the
+    bottom wall: a right-hand wall follower starting in the bottom-left corner meets the
+    0.6 m jamb's end, which its sonars miss (specular), and the `SafetyFilter` holds it still
+    there (2.4 m driven in 1,000 steps before it detected that)."""
+    return World.from_dict(
+        {
+            "name": "door_jamb",
+            "bounds": [0, 0, 8, 6],
+            "rectangles": [[2.1, 0.0, 2.3, 0.6], [2.1, 1.6, 2.3, 6.0]],
+            "starts": [[0.65, 0.65, 0.0], [6.0, 5.0, math.pi], [6.0, 1.0, math.pi]],
+        }
+    )
+
+
+def door_between_rooms() -> World:
+    """Two 5 x 5 m rooms joined by a 1 m door in the middle of a 0.15 m wall, robots starting
+    in the left room: echo arcs close the door in the frontier agent's grid, and the random
+    wander it fell back on found the door in 1,000-1,300 steps (coverage 0.24-0.29 at 1,500
+    steps, seeds 0-2)."""
+    return World.from_dict(
+        {
+            "name": "door_between_rooms",
+            "bounds": [0, 0, 10.15, 5],
+            "rectangles": [[5.0, 0.0, 5.15, 2.0], [5.0, 3.0, 5.15, 5.0]],
+            "starts": [[1.0, 1.0, 0.0], [1.0, 4.0, 0.0], [2.5, 2.5, math.pi / 2]],
+        }
+    )
+
+
+def bare_hall() -> World:
+    """A bare 12 x 10 m hall, robots starting in opposite corners: a wall follower at 0.55 m
+    maps a band of about 0.4 m along the walls (the far walls return no echo), 0.17 of the
+    hall in 1,200 steps."""
+    return World.from_dict(
+        {
+            "name": "bare_hall",
+            "bounds": [0, 0, 12, 10],
+            "starts": [[0.8, 0.8, 0.0], [11.2, 9.2, math.pi], [0.8, 9.2, -math.pi / 2]],
+        }
+    )

@@ -19,8 +19,11 @@ from cogmap_env.agents.shield import Shield
 from cogmap_env.agents.wall_follower import WallFollowerController
 from cogmap_env.observation import POSE, SONAR
 from cogmap_env.worlds.stall_worlds import (
+    bare_hall,
     box_beside_start,
     cluttered_room,
+    door_between_rooms,
+    door_jamb,
     narrow_doors,
     open_hall,
     pillar_hall,
@@ -65,6 +68,16 @@ def test_frontier_leaves_a_room_whose_doors_its_map_closed():
     assert result.metrics["coverage"] > 0.22
 
 
+def test_frontier_follows_walls_through_a_door_its_map_closed():
+    # stalled: with no reachable frontier the robots wandered at random in the left room
+    # (coverage 0.24-0.29 at 1,500 steps, stalls 740-1,280, seeds 0-2); after 10 failed
+    # plans they now follow the walls for 300 steps, which takes them through the door
+    # (0.43-0.44, stalls 350-410)
+    _, result = _episode(door_between_rooms(), Frontier(), steps=1500)
+    assert result.metrics["coverage"] > 0.36
+    assert result.metrics["stalled"] < 700
+
+
 def test_frontier_grid_does_not_clear_through_a_held_wall():
     # a no-echo reading stops at cells the grid holds occupied (specular misses of corridor
     # walls put frontiers behind them, where the robot drove for the rest of the episode)
@@ -92,6 +105,17 @@ def test_lone_wall_follower_keeps_moving_in_clutter():
     env, result = _episode(cluttered_room(), make_policy("wall"), robots=1, steps=2000)
     assert _per_robot_distance(env)[0] > 30.0
     assert result.metrics["coverage"] > 0.25
+
+
+def test_wall_follower_is_not_held_at_a_door_jamb():
+    # stalled: the follower met the jamb's end (missed by its sonars), the SafetyFilter held
+    # it still and it repeated its command for good (2.4 m driven, coverage 0.077 in 1,000
+    # steps, seeds 0-2); now it backs off after 30 steps held, follows on, and leaves toward
+    # open space when held there again: 16-21 m, coverage 0.19-0.48
+    for seed in (0, 1):
+        env, result = _episode(door_jamb(), make_policy("wall"), robots=1, steps=1000, seed=seed)
+        assert _per_robot_distance(env)[0] > 10.0
+        assert result.metrics["coverage"] > 0.12
 
 
 def test_closed_loop_around_a_box_is_left():
@@ -170,6 +194,16 @@ def test_wall_followers_leave_the_walls_of_an_open_hall():
     # now a closed lap is left and so is a wall it left before (0.17 at seed 0)
     env, result = _episode(open_hall(), make_policy("wall"), steps=3000)
     assert result.metrics["coverage"] > 0.13
+
+
+def test_wall_follower_widens_its_offset_in_a_bare_hall():
+    # stalled: along the walls at 0.55 m the follower mapped a 0.4 m band and a second lap
+    # nothing (coverage 0.17 at 1,200 steps, one robot, seeds 0-2); now it follows 1.5 m
+    # farther out once the inner side is open for 5 m, and again after each closed lap
+    # (0.37-0.40)
+    env, result = _episode(bare_hall(), make_policy("wall"), robots=1, steps=1200)
+    assert result.metrics["coverage"] > 0.3
+    assert _per_robot_distance(env)[0] > 25.0
 
 
 def test_shielded_ppo_is_not_pinned_in_the_ring_corridor():
