@@ -207,6 +207,7 @@ class CogMapVectorEnv:
         self._stamps = typed.List([e.mapper._stamp for e in self.envs])
         self._truths = typed.List([e.mapper._truth for e in self.envs])
         self._explored = typed.List([e.mapper._explored for e in self.envs])
+        self._seen_bits = typed.List([e.mapper._seen_bits for e in self.envs])
         self._hist_pose = typed.List([e.mapper._hist_pose for e in self.envs])
         self._hist_ranges = typed.List([e.mapper._hist_ranges for e in self.envs])
         self._echo_points = typed.List([e.mapper._echo_points for e in self.envs])
@@ -297,6 +298,7 @@ class CogMapVectorEnv:
         self._stamps[k] = mp._stamp
         self._truths[k] = mp._truth
         self._explored[k] = mp._explored
+        self._seen_bits[k] = mp._seen_bits
         self._hist_pose[k] = mp._hist_pose
         self._hist_ranges[k] = mp._hist_ranges
         self._echo_points[k] = mp._echo_points
@@ -452,6 +454,7 @@ class CogMapVectorEnv:
             self._stamp_ids,
             self._truths,
             self._explored,
+            self._seen_bits,
             self._counts,
             self._est_world,
             self._gains,

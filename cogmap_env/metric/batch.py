@@ -43,6 +43,7 @@ def step_beams_batch(
     stamp_ids,
     truths,
     explored,
+    seen_bits,
     counts,
     est_out,
     gains_out,
@@ -56,8 +57,8 @@ def step_beams_batch(
     """One mapper step in each active world of M (see the module docstring).
 
     active (M,) bool: the worlds to step (the others are left as they are);
-    grids, stamps, truths, explored, hist_pose, hist_ranges, echo_points: typed lists of M
-    arrays;
+    grids, stamps, truths, explored, seen_bits, hist_pose, hist_ranges, echo_points: typed
+    lists of M arrays;
     origins (M, 2) merged-grid origins (m); res the cell size (m); starts, odom,
     true_poses, est_out, last_used (M * N, 3); ranges, sight (M * N, 16) (m); stamp_ids
     (M, 1); counts (M, N_COUNTS); gains_out (M * N,) int64 (cells); steps (M,) each
@@ -88,6 +89,7 @@ def step_beams_batch(
             stamp_ids[w],
             truths[w],
             explored[w],
+            seen_bits[w],
             counts[w],
             est_out[r0:r1],
             gains_out[r0:r1],

@@ -747,6 +747,18 @@ class BeamModel:
         )
 
 
+#: Robots with a bit of their own in the explored bits (robots past 31 share bit 31).
+EXPLORED_BITS = 32
+
+
+def seen_bitsets(shape: tuple[int, int], n_robots: int) -> np.ndarray:
+    """Zeroed per-robot bitsets (B, ny, ceil(nx / 64)) uint64 of a merged grid of `shape`
+    (ny, nx): bit ix % 64 of word [b, iy, ix // 64] mirrors explored bit b of cell [iy, ix]
+    (`_mark_seen`), so a cone's already-marked rows are told by a word or two each."""
+    ny, nx = shape
+    return np.zeros((min(max(n_robots, 1), EXPLORED_BITS), ny, (nx + 63) // 64), np.uint64)
+
+
 @numba.njit(cache=True)
 def mark_seen(
     explored, truth, L, ox, oy, res, pose, sight, sonar_poses, half, max_range, bit, counts
@@ -773,6 +785,7 @@ def mark_seen(
         counts,
         np.empty(rows, np.int64),
         np.empty(rows, np.int64),
+        np.empty((0, 0), np.uint64),
     )
 
 
@@ -793,12 +806,17 @@ def _mark_seen(
     counts,
     lo,
     hi,
+    mine,
 ):
-    """`mark_seen` with the chord-span scratch lo, hi (int64, >= 2 max_range / res + 4)."""
+    """`mark_seen` with the chord-span scratch lo, hi (int64, >= 2 max_range / res + 4) and
+    `mine`: this robot's bitset (`seen_bitsets`' [b] for bit 1 << b), kept in step with
+    `explored`, or empty (0, 0) to test `explored` itself."""
     ny, nx = explored.shape
     inv_res = 1.0 / res
     c, s = math.cos(pose[2]), math.sin(pose[2])
     first = 0
+    packed = mine.shape[0] == ny
+    one = np.uint64(1)
     for k in range(sonar_poses.shape[0]):
         d = min(sight[k], max_range) - 0.1
         if not d > 0.0:
@@ -810,7 +828,13 @@ def _mark_seen(
         _row_spans(sx, sy, lines, d * d, iy0, iy1, oy, res, ox, inv_res, nx, lo, hi)
         for j in range(iy1 - iy0):
             uy = np.uint64(iy0 + j)
-            for ix in range(np.uint64(lo[j]), np.uint64(hi[j])):
+            a, b = np.uint64(lo[j]), np.uint64(hi[j])
+            if packed:
+                if _row_in_bitset(mine, uy, a, b):
+                    continue
+            elif _row_marked(explored, uy, a, b, bit):
+                continue
+            for ix in range(a, b):
                 e = explored[uy, ix]
                 if e & bit:  # marked by this robot before: nothing changes
                     continue
@@ -819,7 +843,37 @@ def _mark_seen(
                     if L[uy, ix] < FREE_LOGODDS:
                         counts[SEEN_FREE] += 1
                 explored[uy, ix] = e | bit
+                if packed:
+                    mine[uy, ix >> np.uint64(6)] |= one << (ix & np.uint64(63))
     return first
+
+
+@numba.njit(cache=True, inline="always")
+def _row_marked(explored, uy, a, b, bit):
+    """Whether every cell [uy, a:b] (uint64 indices) of `explored` holds `bit` (an AND over
+    the row's span, which LLVM vectorises)."""
+    acc = bit
+    for ix in range(a, b):
+        acc &= explored[uy, ix]
+    return acc != 0
+
+
+@numba.njit(cache=True, inline="always")
+def _row_in_bitset(mine, uy, a, b):
+    """Whether bitset `mine` (ny, words) uint64 holds every cell [uy, a:b] (uint64 column
+    indices; an empty span holds)."""
+    if a >= b:
+        return True
+    six, top = np.uint64(6), np.uint64(63)
+    full = np.uint64(0xFFFFFFFFFFFFFFFF)
+    w0, w1 = a >> six, (b - np.uint64(1)) >> six
+    for w in range(w0, w1 + np.uint64(1)):
+        first = a & top if w == w0 else np.uint64(0)
+        last = (b - np.uint64(1)) & top if w == w1 else top  # inclusive
+        mask = (full >> (top - (last - first))) << first
+        if mine[uy, w] & mask != mask:
+            return False
+    return True
 
 
 @numba.njit(cache=True, inline="always")
@@ -869,6 +923,7 @@ def step_beams(
     stamp_ids,
     truth,
     explored,
+    seen_bits,
     counts,
     est_out,
     gains_out,
@@ -884,9 +939,9 @@ def step_beams(
     `last_used` (N, 6): each robot's last integrated odometry pose, then, with scan matching,
     the matched world pose it was integrated at: later estimates are that pose moved on by the
     odometry's motion, and each integrated scan is first matched to the echoes mapped so
-    far, `echo_points` [iy, ix, 3] of L's shape, `scan_matching`). Returns the reachable
-    free cells seen first; `gains_out` (N,) gets each robot's change in the net
-    correctly-free count."""
+    far, `echo_points` [iy, ix, 3] of L's shape, `scan_matching`); `seen_bits` mirrors
+    `explored` (`seen_bitsets`). Returns the reachable free cells seen first; `gains_out`
+    (N,) gets each robot's change in the net correctly-free count."""
     spans, mates, matched = step_scratch(p, res, starts.shape[0])
     return step_beams_buffered(
         L,
@@ -905,6 +960,7 @@ def step_beams(
         stamp_ids,
         truth,
         explored,
+        seen_bits,
         counts,
         est_out,
         gains_out,
@@ -945,6 +1001,7 @@ def step_beams_buffered(
     stamp_ids,
     truth,
     explored,
+    seen_bits,
     counts,
     est_out,
     gains_out,
@@ -994,6 +1051,7 @@ def step_beams_buffered(
             counts,
             spans[0],
             spans[1],
+            seen_bits[min(i, EXPLORED_BITS - 1)],
         )
         if not gate_open(p, o, last):
             gains_out[i] = net_count(counts) - net0

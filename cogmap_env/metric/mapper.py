@@ -39,6 +39,7 @@ from cogmap_env.metric.beam_model import (
     BeamModel,
     mark_seen,
     net_count,
+    seen_bitsets,
     step_beams,
 )
 from cogmap_env.metric.occupancy import (
@@ -121,6 +122,8 @@ class MetricMapper:
         self.starts = starts
         self._merged = OccupancyGrid.like(self.truth)
         self._explored = np.zeros(self._truth.shape, dtype=np.uint32)
+        #: `_explored`'s bits packed per robot (`beam_model.seen_bitsets`), for `step_beams`.
+        self._seen_bits = seen_bitsets(self._truth.shape, self.n_robots)
         #: Label counts of the merged map (`beam_model` SEEN_FREE ... SOLID_OCCUPIED).
         self._counts = np.zeros(N_COUNTS, dtype=np.int64)
         self._stamp_ids = np.zeros(1, dtype=np.int64)
@@ -195,6 +198,7 @@ class MetricMapper:
                 self._stamp_ids,
                 self._truth,
                 self._explored,
+                self._seen_bits,
                 self._counts,
                 self.estimated_world_poses,
                 self._gains,

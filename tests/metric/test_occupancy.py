@@ -275,3 +275,91 @@ def test_echo_arc_raises_exactly_the_band_cells():
         outside = (np.abs(dist - r) > band + 1e-9) | (off_axis > half + 1e-9)
         raised = L > 0
         assert np.all(raised[inside]) and not np.any(raised[outside])
+
+
+def test_mark_seen_bitsets_equal_the_per_cell_marking():
+    """`beam_model._mark_seen` skipping rows by the robot's bitset (`seen_bitsets`) or by an
+    AND over `explored` marks exactly what the plain per-cell loop marks (explored bits,
+    first-seen cells, label counts), and keeps the bitsets equal to the explored bits, on
+    random poses, sights, labels and robots (bit 31 shared past robot 31)."""
+    import math
+
+    import numba
+
+    from cogmap_env.metric.beam_model import (
+        EXPLORED_BITS,
+        N_COUNTS,
+        SEEN_FREE,
+        _mark_seen,
+        seen_bitsets,
+    )
+    from cogmap_env.metric.occupancy import (
+        FREE_LOGODDS,
+        _edges,
+        _row_spans,
+        _sector_rows,
+        _sensor_pose,
+        _wedge_lines,
+    )
+    from cogmap_env.robot import SONAR_POSES
+
+    @numba.njit
+    def reference(explored, truth, L, ox, oy, res, pose, sight, half, max_range, bit, counts):
+        ny, nx = explored.shape
+        lo, hi = np.empty(200, np.int64), np.empty(200, np.int64)
+        c, s = math.cos(pose[2]), math.sin(pose[2])
+        first = 0
+        for k in range(SONAR_POSES.shape[0]):
+            d = min(sight[k], max_range) - 0.1
+            if not d > 0.0:
+                continue
+            sx, sy, sth = _sensor_pose(pose, c, s, SONAR_POSES[k])
+            edges = _edges(sth, half)
+            iy0, iy1 = _sector_rows(sy, edges, d, oy, res, ny)
+            _row_spans(sx, sy, _wedge_lines(edges), d * d, iy0, iy1, oy, res, ox, 1.0 / res, nx,
+                       lo, hi)  # fmt: skip
+            for j in range(iy1 - iy0):
+                for ix in range(lo[j], hi[j]):
+                    e = explored[iy0 + j, ix]
+                    if e & bit:
+                        continue
+                    if e == 0 and truth[iy0 + j, ix] == 0:
+                        first += 1
+                        if L[iy0 + j, ix] < FREE_LOGODDS:
+                            counts[SEEN_FREE] += 1
+                    explored[iy0 + j, ix] = e | bit
+        return first
+
+    rng = np.random.default_rng(11)
+    ny, nx, res, ox, oy = 47, 139, 0.1, -0.3, 0.2
+    half, max_range = np.deg2rad(15.0), 5.0
+    n = 34
+    truth = rng.integers(0, 4, (ny, nx)).astype(np.uint8)
+    L = rng.normal(0.0, 1.0, (ny, nx)).astype(np.float32)
+    want = np.zeros((ny, nx), np.uint32)
+    got = np.zeros((ny, nx), np.uint32)
+    plain = np.zeros((ny, nx), np.uint32)
+    bits = seen_bitsets((ny, nx), n)
+    assert bits.shape == (EXPLORED_BITS, ny, 3)
+    counts = [np.zeros(N_COUNTS, np.int64) for _ in range(3)]
+    lo, hi = np.empty(200, np.int64), np.empty(200, np.int64)
+    empty = np.zeros((0, 0), np.uint64)
+    for _ in range(300):
+        i = int(rng.integers(n))
+        b = min(i, EXPLORED_BITS - 1)
+        bit = np.uint32(1 << b)
+        pose = np.array([rng.uniform(-1, 14.5), rng.uniform(-0.5, 5.5), rng.uniform(-4, 4)])
+        sight = rng.choice([0.05, 0.3, 1.2, 2.5, np.inf], 16)
+        args = (truth, L, ox, oy, res, pose, sight)
+        f0 = reference(want, *args, half, max_range, bit, counts[0])
+        f1 = _mark_seen(got, *args, SONAR_POSES, half, max_range, bit, counts[1], lo, hi, bits[b])
+        f2 = _mark_seen(plain, *args, SONAR_POSES, half, max_range, bit, counts[2], lo, hi, empty)
+        assert f0 == f1 == f2
+        np.testing.assert_array_equal(got, want)
+        np.testing.assert_array_equal(plain, want)
+        np.testing.assert_array_equal(counts[1], counts[0])
+        np.testing.assert_array_equal(counts[2], counts[0])
+    for b in range(EXPLORED_BITS):
+        cells = np.unpackbits(bits[b].view(np.uint8), axis=1, bitorder="little")[:, :nx]
+        np.testing.assert_array_equal(cells != 0, (want >> np.uint32(b)) & 1 != 0)
+    assert want.any() and counts[0][SEEN_FREE] > 0
