@@ -42,7 +42,12 @@ from cogmap_env.env import (
     _pack_observations,
 )
 from cogmap_env.info_keys import EPISODE_INFO
-from cogmap_env.metric.batch import scale_actions, step_beams_batch, step_infos, step_rewards
+from cogmap_env.metric.batch import (
+    scale_actions,
+    step_beams_batch,
+    step_infos,
+    step_tail,
+)
 from cogmap_env.metric.beam_model import BeamModel
 from cogmap_env.metric.rewards import REWARD_DECIMALS
 from cogmap_env.sim import chipmunk
@@ -65,6 +70,8 @@ ROBOT_KEYS = ("collisions", "wall_collisions", "distance")
 _NO_DRAWS = np.zeros((0, 0))
 #: Steps of Gaussian draws taken from each world's RNG at once (rewound at resets).
 DRAW_BLOCK = 32
+#: Distinct unrounded rewards kept by `CogMapVectorEnv._round` before it starts afresh.
+ROUND_MEMO = 4096
 
 
 class CogMapVectorEnv:
@@ -217,6 +224,8 @@ class CogMapVectorEnv:
         self._sonar_params = first.sonar._params
         self._started = False
         self._raw_rewards = np.zeros(m if self.reward_config.shared else rows)
+        self._tail_key: tuple | None = None  # (reward_config, coverage_goal) of _tail_params
+        self._rounded: dict[float, float] = {}
         # each world's Chipmunk pointers (set by `_bind`) for `step_spaces`
         self._chipmunk = chipmunk.functions() if chipmunk.SUPPORTED else None
         self._space_addrs = np.zeros(m, dtype=np.int64)
@@ -475,27 +484,19 @@ class CogMapVectorEnv:
             grown[:, : self._coverage_hist.shape[1]] = self._coverage_hist
             self._coverage_hist = grown
         idle = active is not self._all and not active.all()
-        live = np.flatnonzero(active) if idle else self._world_index
-        self._coverage_hist[live, cycles[live] - 1] = coverage[live]
-        self._update_stalls(coverage, live)
-        collisions = self._wall + self._robot
-        new = collisions - self._seen
-        self._seen = collisions
-        rc = self.reward_config
+        terminated, truncated = np.empty(m, dtype=bool), np.empty(m, dtype=bool)
         raw = self._raw_rewards
-        step_rewards(self._gains, self._res2, new, n, rc.coverage, rc.collision, rc.time,
-                     rc.shared, raw)  # fmt: skip
-        rounded = np.array([round(v, REWARD_DECIMALS) + 0.0 for v in raw.tolist()])
-        rewards = np.repeat(rounded, n) if rc.shared else rounded
+        weights, goal = self._tail_params()
+        step_tail(active, self._coverage_hist, self._stall_top, self._stall_run,
+                  self._stall_longest, STALL_EPSILON, self._wall, self._robot, self._seen,
+                  self._gains, self._res2, n, weights, self.reward_config.shared, raw,
+                  self.max_cycles, goal, terminated, truncated, coverage,
+                  self._steps)  # fmt: skip
+        rounded = np.array(self._round(raw.tolist()))
+        rewards = np.repeat(rounded, n) if self.reward_config.shared else rounded
         rewards = rewards.reshape(m, n)
-        truncated = cycles >= self.max_cycles
-        goal = self.coverage_goal is not None
-        terminated = coverage >= self.coverage_goal if goal else np.zeros(m, dtype=bool)
-        truncated &= ~terminated
         if idle:
             rewards[~active] = 0.0
-            terminated &= active
-            truncated &= active
         merge_every = envs[0].merge_every
         if envs[0].merger is not None and merge_every:
             for k in np.flatnonzero((cycles % merge_every == 0) & active).tolist():
@@ -506,14 +507,30 @@ class CogMapVectorEnv:
             self._autoreset(done.tolist(), obs, infos)
         return obs, rewards, terminated, truncated, infos
 
-    def _update_stalls(self, coverage: np.ndarray, live: np.ndarray) -> None:
-        """`CogMapEnv.step`'s stall count for the worlds `live` (indices), coverage (M,)."""
-        c = coverage[live]
-        gain = c > self._stall_top[live] + STALL_EPSILON
-        self._stall_top[live] = np.where(gain, c, self._stall_top[live])
-        run = np.where(gain, 0, self._stall_run[live] + 1)
-        self._stall_run[live] = run
-        self._stall_longest[live] = np.maximum(self._stall_longest[live], run)
+    def _tail_params(self) -> tuple[np.ndarray, float]:
+        """`step_tail`'s reward weights (coverage, collision, time) and coverage goal (NaN:
+        none), rebuilt when `reward_config` or `coverage_goal` change."""
+        key = (self.reward_config, self.coverage_goal)
+        if self._tail_key is None or key[0] is not self._tail_key[0] or key[1] != self._tail_key[1]:
+            rc = self.reward_config
+            self._tail_weights = np.array([rc.coverage, rc.collision, rc.time], np.float64)
+            self._tail_goal = math.nan if key[1] is None else float(key[1])
+            self._tail_key = key
+        return self._tail_weights, self._tail_goal
+
+    def _round(self, raw: list[float]) -> list[float]:
+        """`RewardConfig.rewards`' rounding, ``round(v, REWARD_DECIMALS) + 0.0``, of each
+        value, memoised (a step's rewards take few distinct values)."""
+        memo = self._rounded
+        if len(memo) > ROUND_MEMO:
+            memo.clear()
+        out = []
+        for v in raw:
+            r = memo.get(v)
+            if r is None:
+                r = memo[v] = round(v, REWARD_DECIMALS) + 0.0
+            out.append(r)
+        return out
 
     def _step_physics(self, targets: np.ndarray, active: np.ndarray) -> np.ndarray:
         """`Physics.step` then `Physics.poses` of every active world: the acceleration limits

@@ -254,3 +254,64 @@ def test_the_cffi_physics_loop_gives_the_compiled_loops_steps():
         assert outs[0][1].tolist() == outs[1][1].tolist()
         assert outs[0][4]["wall_collisions"].tolist() == outs[1][4]["wall_collisions"].tolist()
     np.testing.assert_array_equal(envs[0]._poses, envs[1]._poses)
+
+
+@pytest.mark.parametrize("shared", [False, True])
+def test_step_tail_equals_the_numpy_bookkeeping(shared):
+    """`metric.batch.step_tail` (the vector step's bookkeeping in one compiled call) gives
+    the coverage history, stall counts, new collisions, rewards and flags of the NumPy
+    form it replaced, idle worlds included; `_round` rounds as `RewardConfig.rewards`."""
+    from cogmap_env.env import STALL_EPSILON
+    from cogmap_env.metric.batch import step_rewards, step_tail
+    from cogmap_env.metric.rewards import REWARD_DECIMALS
+
+    rng = np.random.default_rng(5)
+    m, n, h, max_cycles, goal = 9, 3, 12, 8, 0.6
+    weights = np.array([1.5, 0.7, 0.01])
+    for _ in range(50):
+        active = rng.random(m) < 0.7
+        steps = rng.integers(2, 11, m)
+        coverage = rng.choice([0.1, 0.3, 0.6, 0.9], m) + rng.choice([0.0, STALL_EPSILON], m)
+        top = rng.choice([0.1, 0.3, 0.6], m)
+        run, longest = rng.integers(0, 5, m), rng.integers(0, 9, m)
+        walls, robots = rng.integers(0, 4, m * n), rng.integers(0, 4, m * n)
+        seen = rng.integers(0, 3, m * n)
+        gains = rng.integers(-3, 20, m * n)
+        hist = rng.random((m, h))
+        # the NumPy form (CogMapVectorEnv.step before step_tail)
+        want_hist, live = hist.copy(), np.flatnonzero(active)
+        cycles = steps - 1
+        want_hist[live, cycles[live] - 1] = coverage[live]
+        c = coverage[live]
+        gain = c > top[live] + STALL_EPSILON
+        want_top, want_run, want_longest = top.copy(), run.copy(), longest.copy()
+        want_top[live] = np.where(gain, c, top[live])
+        want_run[live] = np.where(gain, 0, run[live] + 1)
+        want_longest[live] = np.maximum(longest[live], want_run[live])
+        new = walls + robots - seen
+        want_raw = np.zeros(m if shared else m * n)
+        step_rewards(gains, 0.01, new, n, *weights, shared, want_raw)
+        want_trunc = cycles >= max_cycles
+        want_term = coverage >= goal
+        want_trunc &= ~want_term
+        want_term &= active
+        want_trunc &= active
+        # the compiled form
+        raw = np.zeros_like(want_raw)
+        term, trunc = np.empty(m, bool), np.empty(m, bool)
+        step_tail(active, hist, top, run, longest, STALL_EPSILON, walls, robots, seen, gains,
+                  0.01, n, weights, shared, raw, max_cycles, goal, term, trunc, coverage,
+                  steps)  # fmt: skip
+        np.testing.assert_array_equal(hist, want_hist)
+        np.testing.assert_array_equal(top, want_top)
+        np.testing.assert_array_equal(run, want_run)
+        np.testing.assert_array_equal(longest, want_longest)
+        np.testing.assert_array_equal(seen, walls + robots)
+        np.testing.assert_array_equal(raw[active.repeat(1 if shared else n)],
+                                      want_raw[active.repeat(1 if shared else n)])  # fmt: skip
+        np.testing.assert_array_equal(term, want_term)
+        np.testing.assert_array_equal(trunc, want_trunc)
+    env = CogMapVectorEnv(num_envs=1, n_robots=1)
+    values = (rng.integers(-5, 50, 200) * 0.01 * 1.5 - 0.01).tolist() * 2
+    assert env._round(values) == [round(v, REWARD_DECIMALS) + 0.0 for v in values]
+    env.close()

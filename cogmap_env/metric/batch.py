@@ -178,3 +178,62 @@ def scale_actions(actions, v_max, w_max, out):
         out[r, 0] = min(max(v, -1.0), 1.0) * v_max
         out[r, 1] = min(max(w, -1.0), 1.0) * w_max
     return -1
+
+
+@numba.njit(cache=True)
+def step_tail(
+    active,
+    hist,
+    stalls,
+    stall_run,
+    stall_longest,
+    stall_eps,
+    walls,
+    robots,
+    seen,
+    gains,
+    res2,
+    n_robots,
+    weights,
+    shared,
+    raw,
+    max_cycles,
+    goal,
+    terminated,
+    truncated,
+    coverage,
+    steps,
+):
+    """The per-world bookkeeping of `CogMapVectorEnv.step` after the mapper, as its NumPy
+    form did it: coverage history, stall counts, new collisions, unrounded rewards, flags.
+
+    active (M,) bool: worlds stepped; hist (M, H) coverage per cycle (column steps - 2
+    gets this step's `coverage` (M,)); stalls (M,) best coverage, stall_run and
+    stall_longest (M,) int64 the current and longest run without a gain over best +
+    stall_eps; walls, robots, seen
+    (M * N,) int64 collision counts (seen becomes walls + robots); gains (M * N,) int64
+    cells; weights (3,) the reward's coverage, collision and time weights; raw gets the
+    unrounded rewards (`step_rewards`); terminated, truncated (M,) bool: coverage >= goal
+    (NaN: no goal), cycles (steps - 1) >= max_cycles and not terminated, both False where
+    idle."""
+    m = active.shape[0]
+    new = np.empty(walls.shape[0], np.int64)
+    for r in range(walls.shape[0]):
+        c = walls[r] + robots[r]
+        new[r] = c - seen[r]
+        seen[r] = c
+    step_rewards(gains, res2, new, n_robots, weights[0], weights[1], weights[2], shared, raw)
+    for w in range(m):
+        if not active[w]:
+            terminated[w] = truncated[w] = False
+            continue
+        c = coverage[w]
+        hist[w, steps[w] - 2] = c
+        if c > stalls[w] + stall_eps:
+            stalls[w] = c
+            stall_run[w] = 0
+        else:
+            stall_run[w] += 1
+        stall_longest[w] = max(stall_longest[w], stall_run[w])
+        terminated[w] = c >= goal
+        truncated[w] = steps[w] - 1 >= max_cycles and not terminated[w]
