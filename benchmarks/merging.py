@@ -200,9 +200,9 @@ def episode_pairs(
     import merging_episodes as me
 
     cache.mkdir(parents=True, exist_ok=True)
-    for spec in me.calibration_specs() if calibration else me.episode_specs():
-        me.run_episode(spec, cache)
-    eps = [x for p in sorted(cache.glob("*.json")) for x in me.load_episode(p)]
+    specs = me.calibration_specs() if calibration else me.episode_specs()
+    paths = sorted(me.run_episode(spec, cache) for spec in specs)
+    eps = [x for p in paths for x in me.load_episode(p)]
     eps = [e for e in eps if len(e["cmaps"]) <= 3]
     walls, placed = {}, {}
     for k, e in enumerate(eps):

@@ -6,7 +6,9 @@ rebuilt for merging (``robot_map_model.MergingConeModel``: occupied / free cell 
 the metric mapper's own grid (``MetricMapper.robot_maps()``, BeamModel), with the true start
 poses. ``episode_specs()`` lists the worlds: built-in, generated rooms / obstacles / maze,
 bundled maps, and the hard worlds (symmetric rooms, shared outer walls);
-``calibration_specs()`` other worlds, for calibrating thresholds.
+``calibration_specs()`` other worlds, for calibrating thresholds. A cached episode's name
+carries a fingerprint of the mapping team and of the code that makes the episode (the
+package outside ``merging/``), so a changed agent or env is run again, not read stale.
 
     .venv/bin/python benchmarks/merging_episodes.py [--cache DIR] [--workers 1] [--calibration]
 """
@@ -14,6 +16,7 @@ bundled maps, and the hard worlds (symmetric rooms, shared outer walls);
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import multiprocessing
 import time
@@ -95,8 +98,23 @@ def _graph(d: dict) -> nx.Graph:
     return g
 
 
+_FINGERPRINTS: dict[str, str] = {}
+
+
+def _fingerprint() -> str:
+    """8 hex digits of the team spec and of the package's sources outside ``merging/``."""
+    if POLICY not in _FINGERPRINTS:
+        root = Path(cogmap_env.__file__).resolve().parent
+        digest = hashlib.sha1(POLICY.encode())
+        for path in sorted(root.rglob("*.py")):
+            if "merging" not in path.relative_to(root).parts:
+                digest.update(path.read_bytes())
+        _FINGERPRINTS[POLICY] = digest.hexdigest()[:8]
+    return _FINGERPRINTS[POLICY]
+
+
 def _name(spec: tuple) -> str:
-    return "_".join(str(v) for v in spec).replace(":", "-")
+    return "_".join(str(v) for v in spec).replace(":", "-") + "_" + _fingerprint()
 
 
 def run_episode(spec: tuple, cache: Path = CACHE) -> Path:
