@@ -44,7 +44,7 @@ from cogmap_env.merging.synthetic import (
     random_world,
     true_transform,
 )
-from cogmap_env.merging.verification import VerifyOptions, verify
+from cogmap_env.merging.verification import VerifyOptions, trail_clash, verify
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -271,10 +271,9 @@ def episode_pairs(
                     pk = placed[k][kind]
                     truth = true_relative_transform(np.array(pk[i]), np.array(pk[j]))
                     start = true_relative_transform(e["starts"][i], e["starts"][j])
-                    at_truth = verify(a, b, truth, VerifyOptions(min_overlap_cells=0))
-                    ov = at_truth.overlap
+                    ov = verify(a, b, truth, VerifyOptions(min_overlap_cells=0)).overlap
                     if ov >= 0.3:
-                        truth_trail.append(at_truth.trail_clash)
+                        truth_trail.append(trail_clash(a, b, truth))
                     res, wall, cpu = _merge_timed(a, b)
                     times.append((wall, cpu))
                     centre = b.occupied.mean(axis=0)

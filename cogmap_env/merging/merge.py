@@ -46,7 +46,13 @@ from cogmap_env.merging.hypothesis_growing import (
 )
 from cogmap_env.merging.icp import IcpTarget, icp
 from cogmap_env.merging.inputs import MergeInput, MergeResult, as_merge_input
-from cogmap_env.merging.verification import Raster, Verification, VerifyOptions, verify
+from cogmap_env.merging.verification import (
+    Raster,
+    Verification,
+    VerifyOptions,
+    trail_clash,
+    verify,
+)
 
 
 @dataclass
@@ -228,11 +234,9 @@ def _self_twin(p: _Prepared, opt: MergeOptions) -> Tried | None:
     Searched once per map (cached on ``p``)."""
     if p.self_twin is not False:
         return p.self_twin
-    theta = p.map.corner_graph.graph.get("theta")
-    found = correlation_candidates(p.map, p.map, theta, theta, opt.image)
     cands = match_corner_graphs(p.corners, p.corners, opt.growing)
     cands = [c for c in cands if c.support >= opt.min_matches][: opt.max_corner_candidates]
-    cands += [Candidate(t, [], 0, 0, residual=score) for t, score in found]
+    cands += _image_candidates(p, p, opt)
 
     def moved(t: Transform) -> bool:
         return np.hypot(t[0], t[1]) >= SELF_TWIN_MOVE or abs(wrap(t[2])) >= SELF_TWIN_TURN
@@ -253,6 +257,14 @@ def _self_twin(p: _Prepared, opt: MergeOptions) -> Tried | None:
     return p.self_twin
 
 
+def _image_candidates(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> list[Candidate]:
+    """Hypotheses B -> A from the maps' image correlation (no corner matches)."""
+    theta_a = pa.map.corner_graph.graph.get("theta")
+    theta_b = pb.map.corner_graph.graph.get("theta")
+    found = correlation_candidates(pa.map, pb.map, theta_a, theta_b, opt.image)
+    return [Candidate(t, [], 0, 0, residual=score) for t, score in found]
+
+
 def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeResult:
     """Propose (corners, images), rank, refine and verify; pick the best fit; refuse when
     it fails a threshold or when a clearly different transform fits nearly as well."""
@@ -262,19 +274,12 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
         floor = opt.rival_support_ratio * candidates[0].support
         candidates = [c for c in candidates if c.support >= floor][: opt.max_corner_candidates]
     n_corner = len(candidates)
-    theta_a = pa.map.corner_graph.graph.get("theta")
-    theta_b = pb.map.corner_graph.graph.get("theta")
-
-    def images() -> list[Candidate]:
-        found = correlation_candidates(pa.map, pb.map, theta_a, theta_b, opt.image)
-        return [Candidate(t, [], 0, 0, residual=score) for t, score in found]
-
     if opt.correlation == "always":
-        candidates += images()
+        candidates += _image_candidates(pa, pb, opt)
     tried = _verify_candidates(pa, pb, _screen(pa, pb, candidates, opt), opt) if candidates else []
     passed = any(x.verification.accepted and x.verification.fit >= opt.min_fit for x in tried)
     if opt.correlation == "fallback" and not passed:
-        more = images()
+        more = _image_candidates(pa, pb, opt)
         candidates += more
         if more:
             new = _verify_candidates(pa, pb, _screen(pa, pb, more, opt), opt)
@@ -335,7 +340,7 @@ def _merge_prepared(pa: _Prepared, pb: _Prepared, opt: MergeOptions) -> MergeRes
             "fit": ver.fit,
             "deep_clash": ver.deep_clash,
             "deep_clash_share": ver.deep_clash_share,
-            "trail_clash": ver.trail_clash,
+            "trail_clash": trail_clash(pa.map, pb.map, t),
             "rival_fit": float(rival_fit),
             "checks_passed": ver.accepted,
             "support": cand.support,

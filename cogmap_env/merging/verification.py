@@ -27,10 +27,11 @@ in the floor; a wrong one (a twin, another world) puts whole walls across the ot
 ``deep_clash_share`` is their number over the wall cells of both maps that land on known
 cells of the other; a merge with more than ``max_deep_clash`` of it is refused.
 
-Trail clashes (reported, not used to decide): either map's wall cells within
-``trail_clearance`` (m) of the path the other map's robot drove (``MergeInput.trail``), where
-no wall can be. Right transforms of drifting maps reach 30-90 of them, as many as a
-symmetric room's twin, so they do not tell a twin apart (benchmarks/merging.py prints them).
+Trail clashes (`trail_clash`, reported for a merge's pick, not used to decide): either map's
+wall cells within ``clearance`` (m) of the path the other map's robot drove
+(``MergeInput.trail``), where no wall can be. Right transforms of drifting maps reach 30-90
+of them, as many as a symmetric room's twin, so they do not tell a twin apart
+(benchmarks/merging.py prints them).
 """
 
 from __future__ import annotations
@@ -62,7 +63,6 @@ class VerifyOptions:
     clash_depth: float = 0.5
     deep_weight: float = 0.0
     max_deep_clash: float = 1.0
-    trail_clearance: float = 0.15
 
 
 @dataclass
@@ -81,7 +81,6 @@ class Verification:
     fit: float = 0.0
     deep_clash: int = 0
     deep_clash_share: float = 0.0
-    trail_clash: int = 0
 
 
 class Raster:
@@ -107,7 +106,6 @@ class Raster:
         self._wall_dist: np.ndarray | None = None
         self.tree = cKDTree(m.occupied) if len(m.occupied) else None
         self.has_free = m.free is not None and len(m.free) > 0
-        self.trail_tree = cKDTree(m.trail) if m.trail is not None and len(m.trail) else None
         self.hull = None
         if not self.has_free and len(m.occupied) >= 3:
             try:
@@ -138,14 +136,6 @@ class Raster:
         lab = self.labels[iy, ix]
         deep = (lab == FREE) & (self.wall_dist[iy, ix] > depth)
         return int((lab != UNKNOWN).sum()), int(deep.sum())
-
-    def on_trail(self, points: np.ndarray, clearance: float) -> int:
-        """How many of ``points`` (m) lie within ``clearance`` (m) of the path this map's
-        robot drove (0 without a trail)."""
-        if self.trail_tree is None or not len(points):
-            return 0
-        d = self.trail_tree.query(points, distance_upper_bound=clearance)[0]
-        return int(np.isfinite(d).sum())
 
     def cells(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """[iy, ix] indices of points (m), unclipped."""
@@ -193,21 +183,18 @@ def verify(
         agree, disagree = occ_agree + free_agree, occ_dis
         smaller = min(ra.known, rb.known)
         deep_clash = deep_known = 0
-        occ_a = apply(invert(transform), map_a.occupied)
         if opt.deep_weight or opt.max_deep_clash < 1.0:
+            occ_a = apply(invert(transform), map_a.occupied)
             for pts, other in ((occ_b, ra), (occ_a, rb)):
                 known, deep = other.deep_free(pts, opt.clash_depth)
                 deep_known += known
                 deep_clash += deep
-        trail_clash = ra.on_trail(occ_b, opt.trail_clearance) + rb.on_trail(
-            occ_a, opt.trail_clearance
-        )
     else:
         if ra.tree is None or rb.tree is None:
             return Verification(
                 False, "no occupied cells to compare", 0.0, 0.0, 0.0, 0, 0, 0, 0, 0.0
             )
-        deep_clash = deep_known = trail_clash = 0
+        deep_clash = deep_known = 0
         # Each map's walls inside the other's explored area (hull) must lie on its walls.
         occ_a = apply(invert(transform), map_a.occupied)
         occ_agree = occ_dis = 0
@@ -252,5 +239,18 @@ def verify(
         float(occ_agree - opt.clash_weight * disagree - opt.deep_weight * deep_clash),
         deep_clash,
         deep_share,
-        trail_clash,
     )
+
+
+def trail_clash(
+    map_a: MergeInput, map_b: MergeInput, transform: Transform, clearance: float = 0.15
+) -> int:
+    """Wall cells of either map within ``clearance`` (m) of the path the other map's robot
+    drove, with B laid onto A by ``transform``; 0 for a map without a trail."""
+    count = 0
+    for walls, path in ((apply(transform, map_b.occupied), map_a.trail),
+                        (apply(invert(transform), map_a.occupied), map_b.trail)):  # fmt: skip
+        if path is not None and len(path) and len(walls):
+            d = cKDTree(path).query(walls, distance_upper_bound=clearance)[0]
+            count += int(np.isfinite(d).sum())
+    return count

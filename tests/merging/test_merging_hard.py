@@ -23,7 +23,7 @@ from cogmap_env.merging.geometry import (
 from cogmap_env.merging.hard_worlds import same_outer_walls, symmetric_room, truth_map
 from cogmap_env.merging.inputs import MergeInput
 from cogmap_env.merging.merge import COGNITIVE_MAP_OPTIONS, MergeOptions, _options
-from cogmap_env.merging.verification import VerifyOptions, verify
+from cogmap_env.merging.verification import VerifyOptions, trail_clash, verify
 from cogmap_env.robot import SONAR_POSES
 from cogmap_env.worlds.world import World
 
@@ -216,11 +216,11 @@ def test_trail_clashes_count_walls_on_the_path_the_other_robot_drove() -> None:
     driven = MergeInput(
         a.corner_graph, a.occupied, a.free, a.resolution, trail=apply(invert(POSE_A), world_path)
     )
-    assert verify(driven, driven, (0.0, 0.0, 0.0)).trail_clash == 0
+    assert trail_clash(driven, driven, (0.0, 0.0, 0.0)) == 0
     # the world moved up 0.8 m (in A's frame): the bottom wall lands on the path
     up = compose(invert(POSE_A), compose((0.0, 0.8, 0.0), POSE_A))
-    assert verify(driven, driven, up).trail_clash > 100
-    assert verify(a, a, up).trail_clash == 0  # no trail, nothing counted
+    assert trail_clash(driven, driven, up) > 100
+    assert trail_clash(a, a, up) == 0  # no trail, nothing counted
 
 
 def test_a_map_that_repeats_itself_is_refused_even_without_a_rival() -> None:
