@@ -10,6 +10,7 @@ robot's estimate after step 500 (deg).
 
 Run: .venv/bin/python benchmarks/stall_baselines.py [--steps 3000] [--seeds 0 1]
      [--policies paper,frontier,wall,random] [--world-seeds 2] [--bundled] [--workers 1]
+     [--sonar pioneer]
 """
 
 from __future__ import annotations
@@ -32,7 +33,7 @@ FAMILIES = ("rooms", "obstacles", "maze")
 
 
 def episode(job: tuple) -> dict:
-    policy_name, world, family, seed, steps, robots = job
+    policy_name, world, family, seed, steps, robots, sonar = job
     if world in WORLDS:
         spec, ws = WORLDS[world](), None
     elif world.startswith("generated:"):
@@ -47,6 +48,7 @@ def episode(job: tuple) -> dict:
         max_cycles=steps,
         obs_mode=obs_mode_of(policy),
         share_start_poses=needs_start_poses(policy),
+        sonar=sonar,
     )
     obs, infos = env.reset(seed=seed)
     policy.reset(seed)
@@ -88,6 +90,7 @@ def main() -> None:
     ap.add_argument("--worlds", default=",".join(WORLDS), help="issue-17 worlds ('' for none)")
     ap.add_argument("--bundled", action="store_true", help="add the six bundled maps")
     ap.add_argument("--robots", type=int, default=2)
+    ap.add_argument("--sonar", default="pioneer", help='sonar preset ("ideal": no map ceiling)')
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--verbose", action="store_true", help="one line per episode")
     args = ap.parse_args()
@@ -98,7 +101,7 @@ def main() -> None:
 
         worlds += [(name, "bundled") for name in sorted(BUNDLED)]
     jobs = [
-        (p, w, fam, seed, args.steps, args.robots)
+        (p, w, fam, seed, args.steps, args.robots, args.sonar)
         for p in args.policies.split(",")
         for w, fam in worlds
         for seed in args.seeds

@@ -8,7 +8,9 @@ labelled 96 % of the wall cells they touched free. `BeamModel` keeps Elfes' echo
 treats free space and conflicting evidence as the later sonar-mapping work does:
 
 * **no-echo readings clear nothing** (Konolige's MURIEL, Thrun's forward model: a max-range
-  reading is mostly a specular miss and says little about the cells it passes);
+  reading is mostly a specular miss and says little about the cells it passes), except for
+  a single-ray sonar without specular loss or dropout, whose empty reading is exact: its
+  ray is clear up to the max range (`no_echo_reach`);
 * **free space is traced along the beam axis** (or rays every ~0.7 cell across a central
   `clear_cone`), not across the whole cone: the echo's bearing in the cone is unknown, and
   the cone's edges are what crosses oblique walls beside the echo;
@@ -91,8 +93,9 @@ from cogmap_env.robot import (
     _GATE_LINEAR,
     _GATE_ANGULAR,
     _FREE_REACH,
+    _NO_ECHO_REACH,
     _MATCH_ITERATIONS,  # the scan matcher's parameters follow, in `match_scan`'s order
-) = range(23)
+) = range(24)
 _MATCH_FIELDS = scan_matching.N_PARAMS
 
 #: `BeamModel.for_sonar`'s free-ray reach (m) for a cone sonar or one with specular loss.
@@ -410,10 +413,12 @@ def _beam_update(
     max_range, min_range = p[_MAX_RANGE], p[_MIN_RANGE]
     for k in range(sonar_poses.shape[0]):
         r = ranges[k]
-        if math.isnan(r) or r >= max_range - MAX_RANGE_EPS:
+        if math.isnan(r):
             continue
-        r = max(r, min_range)
-        length = _free_length(r, p)
+        if r >= max_range - MAX_RANGE_EPS:
+            length = p[_NO_ECHO_REACH]  # no echo: clear only where that is exact
+        else:
+            length = _free_length(max(r, min_range), p)
         if length <= 0.0:
             continue
         sx, sy, sth = _sensor_pose(pose, c, s, sonar_poses[k])
@@ -549,6 +554,10 @@ class BeamModel:
             away without clearing anything through an oblique wall.
         free_reach: farthest a free ray clears, or `erase` wears (m), whatever the reading
             (module docstring).
+        no_echo_reach: how far (m) a reading with no echo clears its rays; 0 (the default):
+            nothing, as such a reading is mostly a specular miss. `for_sonar` sets it to the
+            max range less the echo band for a single-ray sonar without specular loss or
+            dropout, whose empty reading is exact: nothing lies on its ray within range.
         gate_linear, gate_angular: a scan is integrated only once the robot has moved
             gate_linear m or turned gate_angular rad since the last integrated one (as
             gmapping's linearUpdate / angularUpdate): a parked or slowly turning robot's
@@ -592,6 +601,7 @@ class BeamModel:
         gate_linear: float = 0.05,
         gate_angular: float = 0.05,
         free_reach: float = math.inf,
+        no_echo_reach: float = 0.0,
         max_range: float = SONAR_MAX_RANGE,
         min_range: float = SONAR_MIN_RANGE,
         sonar_poses: np.ndarray = SONAR_POSES,
@@ -635,6 +645,7 @@ class BeamModel:
                 gate_linear,
                 gate_angular,
                 free_reach,
+                no_echo_reach,
                 match_iterations,
                 match_prior_xy,
                 match_prior_theta,
@@ -661,7 +672,9 @@ class BeamModel:
         """The model matched to a `cogmap_env.sim.sonar.SonarModel`: its echo cone (a
         single-ray sonar marks the cell on its axis only), an echo band that covers one
         sigma of its range noise, its range limits, free rays cut at `CONE_FREE_REACH` for a
-        cone or a sonar with specular loss, and scan matching for a single-ray sonar."""
+        cone or a sonar with specular loss, no-echo readings that clear their ray for a
+        single-ray sonar without specular loss or dropout, and scan matching for a
+        single-ray sonar."""
         single = sonar.rays == 1
         kwargs = {
             "echo_cone": 0.0 if single else float(sonar.cone),
@@ -676,6 +689,9 @@ class BeamModel:
         }
         if not single or sonar.specular_angle is not None:
             kwargs["free_reach"] = CONE_FREE_REACH
+        elif sonar.dropout == 0.0:
+            # an exact ray: nothing on it short of the max range (less the echo band)
+            kwargs["no_echo_reach"] = float(sonar.max_range) - kwargs["band"]
         kwargs.update(overrides)
         return cls(**kwargs)
 

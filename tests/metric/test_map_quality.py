@@ -196,3 +196,38 @@ def _wall_ends_false_free(seed: int, **model: float) -> float:
 def test_long_readings_clear_no_wall_they_passed_at_grazing_incidence(seed: int) -> None:
     """The free rays stop at `free_reach`: without it the same episode clears wall cells."""
     assert _wall_ends_false_free(seed) <= 0.02 < _wall_ends_false_free(seed, free_reach=math.inf)
+
+
+#: A bare 16 x 16 m hall, the robot at its centre: every wall is 8 m away, beyond the 5 m
+#: sonar range, so no reading has an echo until the robot drives 3 m.
+OPEN_HALL = World.from_dict(
+    {"name": "open_hall_16", "bounds": [0, 0, 16, 16], "starts": [[8, 8, 0]]}
+)
+
+
+def _free_far_from_the_start(sonar: str | dict) -> int:
+    """Free-labelled cells 2-4.5 m from the start after 40 steps of turning on the spot."""
+    env = cogmap_env.parallel_env(
+        world=OPEN_HALL, n_robots=1, max_cycles=40, sonar=sonar, odometry="none"
+    )
+    env.reset(seed=0)
+    raw = env.unwrapped
+    while env.agents:
+        observations, _, _, _, _ = env.step({"robot_0": np.array([0.0, 0.5], np.float32)})
+        assert np.all(observations["robot_0"][:16] == 5.0)  # no echo all along
+    truth = raw.truth
+    iy, ix = np.indices(truth.labels.shape)
+    d = np.hypot((ix + 0.5) * truth.resolution - 8.0, (iy + 0.5) * truth.resolution - 8.0)
+    labels = raw.merged_map().labels()
+    assert not np.any(labels == 1)
+    return int(np.count_nonzero((labels == 0) & (d > 2.0) & (d < 4.5)))
+
+
+def test_an_exact_sonar_clears_its_rays_when_nothing_echoes() -> None:
+    """The ideal sonar (one ray, no specular loss, no dropout) clears its whole ray on a
+    reading with no echo; a cone sonar with specular loss clears nothing (a miss), nor does
+    a single ray with dropout (an empty reading may be a lost one)."""
+    assert _free_far_from_the_start("ideal") > 200
+    assert _free_far_from_the_start("pioneer") == 0
+    lossy = {"rays": 1, "specular_angle": None, "noise_base": 0.0, "noise_per_metre": 0.0}
+    assert _free_far_from_the_start({**lossy, "dropout": 0.1}) == 0
