@@ -4,7 +4,9 @@ Worlds: the issue-17 worlds (`worlds/stall_worlds.py`: open hall, pillar hall, t
 corridor, cluttered room), generated worlds of each family and, with ``--bundled``, the
 bundled maps. Per policy and world family: mean net coverage at the end, wall collisions,
 distance (m), the env's ``stalled`` (the longest stretch of steps without a new coverage
-maximum) and the share of episodes with a stall over 1,000 steps, ``map_coverage`` (the
+maximum), the share of episodes with a stall over 1,000 steps and of those that end below
+0.9 of the best coverage any listed policy reached on that world and seed (``unfin``: an
+unfinished stall; the others stall at what the map of that world gives), ``map_coverage`` (the
 free-labelled share, nothing subtracted); for the paper agent the worst heading error of any
 robot's estimate after step 500 (deg).
 
@@ -111,6 +113,12 @@ def main() -> None:
             rows = list(pool.map(episode, jobs))
     else:
         rows = [episode(j) for j in jobs]
+    best: dict[tuple[str, int], float] = {}
+    for r in rows:
+        key = (r["world"], r["seed"])
+        best[key] = max(best.get(key, 0.0), r["coverage"])
+    for r in rows:  # a stall that ends short of what another agent mapped there
+        r["unfinished"] = r["stall"] > 1000 and r["coverage"] < 0.9 * best[(r["world"], r["seed"])]
     if args.verbose:
         for r in rows:
             print(
@@ -121,11 +129,12 @@ def main() -> None:
     print(
         f"{'policy':<9}{'family':<16}{'n':>3}{'cov':>7}{'mapcov':>7}{'coll':>6}{'dist':>7}"
         f"{'stall':>7}"
-        f"{'>1000':>7}{'head':>6}"
+        f"{'>1000':>7}{'unfin':>7}{'head':>6}"
     )
+    families = list(dict.fromkeys(f for _, f in worlds))
     for p in args.policies.split(","):
-        for fam in dict.fromkeys(f for _, f in worlds):
-            sel = [r for r in rows if r["policy"] == p and r["family"] == fam]
+        for fam in [*families, "all"]:
+            sel = [r for r in rows if r["policy"] == p and fam in (r["family"], "all")]
             if not sel:
                 continue
             print(
@@ -136,6 +145,7 @@ def main() -> None:
                 f"{np.mean([r['distance'] for r in sel]):>7.1f}"
                 f"{np.mean([r['stall'] for r in sel]):>7.0f}"
                 f"{np.mean([r['stall'] > 1000 for r in sel]):>7.2f}"
+                f"{np.mean([r['unfinished'] for r in sel]):>7.2f}"
                 f"{max(r['heading'] for r in sel):>6.1f}"
             )
 
