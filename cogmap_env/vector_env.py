@@ -57,6 +57,7 @@ from cogmap_env.sim.batch import (
     ramp_commands,
     read_batch,
     step_spaces,
+    take_draws,
 )
 from cogmap_env.worlds.catalog import is_family
 from cogmap_env.worlds.world import World
@@ -206,6 +207,7 @@ class CogMapVectorEnv:
         per_step = (3 * n if self._odom_noisy else 0) + (16 * n if self._sonar_noisy else 0)
         self._block = np.zeros((m, DRAW_BLOCK, per_step))
         self._block_used = np.full(m, DRAW_BLOCK, dtype=np.int64)
+        self._refill_due = True  # some world has used its whole block
         self._block_state: list[dict | None] = [None] * m
         self._noise = np.zeros((rows, 3)) if self._odom_noisy else np.zeros((0, 3))
         self._sonar_noise = np.zeros((rows, 16)) if self._sonar_noisy else _NO_DRAWS
@@ -221,6 +223,7 @@ class CogMapVectorEnv:
         self._worlds: list[World | None] = [None] * m
         self._segment_grids: SegmentGrids | None = None
         self._ray_offsets = first.sonar._offsets
+        self._sonar_axes, self._sonar_twins = first.sonar._axes, first.sonar._twins
         self._sonar_params = first.sonar._params
         self._started = False
         self._raw_rewards = np.zeros(m if self.reward_config.shared else rows)
@@ -432,11 +435,14 @@ class CogMapVectorEnv:
             n,
             active,
             g.segments,
+            g.lengths,
             g.cell_start,
             g.cell_items,
             g.offsets,
             g.geometry,
             self._ray_offsets,
+            self._sonar_axes,
+            self._sonar_twins,
             self._sonar_params,
             self._sonar_noise,
             self._drop,
@@ -606,15 +612,11 @@ class CogMapVectorEnv:
         if not (odom or sonar or drop):
             return
         if not drop:  # normals only: drawn in blocks of DRAW_BLOCK steps (`_block`)
-            need = np.flatnonzero(self._block_used >= DRAW_BLOCK)
-            if len(need):
-                self._refill(need.tolist())
-            rows = self._block[self._world_index, self._block_used]
-            self._block_used += active
-            if odom:
-                self._noise = rows[:, : 3 * n].reshape(-1, 3)
-            if sonar:
-                self._sonar_noise = rows[:, 3 * n if odom else 0 :].reshape(-1, 16)
+            if self._refill_due:
+                self._refill(np.flatnonzero(self._block_used >= DRAW_BLOCK).tolist())
+            self._refill_due = take_draws(
+                self._block, self._block_used, active, n, odom, self._noise, self._sonar_noise
+            )
             return
         noise, sonar_noise, drops = self._noise, self._sonar_noise, self._drop
         awake = active.tolist()
@@ -635,7 +637,7 @@ class CogMapVectorEnv:
         for k in worlds:
             rng = self.envs[k]._rng
             self._block_state[k] = rng.bit_generator.state
-            self._block[k] = rng.standard_normal(self._block[k].shape)
+            rng.standard_normal(out=self._block[k])  # the same draws as of its shape
             self._block_used[k] = 0
 
     def _rewind(self, k: int) -> None:
@@ -651,6 +653,7 @@ class CogMapVectorEnv:
             rng.standard_normal((used, self._block.shape[2]))
         self._block_state[k] = None
         self._block_used[k] = DRAW_BLOCK
+        self._refill_due = True
 
     def _grow_histories(self) -> None:
         for k in np.flatnonzero(self._steps >= self._hist_cap).tolist():

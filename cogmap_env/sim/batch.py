@@ -22,26 +22,42 @@ from cogmap_env.sim.sonar import SonarRing, _read
 
 
 class SegmentGrids:
-    """The segment grids of M worlds concatenated, with per-world offsets.
+    """The segment grids of M worlds concatenated, with per-world offsets; worlds with the
+    same grid (M copies of one world) share one copy, which keeps the sonar's working set
+    small.
 
     Attributes:
-        segments: (sum W_k, 4) wall segments (m), world after world.
-        cell_start: concatenated CSR starts (local to each world's items).
-        cell_items: concatenated CSR items (indices local to each world's segments).
-        offsets: (M, 3) int64 start of world k in segments, cell_start, cell_items.
+        segments: (W, 4) wall segments (m) of the distinct grids, one after another.
+        lengths: (W,) their lengths (m).
+        cell_start: concatenated CSR starts (local to each grid's items).
+        cell_items: concatenated CSR items (indices local to each grid's segments).
+        offsets: (M, 6) int64 start of world k's grid in segments, cell_start, cell_items,
+            then its stops in the same three.
         geometry: (M, 5) float64 grid origin x, y (m), cell (m), nx, ny.
     """
 
     def __init__(self, grids: list[SegmentGrid]) -> None:
-        self.segments = np.ascontiguousarray(np.concatenate([g.segments for g in grids]))
-        self.cell_start = np.concatenate([g.cell_start for g in grids]).astype(np.int64)
-        self.cell_items = np.concatenate([g.cell_items for g in grids]).astype(np.int64)
+        distinct: dict[tuple, int] = {}
+        kept: list[SegmentGrid] = []
+        index = []
+        for g in grids:
+            key = (g.segments.tobytes(), g.cell_start.tobytes(), g.cell_items.tobytes())
+            if key not in distinct:
+                distinct[key] = len(kept)
+                kept.append(g)
+            index.append(distinct[key])
+        self.segments = np.ascontiguousarray(np.concatenate([g.segments for g in kept]))
+        self.lengths = np.concatenate([g.lengths for g in kept])
+        self.cell_start = np.concatenate([g.cell_start for g in kept]).astype(np.int64)
+        self.cell_items = np.concatenate([g.cell_items for g in kept]).astype(np.int64)
         sizes = np.array(
-            [[len(g.segments), len(g.cell_start), len(g.cell_items)] for g in grids],
+            [[len(g.segments), len(g.cell_start), len(g.cell_items)] for g in kept],
             dtype=np.int64,
         )
-        self.offsets = np.zeros((len(grids) + 1, 3), dtype=np.int64)
-        np.cumsum(sizes, axis=0, out=self.offsets[1:])
+        bounds = np.zeros((len(kept) + 1, 3), dtype=np.int64)
+        np.cumsum(sizes, axis=0, out=bounds[1:])
+        rows = np.array(index, dtype=np.int64)
+        self.offsets = np.concatenate([bounds[rows], bounds[rows + 1]], axis=1)
         self.geometry = np.array(
             [[g.origin[0], g.origin[1], g.cell, g.shape[0], g.shape[1]] for g in grids],
             dtype=np.float64,
@@ -59,11 +75,14 @@ def read_batch(
     n_robots,
     active,
     segments,
+    lengths,
     cell_start,
     cell_items,
     offsets,
     geometry,
     offsets_ray,
+    axes,
+    twins,
     params,
     noise,
     drop,
@@ -73,9 +92,11 @@ def read_batch(
     """Sonar readings of every robot of every active world: `_read` on each world's rows.
 
     active (M,) bool: worlds to read (the others' rows are left as they are); poses
-    (M * N, 3) true poses (m, rad); `params` the 9 `SonarRing` parameters (the grid's origin
-    and cell are replaced by each world's `geometry` row); `noise` / `drop` (M * N, 16)
-    draws or empty (0, 0); fills `ranges_out` and `sight_out` (M * N, 16) (m).
+    (M * N, 3) true poses (m, rad); `segments`, `lengths`, `cell_start`, `cell_items`,
+    `offsets`, `geometry` the worlds' `SegmentGrids`; `offsets_ray`, `axes`, `twins` and
+    `params` a `SonarRing`'s ray offsets, axis directions, twins and 9 parameters (the
+    grid's origin and cell are replaced by each world's `geometry` row); `noise` / `drop`
+    (M * N, 16) draws or empty (0, 0); fills `ranges_out` and `sight_out` (M * N, 16) (m).
     """
     m = geometry.shape[0]
     noisy = noise.shape[0] > 0
@@ -86,9 +107,9 @@ def read_batch(
             continue
         r0 = w * n_robots
         r1 = r0 + n_robots
-        s0, s1 = offsets[w, 0], offsets[w + 1, 0]
-        c0, c1 = offsets[w, 1], offsets[w + 1, 1]
-        i0, i1 = offsets[w, 2], offsets[w + 1, 2]
+        s0, s1 = offsets[w, 0], offsets[w, 3]
+        c0, c1 = offsets[w, 1], offsets[w, 4]
+        i0, i1 = offsets[w, 2], offsets[w, 5]
         statics = (
             robot.SONAR_POSES,
             offsets_ray,
@@ -96,6 +117,9 @@ def read_batch(
             segments[s0:s1],
             cell_start[c0:c1],
             cell_items[i0:i1],
+            lengths[s0:s1],
+            axes,
+            twins,
         )
         p[2] = geometry[w, 0]
         p[3] = geometry[w, 1]
@@ -189,3 +213,29 @@ def step_spaces(functions, spaces, substeps, bodies, controls, active, commands,
             out[r, 0] = x
             out[r, 1] = y
             out[r, 2] = wrap_angle(call_d_p(get_angle, bodies[r]))
+
+
+@numba.njit(cache=True)
+def take_draws(block, used, active, n_robots, odom, noise_out, sonar_out):
+    """Each world's next step of drawn normals from its block: world k's row
+    ``block[k, used[k]]`` holds 3 N odometry normals (when `odom`) then 16 N sonar normals
+    (the rest), copied into noise_out (M * N, 3) and sonar_out (M * N, 16) (those of an
+    empty (0, ...) array are skipped); used[k] advances where active (M,) is True. Returns
+    whether some world has now used its whole block (`CogMapVectorEnv._refill`)."""
+    size = block.shape[1]
+    odom_cols = 3 * n_robots if odom else 0
+    due = False
+    for w in range(block.shape[0]):
+        row = block[w, used[w]]
+        if noise_out.shape[0] > 0:
+            for i in range(n_robots):
+                for j in range(3):
+                    noise_out[w * n_robots + i, j] = row[3 * i + j]
+        if sonar_out.shape[0] > 0:
+            for i in range(n_robots):
+                for j in range(16):
+                    sonar_out[w * n_robots + i, j] = row[odom_cols + 16 * i + j]
+        if active[w]:
+            used[w] += 1
+        due = due or used[w] >= size
+    return due

@@ -25,6 +25,7 @@ class SegmentGrid:
     shape: tuple[int, int]  # (nx, ny)
     cell_start: np.ndarray  # (nx*ny + 1,) int64
     cell_items: np.ndarray  # (M,) int64
+    lengths: np.ndarray  # (W,) float64 segment lengths (m), `segment_lengths`
 
     @classmethod
     def build(
@@ -52,7 +53,15 @@ class SegmentGrid:
         counts = np.bincount(cells_arr, minlength=nx * ny)
         start = np.zeros(nx * ny + 1, dtype=np.int64)
         np.cumsum(counts, out=start[1:])
-        return cls(segs, lo.astype(np.float64), float(cell), (nx, ny), start, items_arr[order])
+        return cls(
+            segs,
+            lo.astype(np.float64),
+            float(cell),
+            (nx, ny),
+            start,
+            items_arr[order],
+            segment_lengths(segs),
+        )
 
 
 #: Segments per occupied cell that `auto_cell` aims at, and its cell size bounds (m).
@@ -102,13 +111,34 @@ def _incidence(dx, dy, x0, y0, x1, y1):
     return abs(dx * ey - dy * ex) / math.sqrt(ex * ex + ey * ey)
 
 
+@numba.njit(cache=True)
+def segment_lengths(segs):
+    """Lengths (W,) (m) of segments (W, 4), as `_incidence` computes them (bit for bit)."""
+    out = np.empty(segs.shape[0])
+    for j in range(segs.shape[0]):
+        ex = segs[j, 2] - segs[j, 0]
+        ey = segs[j, 3] - segs[j, 1]
+        out[j] = math.sqrt(ex * ex + ey * ey)
+    return out
+
+
 @numba.njit(cache=True, inline="always")
-def cast_ray(ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items):
-    """Nearest hit (t, |cos incidence|) of a unit ray against the grid's segments."""
+def segment_incidence(dx, dy, segs, lengths, j):
+    """`_incidence` of unit ray (dx, dy) on segment j, with its length from `lengths`
+    (`segment_lengths`): the same value, without the square root."""
+    ex = segs[j, 2] - segs[j, 0]
+    ey = segs[j, 3] - segs[j, 1]
+    return abs(dx * ey - dy * ex) / lengths[j]
+
+
+@numba.njit(cache=True, inline="always")
+def cast_ray(ox, oy, fx, fy, dx, dy, max_range, segs, cell, nx, ny, cell_start, cell_items):
+    """Nearest hit (t, segment index) of a unit ray from (ox, oy) (m) against the grid's
+    segments; (inf, -1) if none. (fx, fy) is the origin in cell units, ``(ox - gx0) /
+    cell`` and ``(oy - gy0) / cell`` (shared by the rays of a cone); the hit's incidence is
+    `segment_incidence`, computed by the caller where it needs it."""
     best_t = math.inf
     best_j = -1
-    fx = (ox - gx0) / cell
-    fy = (oy - gy0) / cell
     ix = int(math.floor(fx))
     iy = int(math.floor(fy))
     step_x = 1 if dx > 0 else -1
@@ -147,10 +177,7 @@ def cast_ray(ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start
             break
         if (iy < 0 and step_y < 0) or (iy >= ny and step_y > 0):
             break
-    if best_j < 0:
-        return best_t, 0.0
-    j = best_j
-    return best_t, _incidence(dx, dy, segs[j, 0], segs[j, 1], segs[j, 2], segs[j, 3])
+    return best_t, best_j
 
 
 @numba.njit(cache=True)
@@ -169,9 +196,10 @@ def robot_corners(poses, footprint):
 
 @numba.njit(cache=True, inline="always")
 def cast_ray_robots(ox, oy, dx, dy, poses, corners, candidates, count, bound, reach):
-    """Nearest hit (t, |cos incidence|) nearer than `bound` (m) of a unit ray against the
+    """Nearest hit (t, robot, edge) nearer than `bound` (m) of a unit ray against the
     footprints (`corners` from `robot_corners`) of the robots ``candidates[:count]`` (in
-    increasing index order, from `cone_candidates`); (inf, 0.0) if none.
+    increasing index order, from `cone_candidates`); (inf, -1, 0) if none (the hit's
+    incidence is `robot_incidence`).
 
     `reach` (m) bounds every footprint corner's distance from its robot's centre (with a
     margin for rounding): a robot whose centre lies farther than it from the ray, or whose
@@ -197,10 +225,17 @@ def cast_ray_robots(ox, oy, dx, dy, poses, corners, candidates, count, bound, re
                 best_t = t
                 best_r, best_k = r, k
     if best_r < 0:
-        return math.inf, 0.0
-    r, k, q = best_r, best_k, (best_k + 1) % m
+        return math.inf, -1, 0
+    return best_t, best_r, best_k
+
+
+@numba.njit(cache=True, inline="always")
+def robot_incidence(dx, dy, corners, r, k):
+    """`_incidence` of unit ray (dx, dy) on edge k (corner k to k + 1) of robot r's
+    footprint (`corners` from `robot_corners`)."""
+    q = (k + 1) % corners.shape[1]
     c = corners
-    return best_t, _incidence(dx, dy, c[r, k, 0], c[r, k, 1], c[r, q, 0], c[r, q, 1])
+    return _incidence(dx, dy, c[r, k, 0], c[r, k, 1], c[r, q, 0], c[r, q, 1])
 
 
 #: Slack on `cone_spread`'s cosine and sine, far above their rounding.

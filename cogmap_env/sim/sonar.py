@@ -25,6 +25,8 @@ from cogmap_env.sim.raycast import (
     cone_spread,
     footprint_reach,
     robot_corners,
+    robot_incidence,
+    segment_incidence,
 )
 
 
@@ -108,6 +110,26 @@ def sonar_model(spec: str | SonarModel | dict) -> SonarModel:
 
 
 @numba.njit(cache=True)
+def axis_directions(sonar_poses):
+    """Each transducer's axis direction in the robot frame, (S, 2) cos and sin of its angle
+    (`cone_candidates`), and its twin (S,) int64: the first earlier transducer with the same
+    axis angle (whose rays then have the same directions), or -1."""
+    s_count = sonar_poses.shape[0]
+    axes = np.empty((s_count, 2))
+    twins = np.full(s_count, -1, dtype=np.int64)
+    for k in range(s_count):
+        axes[k, 0] = math.cos(sonar_poses[k, 2])
+        axes[k, 1] = math.sin(sonar_poses[k, 2])
+        a = sonar_poses[k, 2]
+        for q in range(k):
+            b = sonar_poses[q, 2]
+            if b == a and math.copysign(1.0, b) == math.copysign(1.0, a):  # bit for bit
+                twins[k] = q
+                break
+    return axes, twins
+
+
+@numba.njit(cache=True)
 def _scan(
     poses,
     sonar_poses,
@@ -123,56 +145,78 @@ def _scan(
     ny,
     cell_start,
     cell_items,
+    lengths,
+    axes,
+    twins,
     sight,
 ):
     """Nearest echo distance (N, S) per transducer; inf when no ray echoes. `sight` (N, S)
     gets the nearest surface any of the cone's rays meets, echo or not (inf: none within
-    max_range): how far the transducer has a line of sight, for the metrics."""
+    max_range): how far the transducer has a line of sight, for the metrics.
+
+    `lengths` (W,) the segments' lengths (`segment_lengths`); `axes`, `twins` the
+    transducers' axis directions and twins (`axis_directions`): a twin's rays reuse the
+    directions (cosine and sine) computed for the first transducer of its angle. A hit's
+    incidence is computed only where it decides the echo (a hit nearer than the cone's
+    nearest echo so far)."""
     n = poses.shape[0]
     s_count = sonar_poses.shape[0]
+    n_rays = offsets.shape[0]
     out = np.full((n, s_count), np.inf)
     corners = robot_corners(poses, footprint)
     reach = footprint_reach(footprint)
     spread_cos, spread_sin = cone_spread(offsets)
     candidates = np.empty(n, dtype=np.int64)
+    directions = np.empty((s_count, n_rays, 2))
     count = 0
-    # each transducer's axis in the robot frame, for `cone_candidates` (which allows for
-    # the rounding of the rotated axis)
-    axis_cos = np.empty(s_count)
-    axis_sin = np.empty(s_count)
-    for k in range(s_count):
-        axis_cos[k] = math.cos(sonar_poses[k, 2])
-        axis_sin[k] = math.sin(sonar_poses[k, 2])
     for r in range(n):
         c = math.cos(poses[r, 2])
         s = math.sin(poses[r, 2])
         for k in range(s_count):
             ox = poses[r, 0] + c * sonar_poses[k, 0] - s * sonar_poses[k, 1]
             oy = poses[r, 1] + s * sonar_poses[k, 0] + c * sonar_poses[k, 1]
-            axis = poses[r, 2] + sonar_poses[k, 2]
+            fx = (ox - gx0) / cell
+            fy = (oy - gy0) / cell
+            twin = twins[k]
+            if twin < 0:
+                twin = k
+                axis = poses[r, 2] + sonar_poses[k, 2]
+                for i in range(n_rays):
+                    a = axis + offsets[i]
+                    dx = math.cos(a)
+                    dy = math.sin(a)  # one sincos call with the line above
+                    directions[k, i, 0] = dx
+                    directions[k, i, 1] = dy
             best = np.inf
             nearest = np.inf
             if n > 1:
-                ux = c * axis_cos[k] - s * axis_sin[k]
-                uy = s * axis_cos[k] + c * axis_sin[k]
+                # the axis in the world frame, for `cone_candidates` (which allows for the
+                # rounding of the rotated axis)
+                ux = c * axes[k, 0] - s * axes[k, 1]
+                uy = s * axes[k, 0] + c * axes[k, 1]
                 count = cone_candidates(
                     ox, oy, ux, uy, poses, r, spread_cos, spread_sin, reach, candidates
                 )
-            for a in offsets:
-                dx = math.cos(axis + a)
-                dy = math.sin(axis + a)
-                t, ci = cast_ray(
-                    ox, oy, dx, dy, max_range, segs, gx0, gy0, cell, nx, ny, cell_start, cell_items
+            for i in range(n_rays):
+                dx = directions[twin, i, 0]
+                dy = directions[twin, i, 1]
+                t, j = cast_ray(
+                    ox, oy, fx, fy, dx, dy, max_range, segs, cell, nx, ny, cell_start, cell_items
                 )
+                hit, edge = -1, 0
                 if count > 0:
-                    t2, ci2 = cast_ray_robots(
+                    t2, r2, k2 = cast_ray_robots(
                         ox, oy, dx, dy, poses, corners, candidates, count, t, reach
                     )
                     if t2 < t:
-                        t = t2
-                        ci = ci2
-                if t < best and ci >= cos_specular:
-                    best = t
+                        t, hit, edge = t2, r2, k2
+                if t < best:  # finite: a robot's or segment j's hit
+                    if hit >= 0:
+                        ci = robot_incidence(dx, dy, corners, hit, edge)
+                    else:
+                        ci = segment_incidence(dx, dy, segs, lengths, j)
+                    if ci >= cos_specular:
+                        best = t
                 nearest = min(nearest, t)
             out[r, k] = best
             sight[r, k] = nearest
@@ -185,7 +229,7 @@ def _read(poses, statics, params, nx, ny, noise, drop, sight):
     standard normal draws, or empty), dropout (`drop` (N, S) uniform draws, or empty),
     "no echo" at exactly max range, and clamping; `statics`/`params` as `SonarRing` packs
     them."""
-    sonar_poses, offsets, footprint, segs, cell_start, cell_items = statics
+    sonar_poses, offsets, footprint, segs, cell_start, cell_items, lengths, axes, twins = statics
     cos_specular, max_range, gx0, gy0, cell = params[0], params[1], params[2], params[3], params[4]
     base, per, dropout, min_range = params[5], params[6], params[7], params[8]
     out = _scan(
@@ -203,6 +247,9 @@ def _read(poses, statics, params, nx, ny, noise, drop, sight):
         ny,
         cell_start,
         cell_items,
+        lengths,
+        axes,
+        twins,
         sight,
     )
     noisy = noise.shape[0] > 0
@@ -236,6 +283,7 @@ class SonarRing:
             -1.0 if model.specular_angle is None else math.cos(model.specular_angle)
         )
         g = self.grid
+        self._axes, self._twins = axis_directions(robot.SONAR_POSES)
         self._statics = (
             robot.SONAR_POSES,
             self._offsets,
@@ -243,6 +291,9 @@ class SonarRing:
             g.segments,
             g.cell_start,
             g.cell_items,
+            g.lengths,
+            self._axes,
+            self._twins,
         )
         self._params = np.array(
             [
@@ -277,6 +328,9 @@ class SonarRing:
             g.shape[1],
             g.cell_start,
             g.cell_items,
+            g.lengths,
+            self._axes,
+            self._twins,
             np.empty((len(poses), robot.N_SONARS)),
         )
 

@@ -125,3 +125,28 @@ def test_sideways_slides_add_no_bearing_noise_to_odometry():
     assert abs(odo.estimate[0, 2]) < math.radians(1.0)
     # the slide itself is still integrated (the estimate follows the body)
     assert np.hypot(*odo.estimate[0, :2]) == pytest.approx(2.0, abs=0.1)
+
+
+def test_twin_transducers_share_ray_directions():
+    from cogmap_env.sim.sonar import axis_directions
+
+    axes, twins = axis_directions(robot.SONAR_POSES)
+    # the ARIA ring's two side pairs point the same way (+-90 deg): sonars 15 and 8
+    assert twins.tolist() == [-1] * 8 + [7] + [-1] * 6 + [0]
+    np.testing.assert_allclose(axes[:, 0], np.cos(robot.SONAR_POSES[:, 2]))
+
+
+def test_segment_grids_share_equal_worlds_grids():
+    from cogmap_env.sim.batch import SegmentGrids
+    from cogmap_env.sim.raycast import SegmentGrid
+
+    paper = SegmentGrid.build(cogmap_env.load_world("paper_two_robots").segments)
+    rooms = SegmentGrid.build(cogmap_env.load_world("generated:rooms", seed=0).segments)
+    grids = SegmentGrids([paper, rooms, paper, rooms, paper])
+    assert len(grids.segments) == len(paper.segments) + len(rooms.segments)
+    for k, g in enumerate([paper, rooms, paper, rooms, paper]):
+        s0, c0, i0, s1, c1, i1 = grids.offsets[k]
+        np.testing.assert_array_equal(grids.segments[s0:s1], g.segments)
+        np.testing.assert_array_equal(grids.lengths[s0:s1], g.lengths)
+        np.testing.assert_array_equal(grids.cell_start[c0:c1], g.cell_start)
+        np.testing.assert_array_equal(grids.cell_items[i0:i1], g.cell_items)
