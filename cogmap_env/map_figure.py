@@ -2,13 +2,15 @@
 
 `merged_map_figure` draws the final merged map north up at an integer number of pixels per
 cell, with the true walls under it, each robot's path, start and final pose, a legend, a
-scale bar in metres and a title with coverage, obstacle recall and false-free share. It is
+scale bar in metres and a title with coverage, obstacle recall, false-free share and accuracy. It is
 what `cogmap demo` writes as ``merged_map.png`` and `cogmap eval` as ``merged_map_*.png``;
 the raw one-pixel-per-cell map stays beside it as ``*_raw.png`` (`recording.map_image`).
 
 Cell colours: free white, occupied black, unknown grey; where the map says unknown and the
 truth is solid the grey is bluish (the walls show through), where it says free and the
-truth is solid (false free) the cell is pale red. The true wall outlines
+truth is solid (false free) the cell is pale red, and where it says occupied more than a
+cell from any solid cell (false occupied, as `metric.scores.accuracy` counts it) brown.
+The true wall outlines
 (`World.segments`) are drawn as thin blue lines over the cells.
 """
 
@@ -24,6 +26,7 @@ from typing import Any
 import numpy as np
 from PIL import Image, ImageDraw, ImageFont
 
+from cogmap_env.metric.scores import near_solid
 from cogmap_env.robot import FOOTPRINT
 from cogmap_env.worlds.world import SOLID
 
@@ -33,6 +36,7 @@ FIG_OCCUPIED = (0, 0, 0)
 FIG_UNKNOWN = (190, 190, 190)
 FIG_UNKNOWN_WALL = (150, 168, 200)  # unknown cell whose truth is solid
 FIG_FALSE_FREE = (255, 170, 170)  # free label on a truly solid cell
+FIG_FALSE_OCCUPIED = (150, 100, 50)  # occupied label more than a cell from any solid cell
 FIG_WALL_LINE = (0, 185, 255)  # true wall outlines
 FIG_BACKGROUND = (235, 235, 235)
 FIG_OUTSIDE = (95, 95, 95)  # beyond the world's bounds
@@ -130,7 +134,8 @@ def auto_scale(shape: tuple[int, int], width: int = AUTO_WIDTH) -> int:
 
 
 def metrics_line(metrics: Mapping[str, Any] | None) -> str:
-    """ "coverage 0.83   obstacle recall 0.91   false-free 0.02" (the keys present)."""
+    """ "coverage 0.83   obstacle recall 0.91   false-free 0.02   accuracy 0.55" (the keys
+    present)."""
     if not metrics:
         return ""
     parts = []
@@ -138,6 +143,7 @@ def metrics_line(metrics: Mapping[str, Any] | None) -> str:
         ("coverage", "coverage"),
         ("obstacle_recall", "obstacle recall"),
         ("false_free", "false-free"),
+        ("accuracy", "accuracy"),
     ):
         value = metrics.get(key)
         if isinstance(value, int | float) and not isinstance(value, bool):
@@ -153,7 +159,9 @@ def cell_colours(labels: np.ndarray, truth: np.ndarray) -> np.ndarray:
     rgb[(labels < 0) & solid] = FIG_UNKNOWN_WALL
     rgb[labels == 0] = FIG_FREE
     rgb[(labels == 0) & solid] = FIG_FALSE_FREE
-    rgb[labels == 1] = FIG_OCCUPIED
+    occupied = labels == 1
+    rgb[occupied] = FIG_OCCUPIED
+    rgb[occupied & ~near_solid(truth)] = FIG_FALSE_OCCUPIED
     return rgb
 
 
@@ -217,6 +225,7 @@ def figure_layout(
         ("cell", "unknown", FIG_UNKNOWN),
         ("cell", "unknown, truly solid", FIG_UNKNOWN_WALL),
         ("cell", "free on a wall (false free)", FIG_FALSE_FREE),
+        ("cell", "occupied on open floor (false occupied)", FIG_FALSE_OCCUPIED),
         ("line", "true walls", FIG_WALL_LINE),
     ]
     for i in range(max(len(parts.trails), len(parts.poses))):

@@ -13,6 +13,7 @@ from cogmap_env.harness.cli import main
 from cogmap_env.harness.evaluation import Scenario, run_evaluation
 from cogmap_env.map_figure import (
     FIG_FALSE_FREE,
+    FIG_FALSE_OCCUPIED,
     FIG_FREE,
     FIG_OCCUPIED,
     FIG_UNKNOWN,
@@ -61,7 +62,8 @@ def map_box(img: np.ndarray, lay) -> np.ndarray:
 def test_size_layout_and_cell_colours() -> None:
     labels = np.full(TRUTH.labels.shape, -1, np.int8)
     labels[TRUTH.labels == FREE] = 0  # every free cell known free
-    labels[15:25, 5:10] = 1  # a block of occupied cells (free in truth)
+    labels[15:25, 5:10] = 1  # a block of occupied cells on open floor: false occupied
+    labels[22, 29] = 1  # occupied one cell from the solid rectangle (x 3-4 m): a wall face
     labels[22, 32] = 0  # a free label inside the solid rectangle: false free
     p = parts(labels=labels)
     lay = figure_layout(p, METRICS, scale=5, title="t")
@@ -70,7 +72,8 @@ def test_size_layout_and_cell_colours() -> None:
     assert (lay.map_width, lay.map_height) == (80 * 5, 60 * 5)
     box = map_box(img, lay)
     # north up: cell [iy, ix] is at rows (ny-1-iy)*s.., columns ix*s..
-    assert np.all(box[(59 - 20) * 5 + 2, 7 * 5 + 2] == FIG_OCCUPIED)
+    assert np.all(box[(59 - 20) * 5 + 2, 7 * 5 + 2] == FIG_FALSE_OCCUPIED)
+    assert np.all(box[(59 - 22) * 5 + 2, 29 * 5 + 2] == FIG_OCCUPIED)
     assert np.all(box[(59 - 22) * 5 + 2, 32 * 5 + 2] == FIG_FALSE_FREE)
     assert np.all(box[(59 - 25) * 5 + 2, 35 * 5 + 2] == FIG_UNKNOWN_WALL)  # unknown, solid
     assert np.all(box[(59 - 40) * 5 + 2, 60 * 5 + 2] == FIG_FREE)
