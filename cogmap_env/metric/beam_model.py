@@ -883,6 +883,9 @@ def _row_in_bitset(mine, uy, a, b):
     six, top = np.uint64(6), np.uint64(63)
     full = np.uint64(0xFFFFFFFFFFFFFFFF)
     w0, w1 = a >> six, (b - np.uint64(1)) >> six
+    if w0 == w1:  # most spans: one word
+        mask = (full >> (top - ((b - np.uint64(1)) & top))) & (full << (a & top))
+        return mine[uy, w0] & mask == mask
     for w in range(w0, w1 + np.uint64(1)):
         first = a & top if w == w0 else np.uint64(0)
         last = (b - np.uint64(1)) & top if w == w1 else top  # inclusive
