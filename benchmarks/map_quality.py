@@ -10,7 +10,9 @@ world's fixed or sampled start poses; at its end, against the ground truth:
   that also hold free space, `World.mixed_cells`, count only when labelled occupied);
 - coverage (the env's headline metric), the raw share of reachable free cells labelled
   free (which a map cleared through walls inflates) and accuracy (labelled cells that match
-  the truth; false occupied cells on open floor lower it).
+  the truth; false occupied cells on open floor lower it);
+- false-occupied share: floor cells labelled occupied more than a cell from any SOLID cell,
+  over the floor cells labelled at all (`metric.scores.false_occupied_share`).
 
 Targets (the map-quality issue): recall >= 0.8 and false-free <= 0.05 with "pioneer",
 recall >= 0.95 and false-free <= 0.01 with "ideal"; "harsh" is reported.
@@ -81,6 +83,7 @@ def episode(job: tuple[str, int | None, str, str, int, int, dict, str]) -> dict:
         "false_free": metrics.false_free_share(labels, truth, raw.mapper.mixed),
         "coverage": float(result.metrics["coverage"]),
         "accuracy": float(result.metrics["accuracy"]),
+        "false_occupied": metrics.false_occupied_share(labels, truth),
         "free_labelled": metrics.coverage(labels, truth),
         "seconds": time.perf_counter() - t0,
     }
@@ -126,9 +129,9 @@ def main() -> None:
     )
     print(
         "| sonar | policy | family | episodes | recall | false-free | coverage | free labels"
-        " | accuracy |"
+        " | accuracy | false occupied |"
     )
-    print("|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     keys = sorted({(r["sonar"], r["policy"]) for r in rows}, key=lambda k: jobs_order(k, jobs))
     for sonar, policy in keys:
         group = [r for r in rows if r["sonar"] == sonar and r["policy"] == policy]
@@ -139,7 +142,8 @@ def main() -> None:
                 f" | {mean(r['false_free'] for r in sel):.3f}"
                 f" | {mean(r['coverage'] for r in sel):.3f}"
                 f" | {mean(r['free_labelled'] for r in sel):.3f}"
-                f" | {mean(r['accuracy'] for r in sel):.3f} |"
+                f" | {mean(r['accuracy'] for r in sel):.3f}"
+                f" | {mean(r['false_occupied'] for r in sel):.3f} |"
             )
     for sonar, (recall, false_free) in TARGETS.items():
         sel = [r for r in rows if r["sonar"] == sonar]

@@ -69,6 +69,22 @@ def accuracy(
     return float(good) / n
 
 
+def false_occupied_share(
+    labels_in_world: np.ndarray, truth: GroundTruth | np.ndarray, tolerance: int = 1
+) -> float:
+    """Non-SOLID cells labelled occupied farther than `tolerance` cells (Chebyshev) from any
+    SOLID cell, over the non-SOLID cells labelled at all (0..1; 0.0 when none is): the
+    occupied labels that `accuracy` counts wrong, as a share of the floor the map labels."""
+    t = _truth_labels(truth)
+    _check_aligned(labels_in_world, t)
+    floor = t != SOLID
+    labelled = int(np.count_nonzero(floor & (labels_in_world >= 0)))
+    if labelled == 0:
+        return 0.0
+    wrong = floor & (labels_in_world == 1) & ~near_solid(t, tolerance)
+    return float(np.count_nonzero(wrong)) / labelled
+
+
 def truth_map_labels(truth: GroundTruth | np.ndarray) -> np.ndarray:
     """The truth raster as int8 map labels: FREE -> 0, SOLID -> 1, UNREACHABLE -> -1."""
     t = _truth_labels(truth)

@@ -167,6 +167,11 @@ def test_accuracy_tolerates_one_cell_of_occupied_offset() -> None:
     m[3, 3] = 0  # free on solid: wrong
     assert metrics.accuracy(m, labels) == pytest.approx(3 / 5)
     assert metrics.coverage(m, labels) == pytest.approx(1 / 47)
+    # of the 4 floor cells labelled ([3, 4], [3, 5], [0, 3], [1, 1]) one is occupied two
+    # cells from the wall: the occupied label that accuracy counts wrong
+    assert metrics.false_occupied_share(m, labels) == pytest.approx(1 / 4)
+    assert metrics.false_occupied_share(m, labels, tolerance=2) == 0.0
+    assert metrics.false_occupied_share(np.full_like(m, -1), labels) == 0.0
 
 
 def test_steps_to_overlap_and_summary() -> None:
