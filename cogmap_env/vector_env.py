@@ -227,7 +227,6 @@ class CogMapVectorEnv:
         self._sonar_params = first.sonar._params
         self._started = False
         self._raw_rewards = np.zeros(m if self.reward_config.shared else rows)
-        self._tail_key: tuple | None = None  # (reward_config, coverage_goal) of _tail_params
         self._rounded: dict[float, float] = {}
         # each world's Chipmunk pointers (set by `_bind`) for `step_spaces`
         self._chipmunk = chipmunk.functions() if chipmunk.SUPPORTED else None
@@ -515,14 +514,10 @@ class CogMapVectorEnv:
 
     def _tail_params(self) -> tuple[np.ndarray, float]:
         """`step_tail`'s reward weights (coverage, collision, time) and coverage goal (NaN:
-        none), rebuilt when `reward_config` or `coverage_goal` change."""
-        key = (self.reward_config, self.coverage_goal)
-        if self._tail_key is None or key[0] is not self._tail_key[0] or key[1] != self._tail_key[1]:
-            rc = self.reward_config
-            self._tail_weights = np.array([rc.coverage, rc.collision, rc.time], np.float64)
-            self._tail_goal = math.nan if key[1] is None else float(key[1])
-            self._tail_key = key
-        return self._tail_weights, self._tail_goal
+        none), from the current `reward_config` and `coverage_goal` (under 1 us a step)."""
+        rc, goal = self.reward_config, self.coverage_goal
+        weights = np.array([rc.coverage, rc.collision, rc.time], np.float64)
+        return weights, math.nan if goal is None else float(goal)
 
     def _round(self, raw: list[float]) -> list[float]:
         """`RewardConfig.rewards`' rounding, ``round(v, REWARD_DECIMALS) + 0.0``, of each
